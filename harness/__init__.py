@@ -1,0 +1,1 @@
+"""proxbench harness: core types, runner, cache, provenance and the command line."""

@@ -1,0 +1,102 @@
+"""The ``proxbench`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+EXIT_BAD_INPUT = 2
+EXIT_ENVIRONMENT = 3
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="proxbench", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    sc = sub.add_parser("scenarios", help="list or show the named scenarios")
+    scs = sc.add_subparsers(dest="action", required=True)
+    scs.add_parser("list", help="list the scenario library")
+    show = scs.add_parser("show", help="print a scenario's resolved spec as YAML")
+    show.add_argument("name")
+
+    r = sub.add_parser("render", help="render a scenario into a (cached) stereo sequence")
+    r.add_argument("scenario", help="library name or path to a YAML spec")
+    r.add_argument("--frames", type=int, help="number of frames, spread over the whole duration")
+    r.add_argument("--spp", type=int, help="samples per pixel")
+    r.add_argument("--resolution", help="WIDTHxHEIGHT, e.g. 640x480")
+    r.add_argument("--out", type=Path, help="write the sequence here instead of the cache")
+    r.add_argument("--cache", type=Path, help="cache root (default $PROXBENCH_CACHE or ./cache)")
+    r.add_argument("--variant", default="llvm_ad_rgb", help="Mitsuba variant (scalar_rgb: slow fallback)")
+    r.add_argument("--threads", type=int, help="Dr.Jit worker threads (default: all cores)")
+    r.add_argument("--depth", action="store_true", help="also write exact depth per pixel")
+    r.add_argument("--mask", action="store_true", help="also write material masks")
+    r.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def _fail(lines: list[str], code: int) -> int:
+    for line in lines:
+        print(f"error: {line}", file=sys.stderr)
+    return code
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    import yaml
+
+    from scenarios.library import library_names, load_spec
+
+    if args.action == "list":
+        rows = []
+        for name in library_names():
+            s = load_spec(name)
+            rows.append((name, s.target.mockup, s.trajectory.kind, str(s.n_frames), s.description))
+        w = [max(len(r[k]) for r in rows) for k in range(4)]
+        print(f"{'name':<{w[0]}}  {'mockup':<{w[1]}}  {'trajectory':<{max(w[2], 10)}}  frames  description")
+        for r in rows:
+            print(f"{r[0]:<{w[0]}}  {r[1]:<{w[1]}}  {r[2]:<{max(w[2], 10)}}  {r[3]:>6}  {r[4]}")
+        return 0
+    spec = load_spec(args.name)
+    print(yaml.safe_dump(spec.model_dump(mode="json"), sort_keys=False), end="")
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from harness import render_job
+    from scenarios.library import SpecError
+
+    if args.frames is not None and args.frames < 1:
+        raise SpecError([f"frames: must be at least 1 (got {args.frames})"])
+    sc = render_job.prepare(args.scenario, render_job.cli_overrides(
+        args.frames, args.spp, args.resolution, args.depth, args.mask))
+    cache = args.cache or render_job.default_cache_root()
+    t0 = time.perf_counter()
+    res = render_job.render(sc, cache, args.out, args.variant, args.threads, not args.no_progress)
+    dt = time.perf_counter() - t0
+    how = "re-used from the cache" if res.reused else f"rendered in {dt:.1f} s"
+    print(f"sequence: {res.path.resolve()}  ({res.n_frames} frames, {how})")
+    print(f"preview:  {(res.path / 'preview.png').resolve()}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    from scenarios.library import SpecError
+
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "scenarios":
+            return cmd_scenarios(args)
+        return cmd_render(args)
+    except SpecError as e:
+        return _fail(e.problems, EXIT_BAD_INPUT)
+    except Exception as e:  # environment problems get their advice, not a traceback
+        from renderers.mitsuba.llvm import LLVMNotFoundError
+
+        if isinstance(e, LLVMNotFoundError):
+            return _fail(str(e).splitlines(), EXIT_ENVIRONMENT)
+        raise
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,85 @@
+"""Prepare and render one scenario: every check runs before anything is written."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from harness.core.registry import UnknownNameError
+from scenarios.library import SpecError, format_errors, load_spec
+from scenarios.scenario import Scenario, ScenarioError, build_scenario
+from scenarios.spec import ScenarioSpec
+
+DEFAULT_VARIANT = "llvm_ad_rgb"
+
+
+def default_cache_root() -> Path:
+    return Path(os.environ.get("PROXBENCH_CACHE", "cache"))
+
+
+def cli_overrides(frames: int | None, spp: int | None, resolution: str | None,
+                  depth: bool = False, mask: bool = False) -> dict[str, Any]:
+    """Nested spec overrides from command-line options (validated with the spec)."""
+    over: dict[str, Any] = {}
+    if frames is not None:
+        over["frames"] = frames
+    render: dict[str, Any] = {}
+    if spp is not None:
+        render["spp"] = spp
+    if depth:
+        render["depth"] = True
+    if mask:
+        render["mask"] = True
+    if render:
+        over["render"] = render
+    if resolution is not None:
+        try:
+            w, h = (int(x) for x in resolution.lower().split("x"))
+        except ValueError:
+            raise SpecError([f"resolution: expected WIDTHxHEIGHT such as 1024x768 (got '{resolution}')"]) from None
+        over["rig"] = {"width_px": w, "height_px": h}
+    return over
+
+
+def build_model(spec: ScenarioSpec):
+    from renderers.assets import build_target_model
+
+    try:
+        return build_target_model(spec.target.mockup, spec.target.params)
+    except UnknownNameError as e:
+        raise SpecError([f"target.mockup: {e}"]) from None
+    except ValidationError as e:
+        raise SpecError([f"target.params.{line}" for line in format_errors(e)]) from None
+
+
+def prepare(scenario: str, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Validated scenario with its truth; raises SpecError (one line per problem)."""
+    spec = load_spec(scenario, overrides)
+    model = build_model(spec)
+    try:
+        return build_scenario(spec, model)
+    except ScenarioError as e:
+        raise SpecError([str(e)]) from None
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    path: Path
+    reused: bool
+    n_frames: int
+
+
+def render(sc: Scenario, cache_root: Path, out_dir: Path | None = None, variant: str = DEFAULT_VARIANT,
+           threads: int | None = None, progress: bool = True) -> RenderResult:
+    from renderers.mitsuba.renderer import RENDERER_VERSION, MitsubaStereoRenderer
+    from renderers.sequence import render_sequence
+
+    path, reused = render_sequence(
+        sc, Path(cache_root), lambda: MitsubaStereoRenderer(sc, variant, threads),
+        RENDERER_VERSION, variant, progress=progress, out_dir=out_dir,
+    )
+    return RenderResult(path, reused, sc.n_frames)

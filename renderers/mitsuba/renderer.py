@@ -1,0 +1,109 @@
+"""``MitsubaStereoRenderer``: one scene per sequence, per-frame parameter updates, two renders."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from harness.core import se3
+from harness.core.conventions import mitsuba_to_world
+from renderers.mitsuba.llvm import load_mitsuba
+from renderers.mitsuba.scene import earth_radiance, scene_dict
+from scenarios.scenario import Scenario
+
+RENDERER_VERSION = "mitsuba-1"
+LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
+EYES = ("left", "right")
+
+
+def frame_z_to(direction: np.ndarray) -> np.ndarray:
+    """A 4x4 rotation whose z axis is ``direction`` (unit)."""
+    z = direction / np.linalg.norm(direction)
+    a = np.eye(3)[int(np.argmin(np.abs(z)))]
+    x = np.cross(a, z)
+    x /= np.linalg.norm(x)
+    return se3.make_T(np.column_stack([x, np.cross(z, x), z]), np.zeros(3))
+
+
+class MitsubaStereoRenderer:
+    """Renders mono radiance (W m^-2 sr^-1, Rec. 709 luminance of the RGB render) per eye.
+
+    World frame = target frame. Call ``set_frame(i)`` then ``render(eye, seed)``.
+    """
+
+    def __init__(self, scenario: Scenario, variant: str = "llvm_ad_rgb", threads: int | None = None):
+        self.mi = mi = load_mitsuba(variant, threads)
+        import drjit as dr
+
+        self.dr = dr
+        self.variant = variant
+        self.sc = scenario
+        spec = scenario.spec
+        self.spp = spec.render.spp
+        self.scene = mi.load_dict(scene_dict(mi, spec, scenario.model, scenario.rig))
+        self.params = mi.traverse(self.scene)
+        # Sensor.id() is unreliable here (both report the first key); the placeholder poses of
+        # scene_dict tell them apart: left at x = 0, right at x = 1.
+        xs = [float(np.asarray(s.world_transform().translation())[0, 0]) for s in self.scene.sensors()]
+        self._sensor_index = {"left": int(np.argmin(xs)), "right": int(np.argmax(xs))}
+        self._earth_L = earth_radiance(spec)
+        self._sun_E = spec.lighting.sun_irradiance_w_m2
+        self._has_lamp = spec.lighting.camera_light is not None
+        self.material_names = sorted(s.id() for s in self.scene.shapes())
+        self.version = RENDERER_VERSION
+
+    # -- per frame --------------------------------------------------------------------------
+    def set_frame(self, i: int) -> None:
+        """Move the cameras and lights to frame i (parameter updates only: no recompilation)."""
+        mi, dr, sc, p = self.mi, self.dr, self.sc, self.params
+        T_tl = sc.T_target_left(i)
+        T_tr = T_tl @ sc.rig.T_left_right
+        R_tw = sc.T_world_target[i][:3, :3].T
+        p["left.to_world"] = mi.Transform4f(mitsuba_to_world(T_tl))
+        p["right.to_world"] = mi.Transform4f(mitsuba_to_world(T_tr))
+        sun_t = R_tw @ sc.sun_dir_world[i]
+        p["sun.to_world"] = mi.Transform4f(frame_z_to(-sun_t))  # light travels away from the Sun
+        f = float(sc.sun_fraction[i])
+        p["sun.irradiance.value"] = dr.opaque(mi.Color3f, self._sun_E * f)
+        # the Earth's disc sits around the envmap's local +y: turn +y onto the Earth direction
+        earth_t = R_tw @ sc.earth_dir_world[i]
+        R = frame_z_to(earth_t)[:3, :3]
+        p["earth.to_world"] = mi.Transform4f(se3.make_T(np.column_stack([R[:, 0], R[:, 2], -R[:, 1]]), np.zeros(3)))
+        p["earth.scale"] = dr.opaque(mi.Float, self._earth_L * f)  # night side below in eclipse
+        if self._has_lamp:
+            off = np.asarray(sc.spec.lighting.camera_light.offset_m)
+            p["lamp.to_world"] = mi.Transform4f(T_tl @ se3.make_T(np.eye(3), off))
+        p.update()
+
+    def render(self, eye: str, seed: int) -> np.ndarray:
+        """Mono radiance (H, W) float32 of one eye at the current frame."""
+        img = self.mi.render(self.scene, sensor=self._sensor_index[eye], spp=self.spp, seed=int(seed))
+        return np.asarray(img, dtype=np.float32) @ LUMA
+
+    # -- ground-truth passes ----------------------------------------------------------------
+    def cast_pixel_rays(self, eye: str, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Exact z-depth (m, OpenCV camera z; inf for sky) and material index into the sorted
+        material names (-1 for sky) at
+        every pixel centre of one eye, from one ray per pixel (no filter, no near-clip bias)."""
+        mi, dr, sc = self.mi, self.dr, self.sc
+        intr = sc.rig.left if eye == "left" else sc.rig.right
+        T_tc = sc.T_target_left(i) if eye == "left" else sc.T_target_left(i) @ sc.rig.T_left_right
+        W, H = intr.width_px, intr.height_px
+        u, v = np.meshgrid(np.arange(W, dtype=float), np.arange(H, dtype=float))
+        d_cam = intr.rays(np.column_stack([u.ravel(), v.ravel()]))
+        d_t = d_cam @ T_tc[:3, :3].T
+        o = T_tc[:3, 3]
+        n = len(d_t)
+        ray = mi.Ray3f(
+            mi.Point3f(np.full(n, o[0]), np.full(n, o[1]), np.full(n, o[2])),
+            mi.Vector3f(d_t[:, 0], d_t[:, 1], d_t[:, 2]),
+        )
+        si = self.scene.ray_intersect(ray)
+        valid = np.asarray(si.is_valid())
+        t = np.asarray(si.t, dtype=np.float64)
+        depth = np.where(valid, t * d_cam[:, 2], np.inf).reshape(H, W)
+        shape_id = np.asarray(dr.reinterpret_array(mi.UInt32, si.shape))
+        label = np.full(n, -1, dtype=np.int16)
+        for s in self.scene.shapes():
+            sid = int(np.asarray(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(s)))[0])
+            label[valid & (shape_id == sid)] = self.material_names.index(s.id())
+        return depth.astype(np.float32), label.reshape(H, W)

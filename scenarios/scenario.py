@@ -1,0 +1,192 @@
+"""``Scenario``: the ground truth a spec implies, a pure function of (spec, target model)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from harness.core import se3
+from harness.core.camera import CameraIntrinsics, StereoRig
+from harness.core.geometry import distance_to_mesh, ray_hit_count, ray_hits_triangles
+from harness.core.types import FrameTruth, TargetModel
+from scenarios import trajectories as tr
+from scenarios.spec import ApproachTrajectory, HoldTrajectory, LightingSpec, ScenarioSpec
+
+MIN_CLEARANCE_M = 0.05
+
+
+class ScenarioError(ValueError):
+    """A spec that is valid on its own but impossible with its target (field, problem)."""
+
+    def __init__(self, field: str, problem: str):
+        self.field, self.problem = field, problem
+        super().__init__(f"{field}: {problem}")
+
+
+def rig_from_spec(spec: ScenarioSpec) -> StereoRig:
+    r = spec.rig
+    if r.focal_px is not None:
+        f = r.focal_px
+        intr = CameraIntrinsics(r.width_px, r.height_px, f, f, (r.width_px - 1) / 2, (r.height_px - 1) / 2)
+    else:
+        intr = CameraIntrinsics.from_hfov(r.width_px, r.height_px, r.hfov_deg)
+    return StereoRig.parallel(intr, r.baseline_m)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Per-frame truth arrays; frame i is at ``t_s[i]``. World = LVLH at the target."""
+
+    spec: ScenarioSpec
+    model: TargetModel
+    rig: StereoRig
+    t_s: np.ndarray
+    T_world_target: np.ndarray  # (N, 4, 4)
+    T_world_left: np.ndarray  # (N, 4, 4)
+    aim_w: np.ndarray  # (N, 3)
+    sun_dir_world: np.ndarray  # (N, 3) unit, target -> Sun
+    earth_dir_world: np.ndarray  # (N, 3) unit, target -> Earth centre
+    sun_fraction: np.ndarray  # (N,)
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.t_s)
+
+    def T_target_left(self, i: int) -> np.ndarray:
+        return se3.invert(self.T_world_target[i]) @ self.T_world_left[i]
+
+    def T_target_right(self, i: int) -> np.ndarray:
+        return self.T_target_left(i) @ self.rig.T_left_right
+
+    def truth(self, i: int) -> FrameTruth:
+        T_target_left = self.T_target_left(i)
+        T_left_target = se3.invert(T_target_left)
+        T_right_target = se3.invert(self.rig.T_left_right) @ T_left_target
+        R_left_world = self.T_world_left[i][:3, :3].T
+        p_cam_w = self.T_world_left[i][:3, 3]
+        p_target_w = self.T_world_target[i][:3, 3]
+        p_if_w = se3.transform_points(self.T_world_target[i], self.model.T_target_interface[None, :3, 3])[0]
+        range_centre = float(np.linalg.norm(p_cam_w - p_target_w))
+        range_interface = float(np.linalg.norm(p_cam_w - p_if_w))
+        los = (p_cam_w - p_target_w) / max(range_centre, 1e-12)
+        phase = math.degrees(math.acos(float(np.clip(np.dot(los, self.sun_dir_world[i]), -1, 1))))
+        return FrameTruth(
+            index=i,
+            t_s=float(self.t_s[i]),
+            T_left_target=T_left_target,
+            T_right_target=T_right_target,
+            range_m=range_interface if _aims_at_interface(self.spec) else range_centre,
+            range_centre_m=range_centre,
+            range_interface_m=range_interface,
+            sun_dir_left=R_left_world @ self.sun_dir_world[i],
+            earth_dir_left=R_left_world @ self.earth_dir_world[i],
+            sun_fraction=float(self.sun_fraction[i]),
+            sun_phase_deg=phase,
+            dots_visible_left=visible_dots(self.model, T_target_left, self.rig.left),
+            dots_visible_right=visible_dots(self.model, T_target_left @ self.rig.T_left_right, self.rig.right),
+        )
+
+
+def _aims_at_interface(spec: ScenarioSpec) -> bool:
+    t = spec.trajectory
+    return (isinstance(t, ApproachTrajectory) and t.aim == "interface") or (
+        isinstance(t, HoldTrajectory) and t.axis == "interface"
+    )
+
+
+def visible_dots(model: TargetModel, T_target_cam: np.ndarray, intr: CameraIntrinsics) -> np.ndarray:
+    """(N,) bool: dot centre in front of the camera, inside the image, its plate facing the
+    camera, and the line of sight to it unobstructed by the target's mesh."""
+    vt = model.visual_target
+    dots_t = vt.dots_target_m
+    T_cam_target = se3.invert(T_target_cam)
+    p_cam = se3.transform_points(T_cam_target, dots_t)
+    cam_t = T_target_cam[:3, 3]
+    out = np.zeros(len(dots_t), dtype=bool)
+    front = p_cam[:, 2] > 1e-6
+    if not front.any():
+        return out
+    uv = intr.project(np.where(front[:, None], p_cam, 1.0))
+    facing = (cam_t - dots_t) @ vt.normal_target > 0
+    cand = front & intr.in_image(uv) & facing
+    tris = model.triangles_m
+    for k in np.flatnonzero(cand):
+        d = dots_t[k] - cam_t
+        out[k] = not ray_hits_triangles(cam_t, d, tris, t_max=1.0 - 1e-4)
+    return out
+
+
+def sun_fraction(lighting: LightingSpec, t_s: np.ndarray) -> np.ndarray:
+    """1 in sunlight, 0 in umbra, linear over ``penumbra_s`` at the edges of each interval."""
+    f = np.ones_like(t_s, dtype=float)
+    pen = lighting.penumbra_s
+    for a, b in lighting.eclipse_s:
+        if pen > 0:
+            g = np.clip(np.maximum((a - t_s) / pen, (t_s - b) / pen), 0.0, 1.0)
+        else:
+            g = ((t_s < a) | (t_s > b)).astype(float)
+        f = np.minimum(f, g)
+    return f
+
+
+def initial_sun_direction(lighting: LightingSpec, los_w: np.ndarray) -> np.ndarray:
+    """Target-to-Sun unit vector at t = 0 from phase (in-plane) and elevation (see LightingSpec)."""
+    e1 = los_w / np.linalg.norm(los_w)
+    e3 = tr.E_Z - np.dot(tr.E_Z, e1) * e1
+    if np.linalg.norm(e3) < 1e-6:
+        e3 = tr.E_X - np.dot(tr.E_X, e1) * e1
+    e3 /= np.linalg.norm(e3)
+    e2 = np.cross(e3, e1)
+    ph, el = math.radians(lighting.sun_phase_deg), math.radians(lighting.sun_elevation_deg)
+    return math.cos(el) * (math.cos(ph) * e1 + math.sin(ph) * e2) + math.sin(el) * e3
+
+
+def build_scenario(spec: ScenarioSpec, model: TargetModel) -> Scenario:
+    """Ground truth for every frame. Raises ScenarioError when the camera would hit the target."""
+    t_s = np.asarray(spec.times_s(), dtype=float)
+    n = tr.mean_motion_rad_s(spec.orbit.altitude_km)
+    R_wt = tr.attitude_R_world_target(spec.attitude, t_s, n)
+    T_world_target = np.repeat(np.eye(4)[None], len(t_s), axis=0)
+    T_world_target[:, :3, :3] = R_wt
+    pos, aim, up = tr.camera_path(spec.trajectory, t_s, spec.duration_s, R_wt, model.T_target_interface, n)
+    T_world_left = tr.camera_poses(pos, aim, up, spec.rig.boresight_yaw_deg, spec.rig.boresight_pitch_deg)
+    s0 = initial_sun_direction(spec.lighting, pos[0])
+    sun = np.stack([tr.rot_z(-n * t) @ s0 for t in t_s])
+    earth = np.repeat(-tr.E_X[None], len(t_s), axis=0)
+    rig = rig_from_spec(spec)
+    sc = Scenario(spec, model, rig, t_s, T_world_target, T_world_left, aim, sun, earth,
+                  sun_fraction(spec.lighting, t_s))
+    check_clearance(sc)
+    return sc
+
+
+def check_clearance(sc: Scenario, min_clearance_m: float = MIN_CLEARANCE_M) -> None:
+    """Raise ScenarioError if a camera starts inside the target, crosses its surface between
+    frames, or comes closer than ``min_clearance_m`` to it."""
+    tris = sc.model.triangles_m
+    R = sc.model.bounding_radius_m + min_clearance_m
+    prev = None
+    for i in range(sc.n_frames):
+        T_tl = sc.T_target_left(i)
+        cams = np.stack([T_tl[:3, 3], (T_tl @ sc.rig.T_left_right)[:3, 3]])
+        near = np.linalg.norm(cams, axis=1) < R
+        if near.any():
+            problem = None
+            d = distance_to_mesh(cams[near], tris)
+            if d.min() < min_clearance_m:
+                problem = f"a camera comes within {d.min():.3f} m of the target's surface"
+            elif i == 0 and any(ray_hit_count(c, np.array([1.0, 0.3, 0.1]), tris) % 2 for c in cams):
+                problem = "a camera starts inside the target"
+            elif prev is not None and any(
+                ray_hits_triangles(a, b - a, tris, 1.0) for a, b in zip(prev, cams, strict=True)
+            ):
+                problem = "a camera passes through the target's surface"
+            if problem:
+                raise ScenarioError(
+                    "trajectory",
+                    f"{problem} at t = {sc.t_s[i]:.2f} s (frame {i}); "
+                    f"the minimum clearance is {min_clearance_m} m",
+                )
+        prev = cams

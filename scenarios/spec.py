@@ -1,0 +1,237 @@
+"""``ScenarioSpec``: everything that defines a rendered sequence (frozen, unknown keys rejected).
+
+Frames and units: the world frame is the target's local-vertical-local-horizontal (Hill) frame:
+x radial (away from the Earth), y along-track (V-bar), z orbit normal (H-bar). Angles are
+degrees, distances metres, times seconds, unless a name says otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+Vec3 = tuple[float, float, float]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class TargetSpec(_Strict):
+    """Which mockup to render and its parameters (mockup-specific, e.g. ``scale``)."""
+
+    mockup: str = "radarsat"
+    params: dict[str, float] = Field(default_factory=dict)
+    texture_seed: int = Field(0, ge=0, description="seed of the procedural foil crinkle")
+
+
+class ApproachTrajectory(_Strict):
+    """Straight-line approach (or departure) along an axis, camera aimed at a point.
+
+    ``axis``: vbar / rbar approach along the LVLH axis towards the target's centre;
+    ``interface``: along the grapple fixture's approach axis (target frame). ``aim``: the point
+    the camera looks at and the range is measured to (target centre or interface).
+    ``profile``: ``geometric`` closes at a speed proportional to range (constant time to go per
+    range decade, as approaches are flown), ``linear`` at constant speed.
+    """
+
+    kind: Literal["approach"] = "approach"
+    axis: Literal["vbar", "rbar", "interface"] = "vbar"
+    aim: Literal["centre", "interface"] = "centre"
+    range_start_m: float = Field(gt=0)
+    range_end_m: float = Field(gt=0)
+    profile: Literal["geometric", "linear"] = "geometric"
+    lateral_offset_m: tuple[float, float] = (0.0, 0.0)
+
+    @model_validator(mode="after")
+    def _distinct(self) -> ApproachTrajectory:
+        if self.range_start_m == self.range_end_m:
+            raise ValueError("range_start_m equals range_end_m; use kind 'hold' to stay put")
+        return self
+
+
+class FlyAroundTrajectory(_Strict):
+    """Circle at constant range about the target centre in an LVLH plane."""
+
+    kind: Literal["fly_around"] = "fly_around"
+    range_m: float = Field(gt=0)
+    rate_dps: float = 3.0
+    plane: Literal["vbar_rbar", "vbar_hbar"] = "vbar_rbar"
+    start_angle_deg: float = 0.0
+
+
+class HoldTrajectory(_Strict):
+    """Station keeping at a fixed LVLH offset (direction ``axis``) looking at the target."""
+
+    kind: Literal["hold"] = "hold"
+    range_m: float = Field(gt=0)
+    axis: Literal["vbar", "rbar", "hbar", "interface"] = "vbar"
+
+
+class DriftTrajectory(_Strict):
+    """Natural relative motion (Clohessy-Wiltshire) from an LVLH position and velocity."""
+
+    kind: Literal["cw_drift"] = "cw_drift"
+    position_m: Vec3
+    velocity_mps: Vec3 = (0.0, 0.0, 0.0)
+
+    @model_validator(mode="after")
+    def _off_origin(self) -> DriftTrajectory:
+        if math.hypot(*self.position_m) <= 0:
+            raise ValueError("position_m is the target's centre")
+        return self
+
+
+Trajectory = Annotated[
+    ApproachTrajectory | FlyAroundTrajectory | HoldTrajectory | DriftTrajectory,
+    Field(discriminator="kind"),
+]
+
+
+class AttitudeSpec(_Strict):
+    """Target attitude motion. ``initial_rpy_deg`` orients the target frame in LVLH
+    (R = Rz(yaw) Ry(pitch) Rx(roll)). ``lvlh_hold`` keeps it fixed in LVLH, ``inertial_hold``
+    fixed in inertial space; ``spin``/``tumble`` rotate at body rates ``omega_dps``; ``tumble``
+    integrates Euler's torque-free equations with ``inertia_kgm2`` (principal moments)."""
+
+    mode: Literal["lvlh_hold", "inertial_hold", "spin", "tumble"] = "lvlh_hold"
+    initial_rpy_deg: Vec3 = (0.0, 0.0, 0.0)
+    omega_dps: Vec3 = (0.0, 0.0, 0.0)
+    inertia_kgm2: Vec3 = (400.0, 900.0, 1000.0)
+
+    @model_validator(mode="after")
+    def _positive_inertia(self) -> AttitudeSpec:
+        if min(self.inertia_kgm2) <= 0:
+            raise ValueError("inertia_kgm2 must be positive")
+        return self
+
+
+class CameraLightSpec(_Strict):
+    """A spot light beside the left camera (short-range illumination)."""
+
+    intensity_w_sr: float = Field(2.0, ge=0)
+    cutoff_deg: float = Field(35.0, gt=0, lt=90)
+    offset_m: Vec3 = (0.0, -0.05, 0.0)
+
+
+class LightingSpec(_Strict):
+    """Sun, Earth albedo, eclipse and the optional camera light.
+
+    The Sun's direction at t = 0 is set relative to the line of sight from the target to the
+    camera: ``sun_phase_deg`` rotates it away from the line of sight in the plane normal to the
+    orbit normal, ``sun_elevation_deg`` lifts it towards the orbit normal. The Sun is fixed in
+    inertial space, so it turns in LVLH at the orbital rate. ``eclipse_s`` lists umbra intervals
+    [start, end]; the Sun fades linearly over ``penumbra_s`` at each edge.
+    """
+
+    sun_phase_deg: float = Field(40.0, ge=0, le=180)
+    sun_elevation_deg: float = Field(20.0, ge=-90, le=90)
+    sun_irradiance_w_m2: float = Field(1361.0, ge=0)
+    earth_albedo: float = Field(0.3, ge=0, le=1)
+    earth_phase_deg: float = Field(60.0, ge=0, le=180)
+    eclipse_s: list[tuple[float, float]] = Field(default_factory=list)
+    penumbra_s: float = Field(4.0, ge=0)
+    camera_light: CameraLightSpec | None = None
+
+    @model_validator(mode="after")
+    def _ordered_eclipses(self) -> LightingSpec:
+        for a, b in self.eclipse_s:
+            if b <= a:
+                raise ValueError(f"eclipse_s interval [{a}, {b}] ends before it starts")
+        return self
+
+
+class RigSpec(_Strict):
+    """Stereo rig: two identical pinhole cameras, right one ``baseline_m`` along left +x.
+
+    Give exactly one of ``hfov_deg`` and ``focal_px``. ``boresight_yaw_deg`` and
+    ``boresight_pitch_deg`` turn the rig away from the aim point (target off-centre)."""
+
+    width_px: int = Field(1024, gt=0, le=8192)
+    height_px: int = Field(768, gt=0, le=8192)
+    hfov_deg: float | None = Field(40.0, gt=0, lt=180)
+    focal_px: float | None = Field(None, gt=0)
+    baseline_m: float = Field(0.3, gt=0)
+    boresight_yaw_deg: float = Field(0.0, ge=-60, le=60)
+    boresight_pitch_deg: float = Field(0.0, ge=-60, le=60)
+
+    @model_validator(mode="after")
+    def _one_focal(self) -> RigSpec:
+        if (self.hfov_deg is None) == (self.focal_px is None):
+            raise ValueError("give exactly one of hfov_deg and focal_px")
+        return self
+
+
+class SensorSpec(_Strict):
+    """Sensor model applied to the radiance image (see ``renderers.sensor``).
+
+    Signal electrons = radiance [W m^-2 sr^-1] * exposure [ms] * ``responsivity``; Poisson shot
+    noise, Gaussian read noise, clipping at ``full_well_e``, quantisation to ``bit_depth``.
+    ``auto`` exposure puts the ``auto_percentile`` of lit pixels at ``auto_target`` of full well.
+    """
+
+    exposure: Literal["auto", "fixed"] = "auto"
+    exposure_ms: float = Field(2.0, gt=0)
+    exposure_min_ms: float = Field(0.01, gt=0)
+    exposure_max_ms: float = Field(50.0, gt=0)
+    auto_target: float = Field(0.7, gt=0, le=1)
+    auto_percentile: float = Field(99.0, gt=0, le=100)
+    responsivity_e_per_radiance_ms: float = Field(60.0, gt=0)
+    full_well_e: float = Field(20000.0, gt=0)
+    read_noise_e: float = Field(5.0, ge=0)
+    bit_depth: int = Field(12, ge=8, le=16)
+    shot_noise: bool = True
+
+    @model_validator(mode="after")
+    def _exposure_range(self) -> SensorSpec:
+        if self.exposure_min_ms > self.exposure_max_ms:
+            raise ValueError("exposure_min_ms exceeds exposure_max_ms")
+        return self
+
+
+class RenderSpec(_Strict):
+    spp: int = Field(16, ge=1, le=4096)
+    max_depth: int = Field(3, ge=1, le=16)
+    depth: bool = False
+    mask: bool = False
+
+
+class OrbitSpec(_Strict):
+    altitude_km: float = Field(500.0, gt=100, lt=40000)
+
+
+class ScenarioSpec(_Strict):
+    """A complete, validated scenario.
+
+    Frames are at t = i / frame_rate_hz over [0, duration_s]; ``frames``, when given, instead
+    spreads exactly that many frames evenly over [0, duration_s] (the frame rate follows).
+    """
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    seed: int = Field(0, ge=0)
+    frame_rate_hz: float = Field(2.0, gt=0, le=1000)
+    duration_s: float = Field(gt=0)
+    frames: int | None = Field(None, ge=1, le=100000)
+    orbit: OrbitSpec = OrbitSpec()
+    target: TargetSpec = TargetSpec()
+    trajectory: Trajectory
+    attitude: AttitudeSpec = AttitudeSpec()
+    lighting: LightingSpec = LightingSpec()
+    rig: RigSpec = RigSpec()
+    sensor: SensorSpec = SensorSpec()
+    render: RenderSpec = RenderSpec()
+
+    @property
+    def n_frames(self) -> int:
+        if self.frames is not None:
+            return self.frames
+        return int(math.floor(self.duration_s * self.frame_rate_hz + 1e-9)) + 1
+
+    def times_s(self) -> list[float]:
+        n = self.n_frames
+        if self.frames is not None:
+            return [0.0] if n == 1 else [i * self.duration_s / (n - 1) for i in range(n)]
+        return [i / self.frame_rate_hz for i in range(n)]
