@@ -68,8 +68,9 @@ def cmd_render(args: argparse.Namespace) -> int:
 
     if args.frames is not None and args.frames < 1:
         raise SpecError([f"frames: must be at least 1 (got {args.frames})"])
-    sc = render_job.prepare(args.scenario, render_job.cli_overrides(
-        args.frames, args.spp, args.resolution, args.depth, args.mask))
+    sc = render_job.prepare(
+        args.scenario, render_job.cli_overrides(args.frames, args.spp, args.resolution, args.depth, args.mask)
+    )
     cache = args.cache or render_job.default_cache_root()
     t0 = time.perf_counter()
     res = render_job.render(sc, cache, args.out, args.variant, args.threads, not args.no_progress)

@@ -21,8 +21,9 @@ def default_cache_root() -> Path:
     return Path(os.environ.get("PROXBENCH_CACHE", "cache"))
 
 
-def cli_overrides(frames: int | None, spp: int | None, resolution: str | None,
-                  depth: bool = False, mask: bool = False) -> dict[str, Any]:
+def cli_overrides(
+    frames: int | None, spp: int | None, resolution: str | None, depth: bool = False, mask: bool = False
+) -> dict[str, Any]:
     """Nested spec overrides from command-line options (validated with the spec)."""
     over: dict[str, Any] = {}
     if frames is not None:
@@ -73,13 +74,24 @@ class RenderResult:
     n_frames: int
 
 
-def render(sc: Scenario, cache_root: Path, out_dir: Path | None = None, variant: str = DEFAULT_VARIANT,
-           threads: int | None = None, progress: bool = True) -> RenderResult:
+def render(
+    sc: Scenario,
+    cache_root: Path,
+    out_dir: Path | None = None,
+    variant: str = DEFAULT_VARIANT,
+    threads: int | None = None,
+    progress: bool = True,
+) -> RenderResult:
     from renderers.mitsuba.renderer import RENDERER_VERSION, MitsubaStereoRenderer
     from renderers.sequence import render_sequence
 
     path, reused = render_sequence(
-        sc, Path(cache_root), lambda: MitsubaStereoRenderer(sc, variant, threads),
-        RENDERER_VERSION, variant, progress=progress, out_dir=out_dir,
+        sc,
+        Path(cache_root),
+        lambda: MitsubaStereoRenderer(sc, variant, threads),
+        RENDERER_VERSION,
+        variant,
+        progress=progress,
+        out_dir=out_dir,
     )
     return RenderResult(path, reused, sc.n_frames)

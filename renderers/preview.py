@@ -14,7 +14,9 @@ def tone_map(dn: np.ndarray, bit_depth: int) -> np.ndarray:
     return np.clip(255.0 * np.power(x, 1 / 2.2) + 0.5, 0, 255).astype(np.uint8)
 
 
-def contact_sheet(frames: list[tuple[np.ndarray, str]], bit_depth: int, thumb_w: int = 320, cols: int = 4) -> np.ndarray:
+def contact_sheet(
+    frames: list[tuple[np.ndarray, str]], bit_depth: int, thumb_w: int = 320, cols: int = 4
+) -> np.ndarray:
     """Grid of labelled thumbnails from (DN image, label) pairs."""
     thumbs = []
     for dn, label in frames:

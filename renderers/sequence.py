@@ -62,24 +62,25 @@ def sequence_keys(sc: Scenario, renderer_version: str, variant: str) -> Sequence
     mh = model_hash(sc.model)
     radiance_key = {k: v for k, v in spec.items() if k != "sensor"}
     rhash = content_hash({"spec": radiance_key, "renderer": renderer_version, "variant": variant, "model": mh})
-    shash = content_hash({"radiance": rhash, "sensor": spec["sensor"], "sensor_model": SENSOR_MODEL_VERSION,
-                          "schema": SCHEMA_VERSION})
+    shash = content_hash(
+        {"radiance": rhash, "sensor": spec["sensor"], "sensor_model": SENSOR_MODEL_VERSION, "schema": SCHEMA_VERSION}
+    )
     return SequenceKeys(rhash, shash, spec, mh)
 
 
 def save_radiance(path: Path, radiance: np.ndarray) -> None:
+    """Uncompressed float32 .npy (about 1 ms; zlib would cost 40-50 ms a 1024x768 image)."""
     import io
 
     buf = io.BytesIO()
-    np.savez_compressed(buf, radiance=radiance.astype(np.float32))
+    np.save(buf, radiance.astype(np.float32))
     atomic_write_bytes(path, buf.getvalue())
 
 
 def load_radiance(path: Path) -> np.ndarray | None:
     try:
-        with np.load(path) as z:
-            return z["radiance"]
-    except (OSError, ValueError, KeyError, EOFError):
+        return np.load(path)
+    except (OSError, ValueError, EOFError):
         return None  # missing or truncated: render again
 
 
@@ -88,8 +89,12 @@ def manifest_matches(root: Path, keys: SequenceKeys) -> bool:
         m = json.loads((root / "manifest.json").read_text())
     except (OSError, ValueError):
         return False
-    return (m.get("schema_version") == SCHEMA_VERSION and m.get("sequence_hash") == keys.sequence_hash
-            and m.get("spec") == keys.spec and m.get("model", {}).get("hash") == keys.model_hash)
+    return (
+        m.get("schema_version") == SCHEMA_VERSION
+        and m.get("sequence_hash") == keys.sequence_hash
+        and m.get("spec") == keys.spec
+        and m.get("model", {}).get("hash") == keys.model_hash
+    )
 
 
 def render_sequence(
@@ -121,7 +126,7 @@ def render_sequence(
     bar = _progress(sc.n_frames, progress, spec.name)
     t_render = 0.0
     for i in range(sc.n_frames):
-        rad = {eye: load_radiance(rad_dir / eye / frame_name(i, "npz")) for eye in EYES}
+        rad = {eye: load_radiance(rad_dir / eye / frame_name(i, "npy")) for eye in EYES}
         seeds = {eye: sm.render_seed(spec.seed, i, k) for k, eye in enumerate(EYES)}
         if any(r is None for r in rad.values()):
             renderer = renderer or make_renderer()
@@ -130,7 +135,7 @@ def render_sequence(
             for eye in EYES:
                 if rad[eye] is None:
                     rad[eye] = renderer.render(eye, seeds[eye])
-                    save_radiance(rad_dir / eye / frame_name(i, "npz"), rad[eye])
+                    save_radiance(rad_dir / eye / frame_name(i, "npy"), rad[eye])
             t_render += time.perf_counter() - t0
         exposure = sm.auto_exposure_ms(rad["left"], spec.sensor)
         row = {"frame": i, "t_s": float(sc.t_s[i]), "exposure_ms": exposure}
@@ -146,8 +151,10 @@ def render_sequence(
         bar.update(1)
     bar.close()
     if rad_dir != rad_final:
-        atomic_write_json(rad_dir / "manifest.json", {"radiance_hash": keys.radiance_hash, "spec": keys.spec,
-                                                      "renderer": renderer_version, "variant": variant})
+        atomic_write_json(
+            rad_dir / "manifest.json",
+            {"radiance_hash": keys.radiance_hash, "spec": keys.spec, "renderer": renderer_version, "variant": variant},
+        )
         rad_dir.rename(rad_final)
     _finish(sc, keys, work, rows, renderer_version, variant, t_render)
     if final.exists():  # another process finished first: keep theirs
@@ -172,11 +179,20 @@ def _write_aovs(renderer: Renderer, work: Path, i: int, depth: bool, mask: bool)
         if mask:
             (work / "mask" / eye).mkdir(parents=True, exist_ok=True)
             ok, buf = cv2.imencode(".png", (label + 1).astype(np.uint8))
+            if not ok:
+                raise OSError(f"mask encoding failed for frame {i}")
             atomic_write_bytes(work / "mask" / eye / frame_name(i, "png"), buf.tobytes())
 
 
-def _finish(sc: Scenario, keys: SequenceKeys, work: Path, rows: list[dict], renderer_version: str,
-            variant: str, t_render_s: float) -> None:
+def _finish(
+    sc: Scenario,
+    keys: SequenceKeys,
+    work: Path,
+    rows: list[dict],
+    renderer_version: str,
+    variant: str,
+    t_render_s: float,
+) -> None:
     from renderers.sequence_io import read_png16
 
     spec = sc.spec
@@ -186,8 +202,13 @@ def _finish(sc: Scenario, keys: SequenceKeys, work: Path, rows: list[dict], rend
     atomic_write_json(work / "rig.json", sc.rig.to_dict())
     idx = preview_indices(sc.n_frames)
     sheet = contact_sheet(
-        [(read_png16(work / "left" / frame_name(i, "png"), spec.sensor.bit_depth),
-          f"#{i} t={truths[i].t_s:.1f}s r={truths[i].range_m:.2f}m") for i in idx],
+        [
+            (
+                read_png16(work / "left" / frame_name(i, "png"), spec.sensor.bit_depth),
+                f"#{i} t={truths[i].t_s:.1f}s r={truths[i].range_m:.2f}m",
+            )
+            for i in idx
+        ],
         spec.sensor.bit_depth,
     )
     write_contact_sheet(work / "preview.png", sheet)
@@ -200,11 +221,15 @@ def _finish(sc: Scenario, keys: SequenceKeys, work: Path, rows: list[dict], rend
         "spec": keys.spec,
         "seed": spec.seed,
         "n_frames": sc.n_frames,
-        "renderer": {"version": renderer_version, "variant": variant, "spp": spec.render.spp,
-                     "max_depth": spec.render.max_depth, "sensor_model": SENSOR_MODEL_VERSION},
+        "renderer": {
+            "version": renderer_version,
+            "variant": variant,
+            "spp": spec.render.spp,
+            "max_depth": spec.render.max_depth,
+            "sensor_model": SENSOR_MODEL_VERSION,
+        },
         "model": {"name": sc.model.name, "hash": keys.model_hash, "params": spec.target.params},
-        "image": {"bit_depth": spec.sensor.bit_depth, "png_shift": 16 - spec.sensor.bit_depth,
-                  "convention": "opencv"},
+        "image": {"bit_depth": spec.sensor.bit_depth, "png_shift": 16 - spec.sensor.bit_depth, "convention": "opencv"},
         "mask_labels": ["sky", *materials],
         "render_time_s": round(t_render_s, 3),
         "files": {n: file_sha256(work / n) for n in ("truth.parquet", "frames.parquet", "rig.json")},

@@ -132,8 +132,9 @@ class SequenceReader:
             raise FileNotFoundError(f"{self.root} is not a finished sequence (no manifest.json)")
         self.manifest = json.loads(mpath.read_text())
         if self.manifest.get("schema_version") != SCHEMA_VERSION:
-            raise ValueError(f"{self.root}: schema version {self.manifest.get('schema_version')}, "
-                             f"this reader knows {SCHEMA_VERSION}")
+            raise ValueError(
+                f"{self.root}: schema version {self.manifest.get('schema_version')}, this reader knows {SCHEMA_VERSION}"
+            )
         self.rig = StereoRig.from_dict(json.loads((self.root / "rig.json").read_text()))
         self.truth_df = pd.read_parquet(self.root / "truth.parquet")
         self.frames_df = pd.read_parquet(self.root / "frames.parquet")

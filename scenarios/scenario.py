@@ -156,8 +156,9 @@ def build_scenario(spec: ScenarioSpec, model: TargetModel) -> Scenario:
     sun = np.stack([tr.rot_z(-n * t) @ s0 for t in t_s])
     earth = np.repeat(-tr.E_X[None], len(t_s), axis=0)
     rig = rig_from_spec(spec)
-    sc = Scenario(spec, model, rig, t_s, T_world_target, T_world_left, aim, sun, earth,
-                  sun_fraction(spec.lighting, t_s))
+    sc = Scenario(
+        spec, model, rig, t_s, T_world_target, T_world_left, aim, sun, earth, sun_fraction(spec.lighting, t_s)
+    )
     check_clearance(sc)
     return sc
 
@@ -186,7 +187,6 @@ def check_clearance(sc: Scenario, min_clearance_m: float = MIN_CLEARANCE_M) -> N
             if problem:
                 raise ScenarioError(
                     "trajectory",
-                    f"{problem} at t = {sc.t_s[i]:.2f} s (frame {i}); "
-                    f"the minimum clearance is {min_clearance_m} m",
+                    f"{problem} at t = {sc.t_s[i]:.2f} s (frame {i}); the minimum clearance is {min_clearance_m} m",
                 )
         prev = cams

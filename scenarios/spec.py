@@ -228,7 +228,7 @@ class ScenarioSpec(_Strict):
     def n_frames(self) -> int:
         if self.frames is not None:
             return self.frames
-        return int(math.floor(self.duration_s * self.frame_rate_hz + 1e-9)) + 1
+        return math.floor(self.duration_s * self.frame_rate_hz + 1e-9) + 1
 
     def times_s(self) -> list[float]:
         n = self.n_frames

@@ -53,9 +53,15 @@ def attitude_R_world_target(att: AttitudeSpec, t_s: np.ndarray, n_rad_s: float) 
 
 
 def torque_free_rotation(
-    R0: np.ndarray, w0_body: np.ndarray, inertia: np.ndarray, t_s: np.ndarray, dt_max: float = 0.01
-) -> np.ndarray:
-    """Integrate Euler's torque-free equations (principal inertia) with RK4; returns R(t_s).
+    R0: np.ndarray,
+    w0_body: np.ndarray,
+    inertia: np.ndarray,
+    t_s: np.ndarray,
+    dt_max: float = 0.01,
+    return_rates: bool = False,
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+    """Integrate Euler's torque-free equations (principal inertia) with RK4; returns R(t_s)
+    (and the body rates (N, 3), rad/s, with ``return_rates``).
 
     State: R_inertial_body and body rate w. dw/dt = I^-1 (I w x w), dR/dt = R [w]x.
     """
@@ -64,7 +70,7 @@ def torque_free_rotation(
     def wdot(w: np.ndarray) -> np.ndarray:
         return np.cross(I * w, w) / I
 
-    out = []
+    out, rates = [], []
     R, w, t = R0.copy(), np.asarray(w0_body, dtype=float).copy(), 0.0
     for t_next in t_s:
         while t < t_next - 1e-12:
@@ -78,7 +84,8 @@ def torque_free_rotation(
             R = R @ se3.so3_exp(0.5 * h * (w + w_new))
             w, t = w_new, t + h
         out.append(R.copy())
-    return np.stack(out)
+        rates.append(w.copy())
+    return (np.stack(out), np.stack(rates)) if return_rates else np.stack(out)
 
 
 # --- camera paths --------------------------------------------------------------------------

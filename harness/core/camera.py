@@ -46,16 +46,12 @@ class CameraIntrinsics:
         """Project points (N, 3) in this camera's frame to pixels (N, 2); no distortion."""
         p = np.asarray(p_cam, dtype=float)
         z = p[:, 2]
-        return np.column_stack(
-            [self.fx_px * p[:, 0] / z + self.cx_px, self.fy_px * p[:, 1] / z + self.cy_px]
-        )
+        return np.column_stack([self.fx_px * p[:, 0] / z + self.cx_px, self.fy_px * p[:, 1] / z + self.cy_px])
 
     def rays(self, uv: np.ndarray) -> np.ndarray:
         """Unit ray directions (N, 3) in the camera frame through pixels uv (N, 2)."""
         uv = np.asarray(uv, dtype=float)
-        d = np.column_stack(
-            [(uv[:, 0] - self.cx_px) / self.fx_px, (uv[:, 1] - self.cy_px) / self.fy_px]
-        )
+        d = np.column_stack([(uv[:, 0] - self.cx_px) / self.fx_px, (uv[:, 1] - self.cy_px) / self.fy_px])
         d = np.column_stack([d, np.ones(len(d))])
         return d / np.linalg.norm(d, axis=1, keepdims=True)
 
@@ -63,12 +59,7 @@ class CameraIntrinsics:
         """True where pixel positions lie inside the image (pixel edges at -0.5 and W - 0.5)."""
         u, v = uv[:, 0], uv[:, 1]
         lo = -0.5 + margin_px
-        return (
-            (u >= lo)
-            & (v >= lo)
-            & (u <= self.width_px - 0.5 - margin_px)
-            & (v <= self.height_px - 0.5 - margin_px)
-        )
+        return (u >= lo) & (v >= lo) & (u <= self.width_px - 0.5 - margin_px) & (v <= self.height_px - 0.5 - margin_px)
 
     def to_dict(self) -> dict:
         return {

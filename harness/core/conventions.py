@@ -49,9 +49,7 @@ def mitsuba_pinhole(intr: CameraIntrinsics) -> MitsubaPinhole:
         raise ValueError("lens distortion is not native in Mitsuba: render pinhole and warp")
     W, H = intr.width_px, intr.height_px
     x_fov = 2.0 * math.degrees(math.atan((W / 2.0) / intr.fx_px))
-    return MitsubaPinhole(
-        W, H, x_fov, 0.5 - (intr.cx_px + 0.5) / W, 0.5 - (intr.cy_px + 0.5) / H
-    )
+    return MitsubaPinhole(W, H, x_fov, 0.5 - (intr.cx_px + 0.5) / W, 0.5 - (intr.cy_px + 0.5) / H)
 
 
 def intrinsics_from_mitsuba(p: MitsubaPinhole) -> CameraIntrinsics:

@@ -5,16 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 
-def ray_hits_triangles(
-    origin: np.ndarray, direction: np.ndarray, triangles: np.ndarray, t_max: float
-) -> bool:
+def ray_hits_triangles(origin: np.ndarray, direction: np.ndarray, triangles: np.ndarray, t_max: float) -> bool:
     """True if the ray ``origin + t * direction`` with 0 < t < t_max hits any triangle."""
     return ray_hit_count(origin, direction, triangles, t_max) > 0
 
 
-def ray_hit_count(
-    origin: np.ndarray, direction: np.ndarray, triangles: np.ndarray, t_max: float = np.inf
-) -> int:
+def ray_hit_count(origin: np.ndarray, direction: np.ndarray, triangles: np.ndarray, t_max: float = np.inf) -> int:
     """Number of triangles the ray ``origin + t * direction``, 0 < t < t_max, crosses.
 
     Moller-Trumbore, double sided. ``triangles`` is (F, 3, 3); ``direction`` need not be unit

@@ -10,18 +10,34 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
-PACKAGES = ("proxbench", "mitsuba", "drjit", "numpy", "opencv-contrib-python-headless", "trimesh",
-            "pydantic", "pandas", "pyarrow", "scipy")
+PACKAGES = (
+    "proxbench",
+    "mitsuba",
+    "drjit",
+    "numpy",
+    "opencv-contrib-python-headless",
+    "trimesh",
+    "pydantic",
+    "pandas",
+    "pyarrow",
+    "scipy",
+)
 
 
 def git_commit(repo: Path | None = None) -> str | None:
     """HEAD commit of the checkout holding this file ('+dirty' appended when modified)."""
     repo = repo or Path(__file__).resolve().parents[2]
     try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True,
-                             text=True, timeout=5, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo,
-                               capture_output=True, text=True, timeout=5).stdout.strip()
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True, timeout=5, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=repo,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return None
     return sha + ("+dirty" if dirty else "")

@@ -26,8 +26,16 @@ MOCKUPS: Registry[tuple[type[BaseModel], Callable[..., list[Part]]]] = Registry(
 # Dot layout in units of the plate size: no rotation or reflection of the plate maps it onto
 # itself (checked by a test), so every dot can be identified from any view.
 DOT_LAYOUT_UNIT = np.array(
-    [[-0.36, -0.36], [0.36, -0.36], [0.36, 0.30], [-0.36, 0.36], [0.0, -0.14], [0.16, 0.08],
-     [-0.18, 0.04], [0.06, 0.36]]
+    [
+        [-0.36, -0.36],
+        [0.36, -0.36],
+        [0.36, 0.30],
+        [-0.36, 0.36],
+        [0.0, -0.14],
+        [0.16, 0.08],
+        [-0.18, 0.04],
+        [0.06, 0.36],
+    ]
 )
 DOT_RADIUS_UNIT = 0.05
 PLATE_THICKNESS_M = 0.004
@@ -63,10 +71,13 @@ def register(name: str, params: type[BaseModel]) -> Callable:
     return deco
 
 
-def visual_target_parts(T_target_vt: np.ndarray, plate_m: float) -> tuple[list[Part], VisualTargetLayout]:
-    """A black plate whose front face is the vt frame's z = 0 plane, with white dots on it."""
-    R, t = T_target_vt[:3, :3], T_target_vt[:3, 3]
+def visual_target_parts(T_target_mount: np.ndarray, plate_m: float) -> tuple[list[Part], VisualTargetLayout]:
+    """A black plate mounted on a surface at ``T_target_mount`` (z out of the surface), with white
+    dots on it. The visual-target frame sits on the plate's front face (z = 0 plane)."""
+    R = T_target_mount[:3, :3]
     normal = R[:, 2]
+    t = T_target_mount[:3, 3] + normal * PLATE_THICKNESS_M
+    T_target_vt = se3.make_T(R, t)
     plate_centre = t - normal * PLATE_THICKNESS_M / 2
     plate = trimesh.creation.box(extents=(plate_m, plate_m, PLATE_THICKNESS_M))
     plate.apply_transform(se3.make_T(R, plate_centre))
@@ -154,8 +165,8 @@ def build_target_model(mockup: str, params: dict | None = None, n_surface_points
     """Build the named mockup's TargetModel; raises UnknownNameError / pydantic ValidationError."""
     param_cls, fn = MOCKUPS.get(mockup)
     p = param_cls(**(params or {}))
-    parts, T_target_vt, plate_m = fn(p)
-    vt_parts, layout = visual_target_parts(T_target_vt, plate_m)
+    parts, T_target_mount, plate_m = fn(p)
+    vt_parts, layout = visual_target_parts(T_target_mount, plate_m)
     parts = parts + vt_parts
     V, F, part_of_face = [], [], []
     offset = 0
@@ -177,7 +188,7 @@ def build_target_model(mockup: str, params: dict | None = None, n_surface_points
         surface_points_m=np.asarray(pts),
         surface_normals=normals,
         visual_target=layout,
-        T_target_interface=T_target_vt.copy(),
+        T_target_interface=layout.T_target_vt.copy(),
         symmetries=find_symmetries(np.asarray(pts), V[F]),
         part_materials={p.name: p.material for p in parts},
     )

@@ -22,8 +22,13 @@ def box(name: str, material: str, extents: tuple[float, float, float], centre: t
 
 
 def cylinder(
-    name: str, material: str, radius: float, height: float, centre: tuple[float, float, float],
-    axis: tuple[float, float, float] = (0, 0, 1), sections: int = 32,
+    name: str,
+    material: str,
+    radius: float,
+    height: float,
+    centre: tuple[float, float, float],
+    axis: tuple[float, float, float] = (0, 0, 1),
+    sections: int = 32,
 ) -> Part:
     """Closed cylinder with its axis along ``axis`` through ``centre``."""
     R = _rotation_z_to(np.asarray(axis, dtype=float))
@@ -32,8 +37,13 @@ def cylinder(
 
 
 def dish(
-    name: str, material: str, radius: float, depth: float, centre: tuple[float, float, float],
-    axis: tuple[float, float, float], sections: int = 48,
+    name: str,
+    material: str,
+    radius: float,
+    depth: float,
+    centre: tuple[float, float, float],
+    axis: tuple[float, float, float],
+    sections: int = 48,
 ) -> Part:
     """A paraboloid reflector (a thin shell) opening along ``axis``; vertex at ``centre``."""
     r = np.linspace(0.0, radius, 10)

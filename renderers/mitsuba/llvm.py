@@ -68,18 +68,21 @@ def find_llvm(env: dict[str, str] | None = None, globs: tuple[str, ...] = SEARCH
     forced = env.get("DRJIT_LIBLLVM_PATH")
     if forced:
         if not Path(forced).is_file():
-            raise LLVMNotFoundError(f"DRJIT_LIBLLVM_PATH={forced} does not exist.\n"
-                                    + INSTALL_HINT.format(min=MIN_LLVM_MAJOR))
+            raise LLVMNotFoundError(
+                f"DRJIT_LIBLLVM_PATH={forced} does not exist.\n" + INSTALL_HINT.format(min=MIN_LLVM_MAJOR)
+            )
         major = llvm_major(forced)
         if major is not None and major < MIN_LLVM_MAJOR:
-            raise LLVMNotFoundError(f"DRJIT_LIBLLVM_PATH={forced} is LLVM {major}.\n"
-                                    + INSTALL_HINT.format(min=MIN_LLVM_MAJOR))
+            raise LLVMNotFoundError(
+                f"DRJIT_LIBLLVM_PATH={forced} is LLVM {major}.\n" + INSTALL_HINT.format(min=MIN_LLVM_MAJOR)
+            )
         return forced
     usable = [(m, p) for m, p in candidates(globs) if m >= MIN_LLVM_MAJOR]
     if not usable:
         seen = ", ".join(f"{p} (LLVM {m})" for m, p in candidates(globs)) or "none"
-        raise LLVMNotFoundError(f"No LLVM >= {MIN_LLVM_MAJOR} found (seen: {seen}).\n"
-                                + INSTALL_HINT.format(min=MIN_LLVM_MAJOR))
+        raise LLVMNotFoundError(
+            f"No LLVM >= {MIN_LLVM_MAJOR} found (seen: {seen}).\n" + INSTALL_HINT.format(min=MIN_LLVM_MAJOR)
+        )
     return usable[0][1]
 
 

@@ -31,8 +31,13 @@ def bsdf_for(mi, material: str, texture_seed: int) -> dict:
     elif material == "beta_cloth":
         inner = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.78, 0.78, 0.75]}}
     elif material == "solar_cell":
-        inner = {"type": "roughplastic", "distribution": "ggx", "alpha": 0.04, "int_ior": 1.5,
-                 "diffuse_reflectance": _bitmap(mi, solar_cell_albedo())}
+        inner = {
+            "type": "roughplastic",
+            "distribution": "ggx",
+            "alpha": 0.04,
+            "int_ior": 1.5,
+            "diffuse_reflectance": _bitmap(mi, solar_cell_albedo()),
+        }
     elif material == "aluminium":
         inner = {"type": "roughconductor", "material": "Al", "distribution": "ggx", "alpha": 0.25}
     elif material == "target_plate":

@@ -70,8 +70,12 @@ class MitsubaStereoRenderer:
         p["earth.to_world"] = mi.Transform4f(se3.make_T(np.column_stack([R[:, 0], R[:, 2], -R[:, 1]]), np.zeros(3)))
         p["earth.scale"] = dr.opaque(mi.Float, self._earth_L * f)  # night side below in eclipse
         if self._has_lamp:
-            off = np.asarray(sc.spec.lighting.camera_light.offset_m)
-            p["lamp.to_world"] = mi.Transform4f(T_tl @ se3.make_T(np.eye(3), off))
+            cl = sc.spec.lighting.camera_light
+            p["lamp.to_world"] = mi.Transform4f(T_tl @ se3.make_T(np.eye(3), np.asarray(cl.offset_m)))
+            # pick the Sun and the lamp in proportion to the irradiance each brings to the target
+            r = float(np.linalg.norm(T_tl[:3, 3] - sc.model.T_target_interface[:3, 3]))
+            p["sun.sampling_weight"] = max(self._sun_E * f, 1e-6)
+            p["lamp.sampling_weight"] = max(cl.intensity_w_sr / r**2, 1e-6)
         p.update()
 
     def render(self, eye: str, seed: int) -> np.ndarray:

@@ -7,13 +7,13 @@ import math
 
 import numpy as np
 
+from harness.core.camera import StereoRig
 from harness.core.conventions import mitsuba_pinhole
 from harness.core.types import TargetModel
 from renderers.assets.parts import triplanar_uv
 from renderers.mitsuba.materials import DEFAULT_TILE_M, TILE_M, bsdf_for
 from scenarios.spec import ScenarioSpec
 from scenarios.trajectories import R_EARTH_M
-from harness.core.camera import StereoRig
 
 EARTH_MAP_HEIGHT = 256
 
@@ -69,8 +69,13 @@ def sensor_dict(mi, rig_intr, spp: int, eye: str) -> dict:
         "near_clip": 0.01,
         "far_clip": 1000.0,
         "sampler": {"type": "independent", "sample_count": spp},
-        "film": {"type": "hdrfilm", "width": pin.width_px, "height": pin.height_px,
-                 "rfilter": {"type": "box"}, "pixel_format": "rgb"},
+        "film": {
+            "type": "hdrfilm",
+            "width": pin.width_px,
+            "height": pin.height_px,
+            "rfilter": {"type": "box"},
+            "pixel_format": "rgb",
+        },
     }
 
 
@@ -81,14 +86,28 @@ def scene_dict(mi, spec: ScenarioSpec, model: TargetModel, rig: StereoRig) -> di
         "integrator": {"type": "path", "max_depth": spec.render.max_depth, "hide_emitters": True},
         "left": sensor_dict(mi, rig.left, spec.render.spp, "left"),
         "right": sensor_dict(mi, rig.right, spec.render.spp, "right"),
-        "sun": {"type": "directional", "direction": [0.0, 0.0, 1.0],
-                "irradiance": {"type": "rgb", "value": spec.lighting.sun_irradiance_w_m2}},
-        "earth": {"type": "envmap", "bitmap": mi.Bitmap(earth_envmap(spec.orbit.altitude_km)),
-                  "scale": earth_radiance(spec)},
+        # Emitter sampling picks one emitter per shading point: the Earth (a large, smooth source)
+        # is left to BSDF sampling (weight 0), so the Sun's direct light carries no pick noise.
+        "sun": {
+            "type": "directional",
+            "direction": [0.0, 0.0, 1.0],
+            "sampling_weight": 1.0,
+            "irradiance": {"type": "rgb", "value": spec.lighting.sun_irradiance_w_m2},
+        },
+        "earth": {
+            "type": "envmap",
+            "bitmap": mi.Bitmap(earth_envmap(spec.orbit.altitude_km)),
+            "scale": earth_radiance(spec),
+            "sampling_weight": 0.0,
+        },
     }
     cl = spec.lighting.camera_light
     if cl is not None:
-        d["lamp"] = {"type": "spot", "cutoff_angle": cl.cutoff_deg, "beam_width": 0.8 * cl.cutoff_deg,
-                     "intensity": {"type": "rgb", "value": cl.intensity_w_sr}}
+        d["lamp"] = {
+            "type": "spot",
+            "cutoff_angle": cl.cutoff_deg,
+            "beam_width": 0.8 * cl.cutoff_deg,
+            "intensity": {"type": "rgb", "value": cl.intensity_w_sr},
+        }
     d.update(material_meshes(mi, model, spec.target.texture_seed))
     return d

@@ -6,8 +6,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 
-def crinkle_normal_map(seed: int, size: int = 512, facets: int = 90, facet_tilt: float = 0.12,
-                       crease_slope: float = 0.12) -> np.ndarray:
+def crinkle_normal_map(
+    seed: int, size: int = 512, facets: int = 90, facet_tilt: float = 0.12, crease_slope: float = 0.12
+) -> np.ndarray:
     """A tileable tangent-space normal map (size, size, 3) in [0, 1] for crinkled MLI foil.
 
     Random planar facets (periodic Voronoi cells, each with a random tilt) plus crease lines from

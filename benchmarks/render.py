@@ -1,0 +1,138 @@
+"""Render speed and memory on this machine.
+
+Prints, per resolution and spp: the first frame (scene load excluded, compilation included), the
+steady-state renderer step (parameter updates + both eyes), the bare ``mi.render`` calls for the
+same two images, their ratio (target <= 1.15), the full per-frame cost with the sensor model and
+the writes, kernel compilations after the first frame, and resident memory at frames 50 and 300.
+
+    .venv/bin/python benchmarks/render.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from harness import render_job
+from renderers import sensor as sm
+from renderers.mitsuba.renderer import MitsubaStereoRenderer
+from renderers.sequence import save_radiance
+from renderers.sequence_io import write_png16
+
+
+def rss_mb() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def compilations(dr) -> int:
+    """JIT kernels compiled (not found in the in-memory kernel cache) since the last call."""
+    return sum(1 for k in dr.kernel_history() if "hash" in k and not k["cache_hit"])
+
+
+def bench(width: int, height: int, spp: int, frames: int, scenario: str) -> dict:
+    sc = render_job.prepare(
+        scenario, {"frames": 300, "rig": {"width_px": width, "height_px": height}, "render": {"spp": spp}}
+    )
+    r = MitsubaStereoRenderer(sc)
+    mi, dr = r.mi, r.dr
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    t0 = time.perf_counter()
+    r.set_frame(0)
+    for k, eye in enumerate(("left", "right")):
+        r.render(eye, sm.render_seed(0, 0, k))
+    first = time.perf_counter() - t0
+    dr.kernel_history()  # clear
+    step, bare, full = [], [], []
+    out = Path(tempfile.mkdtemp())
+    for i in range(1, frames + 1):
+        t0 = time.perf_counter()
+        r.set_frame(i)
+        rad = [r.render(eye, sm.render_seed(0, i, k)) for k, eye in enumerate(("left", "right"))]
+        step.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        exp = sm.auto_exposure_ms(rad[0], sc.spec.sensor)
+        for k, eye in enumerate(("left", "right")):
+            save_radiance(out / f"{eye}{i}.npy", rad[k])
+            write_png16(out / f"{eye}{i}.png", sm.expose(rad[k], exp, sc.spec.sensor, sm.sensor_rng(0, i, k)), 12)
+        full.append(step[-1] + time.perf_counter() - t0)
+        t0 = time.perf_counter()  # bare: the same two images, nothing else
+        for k in range(2):
+            img = mi.render(
+                r.scene, sensor=r._sensor_index[("left", "right")[k]], spp=spp, seed=sm.render_seed(0, i, k)
+            )
+            np.asarray(img)
+        bare.append(time.perf_counter() - t0)
+    comp = compilations(dr)
+    med = lambda x: 1000 * float(np.median(x))  # noqa: E731
+    return {
+        "res": f"{width}x{height}",
+        "spp": spp,
+        "first_ms": 1000 * first,
+        "step_ms": med(step),
+        "bare_ms": med(bare),
+        "ratio": med(step) / med(bare),
+        "full_ms": med(full),
+        "compiles": comp,
+    }
+
+
+def memory(frames: int = 300) -> tuple[float, float, int]:
+    sc = render_job.prepare(
+        "medium_approach", {"frames": frames, "rig": {"width_px": 640, "height_px": 480}, "render": {"spp": 4}}
+    )
+    r = MitsubaStereoRenderer(sc)
+    dr = r.dr
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    at = {}
+    for i in range(frames):
+        r.set_frame(i)
+        for k, eye in enumerate(("left", "right")):
+            rad = r.render(eye, sm.render_seed(0, i, k))
+            sm.expose(rad, 1.0, sc.spec.sensor, sm.sensor_rng(0, i, k))
+        if i == 1:
+            dr.kernel_history()
+        if i + 1 in (50, frames):
+            at[i + 1] = rss_mb()
+    return at[50], at[frames], compilations(dr)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="fewer frames, no memory run")
+    ap.add_argument("--scenario", default="medium_approach")
+    args = ap.parse_args()
+    n = 3 if args.quick else 8
+    print(f"scenario {args.scenario}; steady state = median over {n} frames; times per stereo pair")
+    print(
+        f"{'resolution':>10} {'spp':>4} {'first ms':>9} {'step ms':>8} {'bare ms':>8} {'ratio':>6} "
+        f"{'with I/O ms':>11} {'compiles':>8}"
+    )
+    for w, h in ((640, 480), (1024, 768)):
+        for spp in (4, 16):
+            b = bench(w, h, spp, n, args.scenario)
+            print(
+                f"{b['res']:>10} {b['spp']:>4} {b['first_ms']:9.0f} {b['step_ms']:8.0f} {b['bare_ms']:8.0f} "
+                f"{b['ratio']:6.3f} {b['full_ms']:11.0f} {b['compiles']:8d}"
+            )
+    if not args.quick:
+        m50, m300, comp = memory()
+        print(
+            f"memory (640x480, 4 spp): RSS {m50:.0f} MB at frame 50, {m300:.0f} MB at frame 300 "
+            f"({100 * (m300 / m50 - 1):+.1f} %), {comp} kernel compilations after frame 1"
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Metrics: pure functions scoring estimates against truth. Later issues."""

@@ -1,0 +1,1 @@
+"""Results store, comparison, report and gate. Later issues."""

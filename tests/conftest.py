@@ -1,0 +1,41 @@
+"""Shared fixtures. Render tests write their images under tests/_artifacts/ when they fail."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ARTIFACTS = Path(__file__).parent / "_artifacts"
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)
+
+
+@pytest.fixture
+def artifacts(request) -> Path:
+    """A folder for a test's images; its path is printed so a person can look at them."""
+    d = ARTIFACTS / request.node.name
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+@pytest.fixture(scope="session")
+def cache_root(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("cache")
+
+
+def save_images_on_failure(folder: Path, images: dict[str, np.ndarray]) -> str:
+    import cv2
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, img in images.items():
+        cv2.imwrite(str(folder / f"{name}.png"), img)
+    return f"images for inspection written to {folder}"
+
+
+os.environ.setdefault("PYTHONHASHSEED", "0")
