@@ -95,22 +95,23 @@ def memory(frames: int = 300) -> tuple[float, float, int]:
     r = MitsubaStereoRenderer(sc)
     dr = r.dr
     dr.set_flag(dr.JitFlag.KernelHistory, True)
-    at = {}
+    at, compiled = {}, 0
     for i in range(frames):
         r.set_frame(i)
         for k, eye in enumerate(("left", "right")):
             rad = r.render(eye, sm.render_seed(0, i, k))
             sm.expose(rad, 1.0, sc.spec.sensor, sm.sensor_rng(0, i, k))
-        if i == 1:
-            dr.kernel_history()
+        n = compilations(dr)  # also empties the history, which would otherwise grow
+        compiled += n if i > 0 else 0
         if i + 1 in (50, frames):
             at[i + 1] = rss_mb()
-    return at[50], at[frames], compilations(dr)
+    return at[50], at[frames], compiled
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="fewer frames, no memory run")
+    ap.add_argument("--memory-only", action="store_true")
     ap.add_argument("--scenario", default="medium_approach")
     args = ap.parse_args()
     n = 3 if args.quick else 8
@@ -119,7 +120,7 @@ def main() -> None:
         f"{'resolution':>10} {'spp':>4} {'first ms':>9} {'step ms':>8} {'bare ms':>8} {'ratio':>6} "
         f"{'with I/O ms':>11} {'compiles':>8}"
     )
-    for w, h in ((640, 480), (1024, 768)):
+    for w, h in ((640, 480), (1024, 768)) if not args.memory_only else ():
         for spp in (4, 16):
             b = bench(w, h, spp, n, args.scenario)
             print(
