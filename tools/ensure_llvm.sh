@@ -2,8 +2,10 @@
 # Make sure an LLVM >= 16 shared library exists for Dr.Jit; install Debian's libllvm19 if not.
 set -euo pipefail
 if [ -n "${DRJIT_LIBLLVM_PATH:-}" ] && [ -f "$DRJIT_LIBLLVM_PATH" ]; then exit 0; fi
+shopt -s nullglob
 for v in 21 20 19 18 17 16; do
-  if ls /usr/lib/*-linux-gnu/libLLVM-$v.so* /usr/lib/llvm-$v/lib/libLLVM*.so* >/dev/null 2>&1; then exit 0; fi
+  found=(/usr/lib/*-linux-gnu/libLLVM-$v.so* /usr/lib/llvm-$v/lib/libLLVM*.so*)
+  if [ ${#found[@]} -gt 0 ]; then exit 0; fi
 done
 if command -v apt-get >/dev/null 2>&1; then
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
