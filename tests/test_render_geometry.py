@@ -61,13 +61,14 @@ def test_dot_centroids_match_projection(sequence, frame, eye, artifacts):
     assert rms < 0.25, f"RMS {rms:.3f} px at range {truth.range_m:.2f} m; {msg}"
 
 
-def test_depth_at_dots_matches_truth_at_5m(sequence):
+@pytest.mark.parametrize(("frame", "range_m"), [(0, 5.0), (1, 0.6)])
+def test_depth_at_dots_matches_truth(sequence, frame, range_m):
     model = build_target_model("radarsat")
-    truth = sequence.truth(0)
-    assert abs(truth.range_m - 5.0) < 1e-9
-    depth, mask = sequence.depth(0, "left"), sequence.mask(0, "left")
+    truth = sequence.truth(frame)
+    assert abs(truth.range_m - range_m) < 1e-9
+    depth, mask = sequence.depth(frame, "left"), sequence.mask(frame, "left")
     labels = sequence.manifest["mask_labels"]
-    uv, _ = projected_dots(sequence, 0, "left", model)
+    uv, _ = projected_dots(sequence, frame, "left", model)
     T = truth.T_left_target
     n_cam = T[:3, :3] @ model.visual_target.normal_target
     errors = []

@@ -85,12 +85,23 @@ def visual_target_parts(T_target_mount: np.ndarray, plate_m: float) -> tuple[lis
     dots_vt = np.column_stack([DOT_LAYOUT_UNIT * plate_m, np.full(len(DOT_LAYOUT_UNIT), DOT_HEIGHT_M)])
     radius = DOT_RADIUS_UNIT * plate_m
     for k, d in enumerate(dots_vt):
-        c = t + R @ (d - np.array([0, 0, DOT_HEIGHT_M / 2]))
-        m = trimesh.creation.cylinder(radius=radius, height=DOT_HEIGHT_M, sections=64)
-        m.apply_transform(se3.make_T(R, c))
+        m = disc(radius, sections=64)  # a flat disc floating DOT_HEIGHT_M above the plate
+        m.apply_transform(se3.make_T(R, t + R @ d))
         parts.append(Part(f"target_dot_{k}", "target_dot", m))
     layout = VisualTargetLayout(T_target_vt, dots_vt, np.full(len(dots_vt), radius), (plate_m, plate_m))
     return parts, layout
+
+
+def disc(radius: float, sections: int) -> trimesh.Trimesh:
+    """A flat disc in the z = 0 plane, normal +z: a fan of well-shaped triangles about its centre.
+
+    (trimesh's cylinder caps come out of polygon triangulation as slivers that let pixel rays
+    slip through near their shared vertices.)"""
+    a = np.linspace(0.0, 2 * np.pi, sections, endpoint=False)
+    V = np.vstack([[0.0, 0.0, 0.0], np.column_stack([radius * np.cos(a), radius * np.sin(a), np.zeros(sections)])])
+    k = np.arange(sections)
+    F = np.column_stack([np.zeros(sections, dtype=int), 1 + k, 1 + (k + 1) % sections])
+    return trimesh.Trimesh(V, F, process=False)
 
 
 def grapple_fixture(base_centre: np.ndarray, s: float) -> list[Part]:
