@@ -115,3 +115,22 @@ def test_eclipse_puts_the_sun_out(tmp_path):
     assert r.truth(0).sun_fraction == 1 and r.truth(2).eclipse
     assert dark.max() < 1e-3 * lit.max()
     assert r.frames_df["exposure_ms"].iloc[2] == pytest.approx(50.0)
+
+
+def test_scalar_fallback_agrees_with_llvm(tmp_path):
+    # the end of short_capture: the lamp-lit diffuse target fills the view (little render noise)
+    spec = {
+        "frames": 2,
+        "duration_s": 0.1,
+        "trajectory": {"range_start_m": 0.21},
+        "rig": {"width_px": 64, "height_px": 48},
+        "render": {"spp": 16},
+    }
+    sc = render_job.prepare("short_capture", spec)
+    means = {}
+    for variant in ("scalar_rgb", "llvm_ad_rgb"):
+        res = render_job.render(sc, tmp_path / variant, variant=variant, progress=False)
+        r = SequenceReader(res.path)
+        means[variant] = _radiance(r, tmp_path / variant, 0, "left").mean()
+        assert r.manifest["renderer"]["variant"] == variant
+    assert abs(means["scalar_rgb"] / means["llvm_ad_rgb"] - 1) < 0.03, means

@@ -43,7 +43,7 @@ class MitsubaStereoRenderer:
         self.params = mi.traverse(self.scene)
         # Sensor.id() is unreliable here (both report the first key); the placeholder poses of
         # scene_dict tell them apart: left at x = 0, right at x = 1.
-        xs = [float(np.asarray(s.world_transform().translation())[0, 0]) for s in self.scene.sensors()]
+        xs = [float(np.asarray(s.world_transform().translation()).ravel()[0]) for s in self.scene.sensors()]
         self._sensor_index = {"left": int(np.argmin(xs)), "right": int(np.argmax(xs))}
         self._earth_L = earth_radiance(spec)
         self._sun_E = spec.lighting.sun_irradiance_w_m2
@@ -89,6 +89,8 @@ class MitsubaStereoRenderer:
         material names (-1 for sky) at
         every pixel centre of one eye, from one ray per pixel (no filter, no near-clip bias)."""
         mi, dr, sc = self.mi, self.dr, self.sc
+        if self.variant.startswith("scalar"):
+            raise ValueError("depth and mask passes need a JIT variant (llvm_ad_rgb or cuda_ad_rgb)")
         intr = sc.rig.left if eye == "left" else sc.rig.right
         T_tc = sc.T_target_left(i) if eye == "left" else sc.T_target_left(i) @ sc.rig.T_left_right
         W, H = intr.width_px, intr.height_px

@@ -29,9 +29,13 @@ def material_meshes(mi, model: TargetModel, texture_seed: int) -> dict[str, obje
         props["bsdf"] = mi.load_dict(bsdf_for(mi, material, texture_seed))
         mesh = mi.Mesh(material, len(V), len(F), props, has_vertex_normals=False, has_vertex_texcoords=True)
         p = mi.traverse(mesh)
-        p["vertex_positions"] = mi.Float(V.astype(np.float32).ravel())
-        p["faces"] = mi.UInt32(F.astype(np.uint32).ravel())
-        p["vertex_texcoords"] = mi.Float(UV.astype(np.float32).ravel())
+        # build each buffer with the parameter's own type (JIT arrays, or dynamic arrays in scalar_rgb)
+        for key, arr in (
+            ("vertex_positions", V.astype(np.float32)),
+            ("faces", F.astype(np.uint32)),
+            ("vertex_texcoords", UV.astype(np.float32)),
+        ):
+            p[key] = type(p[key])(arr.ravel())
         p.update()
         out[material] = mesh
     return out
