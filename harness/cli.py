@@ -91,6 +91,8 @@ def main(argv: list[str] | None = None) -> int:
         return cmd_render(args)
     except SpecError as e:
         return _fail(e.problems, EXIT_BAD_INPUT)
+    except FileExistsError as e:
+        return _fail([str(e)], EXIT_BAD_INPUT)
     except Exception as e:  # environment problems get their advice, not a traceback
         from renderers.mitsuba.llvm import LLVMNotFoundError
 

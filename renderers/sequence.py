@@ -84,6 +84,13 @@ def load_radiance(path: Path) -> np.ndarray | None:
         return None  # missing or truncated: render again
 
 
+def _is_sequence(root: Path) -> bool:
+    try:
+        return json.loads((root / "manifest.json").read_text()).get("kind") == "sequence"
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
 def manifest_matches(root: Path, keys: SequenceKeys) -> bool:
     try:
         m = json.loads((root / "manifest.json").read_text())
@@ -112,6 +119,8 @@ def render_sequence(
     if final.exists():
         if manifest_matches(final, keys):
             return final, True
+        if not _is_sequence(final):  # never delete a folder that proxbench did not write
+            raise FileExistsError(f"out: {final} exists and is not a proxbench sequence")
         print(f"warning: {final} does not match this spec; rendering it again", file=sys.stderr)
         shutil.rmtree(final)
     rad_final = cache_root / "radiance" / keys.radiance_hash

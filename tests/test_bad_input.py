@@ -94,3 +94,35 @@ def test_scenarios_list_and_show():
     ).stdout
     spec = yaml.safe_load(shown)
     assert spec["trajectory"]["range_end_m"] == 0.2 and spec["sensor"]["bit_depth"] == 12
+
+
+def test_out_folder_that_is_not_a_sequence_is_kept(tmp_path):
+    out = tmp_path / "precious"
+    out.mkdir()
+    (out / "thesis.txt").write_text("keep me")
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "harness.cli",
+            "render",
+            "medium_approach",
+            "--frames",
+            "1",
+            "--resolution",
+            "32x24",
+            "--spp",
+            "1",
+            "--cache",
+            str(tmp_path / "cache"),
+            "--out",
+            str(out),
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
+    assert proc.returncode == 2 and "is not a proxbench sequence" in proc.stderr
+    assert (out / "thesis.txt").read_text() == "keep me"
