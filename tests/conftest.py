@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -24,11 +23,6 @@ def artifacts(request) -> Path:
     return d
 
 
-@pytest.fixture(scope="session")
-def cache_root(tmp_path_factory) -> Path:
-    return tmp_path_factory.mktemp("cache")
-
-
 def save_images_on_failure(folder: Path, images: dict[str, np.ndarray]) -> str:
     import cv2
 
@@ -36,6 +30,3 @@ def save_images_on_failure(folder: Path, images: dict[str, np.ndarray]) -> str:
     for name, img in images.items():
         cv2.imwrite(str(folder / f"{name}.png"), img)
     return f"images for inspection written to {folder}"
-
-
-os.environ.setdefault("PYTHONHASHSEED", "0")
