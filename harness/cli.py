@@ -33,6 +33,17 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--depth", action="store_true", help="also write exact depth per pixel")
     r.add_argument("--mask", action="store_true", help="also write material masks")
     r.add_argument("--no-progress", action="store_true")
+
+    run = sub.add_parser("run", help="render (cached), run the pipeline, write estimates, print the error table")
+    run.add_argument("scenario", help="library name or path to a YAML spec")
+    run.add_argument("--variant", default="default", help="pipeline variant (algorithms/variants/NAME.yaml or a path)")
+    run.add_argument("--frames", type=int, help="number of frames, spread over the whole duration")
+    run.add_argument("--spp", type=int, help="samples per pixel")
+    run.add_argument("--resolution", help="WIDTHxHEIGHT, e.g. 640x480")
+    run.add_argument("--cache", type=Path, help="cache root (default $PROXBENCH_CACHE or ./cache)")
+    run.add_argument("--runs", type=Path, default=None, help="runs root (default $PROXBENCH_RUNS or ./runs)")
+    run.add_argument("--run-id", help="name of the run directory (default: scenario-variant-time)")
+    run.add_argument("--no-progress", action="store_true")
     return p
 
 
@@ -81,6 +92,12 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    from harness import run_job
+
+    return run_job.run_and_report(args)
+
+
 def main(argv: list[str] | None = None) -> int:
     from scenarios.library import SpecError
 
@@ -88,6 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "scenarios":
             return cmd_scenarios(args)
+        if args.command == "run":
+            return cmd_run(args)
         return cmd_render(args)
     except SpecError as e:
         return _fail(e.problems, EXIT_BAD_INPUT)

@@ -132,7 +132,7 @@ def render_sequence(
     spec = sc.spec
     renderer = None
     rows = []
-    bar = _progress(sc.n_frames, progress, spec.name)
+    bar = progress_bar(sc.n_frames, progress, f"render {spec.name}")
     t_render = 0.0
     for i in range(sc.n_frames):
         rad = {eye: load_radiance(rad_dir / eye / frame_name(i, "npy")) for eye in EYES}
@@ -253,9 +253,10 @@ class _NoBar:
     def close(self) -> None: ...
 
 
-def _progress(total: int, enabled: bool, name: str):
+def progress_bar(total: int, enabled: bool, desc: str):
+    """A tqdm bar on stderr, or a silent stand-in."""
     if not enabled:
         return _NoBar()
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=f"render {name}", unit="frame", file=sys.stderr, dynamic_ncols=True)
+    return tqdm(total=total, desc=desc, unit="frame", file=sys.stderr, dynamic_ncols=True)

@@ -1,0 +1,191 @@
+"""Model-based pose acquisition (paper section 4.3; Greenspan & Jasiobedzki).
+
+Phase 1: PCA of the sensed points; the major axis is rotated onto x (both signs tried).
+Phase 2: binary voxel templates of the model, precomputed for n rotations about x, are correlated
+with the data's voxel grid over all translations at once (FFT). The best peaks become pose
+hypotheses; ICP refines each, and the one with the most inliers wins. The confidence combines the
+correlation peak against the runner-up hypothesis and the ICP inlier fraction; a low confidence is
+reported as ``rejected`` so that the caller retries with more data, as the seed does.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydantic import Field
+
+from algorithms.base import ACQUISITION, ComponentConfig, StageTimer
+from algorithms.model_index import default_cache_dir, mesh_hash, sample_surface
+from algorithms.tracking import GridICP, GridICPConfig
+from harness.core import se3
+from harness.core.estimates import PoseResult, SparseCloud, Status
+from harness.core.types import TargetModel
+
+MIN_POINTS = 10
+TEMPLATE_VERSION = 1
+
+
+class VoxelAcquisitionConfig(ComponentConfig):
+    n_rotations: int = Field(36, ge=4, description="templates about the major axis (360 / n degrees apart)")
+    voxels_per_radius: float = Field(12.0, ge=4, description="voxel = bounding radius / this")
+    n_hypotheses: int = Field(6, ge=1, description="correlation peaks refined by ICP")
+    min_confidence: float = Field(0.5, ge=0, le=1)
+    min_inlier_fraction: float = Field(0.6, ge=0, le=1)
+    icp_iterations: int = Field(60, ge=1)
+
+
+@dataclass(frozen=True)
+class Templates:
+    """Canonical frame and the FFTs of the roll templates."""
+
+    c_model: np.ndarray  # (3,) model centroid (target frame)
+    R_canon_target: np.ndarray  # (3, 3) major axis onto x
+    voxel_m: float
+    n: int  # grid side
+    angles_rad: np.ndarray  # (n_rot,)
+    spectra: np.ndarray  # (n_rot, n, n, n//2+1) complex64, conjugated
+
+
+def pca_frame(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid (3,) and a rotation R (3, 3) whose rows are the principal axes, major first."""
+    c = points.mean(axis=0)
+    _, V = np.linalg.eigh(np.cov((points - c).T))
+    R = V[:, ::-1].T
+    if np.linalg.det(R) < 0:
+        R[2] *= -1
+    return c, R
+
+
+def rot_x(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def voxelize(points: np.ndarray, voxel_m: float, n: int) -> np.ndarray:
+    """Binary (n, n, n) occupancy of points centred on the grid's middle."""
+    ijk = np.floor(points / voxel_m).astype(np.int64) + n // 2
+    ok = np.all((ijk >= 0) & (ijk < n), axis=1)
+    g = np.zeros((n, n, n), np.float32)
+    g[ijk[ok, 0], ijk[ok, 1], ijk[ok, 2]] = 1.0
+    return g
+
+
+def build_templates(model: TargetModel, cfg: VoxelAcquisitionConfig) -> Templates:
+    pts, _ = sample_surface(model, model.bounding_radius_m / cfg.voxels_per_radius / 4.0)
+    c, R = pca_frame(pts)
+    voxel = model.bounding_radius_m / cfg.voxels_per_radius
+    n = int(2 * np.ceil(2.2 * cfg.voxels_per_radius))
+    angles = 2 * np.pi * np.arange(cfg.n_rotations) / cfg.n_rotations
+    canon = (pts - c) @ R.T
+    spectra = np.stack([np.conj(np.fft.rfftn(voxelize(canon @ rot_x(a).T, voxel, n))) for a in angles])
+    return Templates(c, R, voxel, n, angles, spectra.astype(np.complex64))
+
+
+def load_or_build_templates(model: TargetModel, cfg: VoxelAcquisitionConfig, cache_dir: Path | None = None):
+    cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    key = f"templates-v{TEMPLATE_VERSION}-{mesh_hash(model)}-{cfg.n_rotations}-{cfg.voxels_per_radius:.6g}"
+    path = cache_dir / f"{key}.npz"
+    if path.is_file():
+        try:
+            z = np.load(path)
+            return Templates(z["c"], z["R"], float(z["voxel"]), int(z["n"]), z["angles"], z["spectra"])
+        except (OSError, KeyError, ValueError):
+            pass
+    t = build_templates(model, cfg)
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=cache_dir, suffix=".npz.partial")
+    with os.fdopen(fd, "wb") as f:
+        np.savez(f, c=t.c_model, R=t.R_canon_target, voxel=t.voxel_m, n=t.n, angles=t.angles_rad, spectra=t.spectra)
+    os.replace(tmp, path)
+    return t
+
+
+@ACQUISITION.register("pca_voxel")
+class VoxelAcquisition:
+    """PCA major axis + FFT correlation of binary voxel templates, refined and checked by ICP."""
+
+    Config = VoxelAcquisitionConfig
+
+    def __init__(self, config: VoxelAcquisitionConfig, model: TargetModel, icp: GridICP | None = None, **_):
+        self.cfg = config
+        self.model = model
+        self.templates = load_or_build_templates(model, config)
+        voxel = self.templates.voxel_m
+        icp_cfg = GridICPConfig(error="point_to_plane", max_iterations=config.icp_iterations,
+                                max_gate_m=2.0 * voxel, min_inlier_fraction=0.0)  # fmt: skip
+        self.icp = GridICP(icp_cfg, model, grid=icp.grid if icp is not None else None)
+
+    def acquire(self, cloud: SparseCloud | np.ndarray) -> PoseResult:
+        t = StageTimer()
+        p = cloud.points_cam_m if isinstance(cloud, SparseCloud) else np.asarray(cloud, dtype=float)
+        if len(p) < MIN_POINTS:
+            return PoseResult(Status.NO_ESTIMATE, f"only {len(p)} points (need {MIN_POINTS})", stage_ms=t.ms)
+        with t("pca"):  # phase 1: major axis onto x
+            c_data, R_data = pca_frame(p)
+        with t("correlate"):  # phase 2: roll and translation by template correlation
+            hyps = self._hypotheses(p, c_data, R_data)
+        with t("refine"):  # ICP from each peak; the most inliers wins
+            results = [self.icp.track(p, T) for T, _ in hyps]
+        scores = [r.inlier_fraction if r.T_cam_target is not None else -1.0 for r in results]
+        k = int(np.argmax(scores))
+        best = results[k]
+        if best.T_cam_target is None:
+            return PoseResult(Status.NO_ESTIMATE, best.reason, stage_ms=t.ms)
+        conf = self._confidence(hyps, results, k)
+        status, reason = Status.OK, ""
+        if best.inlier_fraction < self.cfg.min_inlier_fraction:
+            status, reason = Status.REJECTED, f"ICP inlier fraction {best.inlier_fraction:.2f} too low"
+        elif conf < self.cfg.min_confidence:
+            status, reason = Status.REJECTED, f"confidence {conf:.2f} below {self.cfg.min_confidence}"
+        return PoseResult(status, reason, conf, t.ms, best.T_cam_target, best.rms_m, best.inlier_fraction,
+                          best.iterations)  # fmt: skip
+
+    def _hypotheses(self, p: np.ndarray, c_data: np.ndarray, R_data: np.ndarray) -> list[tuple[np.ndarray, float]]:
+        """Pose hypotheses from the correlation peaks: the same number for each sign of the major
+        axis (a view of one face often fits both), distinct in roll (non-maximum suppression)."""
+        tp = self.templates
+        n_roll = len(tp.angles_rad)
+        per_sign = max(1, self.cfg.n_hypotheses // 2)
+        out = []
+        for flip in (np.eye(3), np.diag([-1.0, -1.0, 1.0])):  # both signs of the major axis
+            R_cd = flip @ R_data  # camera -> data canonical
+            D = np.fft.rfftn(voxelize((p - c_data) @ R_cd.T, tp.voxel_m, tp.n))
+            corr = np.fft.irfftn(tp.spectra * D[None], s=(tp.n,) * 3, axes=(1, 2, 3))
+            flat = corr.reshape(n_roll, -1)
+            j_best = np.argmax(flat, axis=1)
+            score = flat[np.arange(n_roll), j_best]
+            chosen: list[int] = []
+            for j in np.argsort(-score):
+                if all(min(abs(j - k), n_roll - abs(j - k)) >= 2 for k in chosen):
+                    chosen.append(int(j))
+                if len(chosen) == per_sign:
+                    break
+            for j in chosen:
+                s = (np.array(np.unravel_index(j_best[j], (tp.n,) * 3)) + tp.n // 2) % tp.n - tp.n // 2
+                R = R_cd.T @ rot_x(tp.angles_rad[j]) @ tp.R_canon_target
+                t = c_data + R_cd.T @ (s * tp.voxel_m) - R @ tp.c_model
+                out.append((se3.make_T(R, t), float(score[j])))
+        return out
+
+    @staticmethod
+    def _confidence(hyps, results, k) -> float:
+        """Inlier fraction of the winner, scaled down when another hypothesis that ends at a
+        different pose explains the data almost as well."""
+        best = results[k]
+        rivals = [
+            r.inlier_fraction
+            for i, r in enumerate(results)
+            if i != k and r.T_cam_target is not None and _pose_distance(r.T_cam_target, best.T_cam_target) > 0.1
+        ]
+        margin = 1.0 if not rivals else float(np.clip((best.inlier_fraction - max(rivals)) / 0.2, 0.0, 1.0))
+        return float(best.inlier_fraction * (0.5 + 0.5 * margin))
+
+
+def _pose_distance(T1: np.ndarray, T2: np.ndarray) -> float:
+    """A rough distance: metres of translation plus radians of rotation."""
+    dR = T1[:3, :3].T @ T2[:3, :3]
+    return float(np.linalg.norm(T1[:3, 3] - T2[:3, 3]) + np.radians(se3.rotation_angle_deg(dR)))

@@ -1,0 +1,63 @@
+"""Rigid registration of corresponding point sets (closed form and linearised).
+
+``kabsch`` is the closed-form least-squares rotation and translation (Arun, Huang & Blostein 1987;
+Umeyama 1991 without scale). ``point_to_plane_step`` solves the linearised point-to-plane problem
+(Chen & Medioni 1992) for a small motion.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from harness.core import se3
+
+
+def kabsch(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """T (4, 4) minimising sum w_i |T src_i - dst_i|^2; src, dst (N, 3) with N >= 3."""
+    w = np.ones(len(src)) if weights is None else weights
+    w = w / w.sum()
+    mu_s, mu_d = w @ src, w @ dst
+    H = (src - mu_s).T @ ((dst - mu_d) * w[:, None])
+    U, _, Vt = np.linalg.svd(H)
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
+    R = Vt.T @ D @ U.T
+    return se3.make_T(R, mu_d - R @ mu_s)
+
+
+def point_to_plane_step(src: np.ndarray, dst: np.ndarray, normals: np.ndarray, point_weight: float = 0.0) -> np.ndarray:
+    """Small-motion T minimising sum ((T src_i - dst_i) . n_i)^2 + w |T src_i - dst_i|^2.
+
+    One Gauss-Newton step. ``point_weight`` w > 0 adds the point-to-point term, which holds the
+    directions a plane leaves free (sliding along a face) through points on creases and rims.
+    """
+    A = np.empty((len(src), 6))
+    _cross(src, normals, A[:, :3])
+    A[:, 3:] = normals
+    d = dst - src
+    b = np.einsum("ij,ij->i", d, normals)
+    H = A.T @ A + 1e-9 * np.eye(6)
+    g = A.T @ b
+    if point_weight > 0:
+        # residual q - p ~ omega x p + t = [-[p]x, I] x: accumulate its normal equations in closed form
+        n = len(src)
+        S = src.sum(axis=0)
+        PtP = src.T @ src
+        Hrr = np.trace(PtP) * np.eye(3) - PtP  # sum [p]x^T [p]x
+        Hrt = se3.skew(S)  # sum [p]x^T, with [p]x^T = -[p]x ... sign folded below
+        H[:3, :3] += point_weight * Hrr
+        H[:3, 3:] += point_weight * Hrt
+        H[3:, :3] += point_weight * Hrt.T
+        H[3:, 3:] += point_weight * n * np.eye(3)
+        g[:3] += point_weight * _cross(src, d).sum(axis=0)
+        g[3:] += point_weight * d.sum(axis=0)
+    x = np.linalg.solve(H, g)
+    return se3.make_T(se3.so3_exp(x[:3]), x[3:])
+
+
+def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Row-wise a x b for (N, 3) arrays (np.cross is several times slower on small inputs)."""
+    out = np.empty_like(a) if out is None else out
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out

@@ -1,0 +1,134 @@
+"""Model-based pose tracking (paper section 4.4): ICP against a precomputed closest-point grid.
+
+Each iteration: (1) closest model points read from the grid, (2) outliers rejected by an adaptive
+median/MAD gate, (3) rigid registration (Kabsch, or point-to-plane), (4) the data moved,
+(5) stop on convergence or the iteration cap. A final exact pass projects the points onto the
+model's triangles so that the grid's quantisation does not bias the pose.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import Field
+
+from algorithms.base import TRACKING, ComponentConfig, StageTimer
+from algorithms.model_index import ClosestPointGrid, load_or_build_grid
+from algorithms.registration import kabsch, point_to_plane_step
+from harness.core import se3
+from harness.core.estimates import PoseResult, SparseCloud, Status
+from harness.core.types import TargetModel
+
+MIN_POINTS = 10
+
+
+class GridICPConfig(ComponentConfig):
+    cells_per_radius: float = Field(100.0, gt=4, description="grid cell = bounding radius / this")
+    padding_m: float = Field(0.5, ge=0, description="grid margin around the model box")
+    error: str = Field("point_to_point", pattern="^(point_to_point|point_to_plane)$")
+    point_weight: float = Field(0.0, ge=0, description="point-to-point term added to point_to_plane")
+    max_iterations: int = Field(30, ge=1)
+    exact_iterations: int = Field(4, ge=0, description="final passes on exact closest points (0: off)")
+    gate_k: float = Field(3.0, gt=0, description="gate = median + k * 1.4826 * MAD of the residuals")
+    min_gate_m: float = Field(0.005, ge=0)
+    max_gate_m: float = Field(0.5, gt=0)
+    tol_m: float = Field(1e-5, gt=0, description="convergence: step below this (exact pass)")
+    tol_deg: float = Field(1e-3, gt=0)
+    grid_tol_factor: float = Field(10.0, ge=1, description="the grid phase stops at this times the tolerance")
+    min_inlier_fraction: float = Field(0.3, ge=0, le=1)
+    max_points: int = Field(4000, ge=MIN_POINTS, description="subsample the data beyond this")
+
+
+@TRACKING.register("grid_icp")
+class GridICP:
+    """The seed's ICP: closest points from an off-line grid, adaptive gating, Kabsch."""
+
+    Config = GridICPConfig
+
+    def __init__(self, config: GridICPConfig, model: TargetModel, grid: ClosestPointGrid | None = None, **_):
+        self.cfg = config
+        self.model = model
+        cell = model.bounding_radius_m / config.cells_per_radius
+        self.grid = grid if grid is not None else load_or_build_grid(model, cell, config.padding_m)
+
+    def track(self, cloud: SparseCloud | np.ndarray, T_cam_target_init: np.ndarray) -> PoseResult:
+        """Refine ``T_cam_target_init`` against the cloud (points in the camera frame)."""
+        t = StageTimer()
+        p_cam = cloud.points_cam_m if isinstance(cloud, SparseCloud) else np.asarray(cloud, dtype=float)
+        if len(p_cam) < MIN_POINTS:
+            return PoseResult(Status.NO_ESTIMATE, f"only {len(p_cam)} points (need {MIN_POINTS})", stage_ms=t.ms)
+        if len(p_cam) > self.cfg.max_points:
+            p_cam = p_cam[np.linspace(0, len(p_cam) - 1, self.cfg.max_points).astype(int)]
+        with t("icp"):
+            T_target_cam, it = self._iterate(p_cam, se3.invert(T_cam_target_init), self.grid.lookup,
+                                             self.cfg.max_iterations, self.cfg.grid_tol_factor)  # fmt: skip
+        with t("exact"):
+            closest = self._exact_closest()
+            if self.cfg.exact_iterations:
+                T_target_cam, it2 = self._iterate(p_cam, T_target_cam, closest, self.cfg.exact_iterations, 1.0)
+                it += it2
+            return self._result(p_cam, T_target_cam, it, t, closest)
+
+    def _exact_closest(self):
+        """Exact closest points: the first call searches the cell's candidate faces, later calls
+        (the points move by less than a millimetre) project onto the faces found then."""
+        faces: list[np.ndarray] = []
+
+        def closest(p: np.ndarray):
+            if not faces:
+                q, n, inside, f = self.grid.exact_fast(p)
+                faces.append(f)
+                self._inside = inside
+                return q, n, inside
+            q, n = self.grid.on_faces(p, faces[0])
+            return q, n, self._inside
+
+        return closest
+
+    def _iterate(self, p_cam, T_target_cam, closest, n_iter, tol_factor):
+        cfg = self.cfg
+        it = 0
+        while it < n_iter:
+            it += 1
+            p = p_cam @ T_target_cam[:3, :3].T + T_target_cam[:3, 3]
+            q, n, inside = closest(p)  # 1. closest model points
+            r = np.linalg.norm(q - p, axis=1)
+            keep = inside & (r < _gate(r[inside], cfg))  # 2. adaptive outlier gate
+            if np.count_nonzero(keep) < MIN_POINTS:
+                break
+            if cfg.error == "point_to_plane":  # 3. registration
+                dT = point_to_plane_step(p[keep], q[keep], n[keep], cfg.point_weight)
+            else:
+                dT = kabsch(p[keep], q[keep])
+            T_target_cam = dT @ T_target_cam  # 4. move the data
+            step_m = np.linalg.norm(dT[:3, 3])
+            tol_m, tol_deg = tol_factor * cfg.tol_m, tol_factor * cfg.tol_deg
+            if step_m < tol_m and se3.rotation_angle_deg(dT[:3, :3]) < tol_deg:  # 5. converged
+                break
+        return T_target_cam, it
+
+    def _result(self, p_cam, T_target_cam, iterations, t: StageTimer, closest) -> PoseResult:
+        p = p_cam @ T_target_cam[:3, :3].T + T_target_cam[:3, 3]
+        q, _, inside = closest(p)
+        r = np.linalg.norm(q - p, axis=1)
+        keep = inside & (r < _gate(r[inside], self.cfg))
+        frac = float(np.mean(keep))
+        rms = float(np.sqrt(np.mean(r[keep] ** 2))) if keep.any() else float("inf")
+        T = se3.invert(T_target_cam)
+        if frac < self.cfg.min_inlier_fraction:
+            return PoseResult(Status.REJECTED, f"inlier fraction {frac:.2f} below {self.cfg.min_inlier_fraction}",
+                              frac, t.ms, T, rms, frac, iterations)  # fmt: skip
+        return PoseResult(Status.OK, "", frac, t.ms, T, rms, frac, iterations)
+
+
+def _gate(r: np.ndarray, cfg: GridICPConfig) -> float:
+    if len(r) == 0:
+        return cfg.max_gate_m
+    med = _median(r)
+    mad = _median(np.abs(r - med))
+    return float(np.clip(med + cfg.gate_k * 1.4826 * mad, cfg.min_gate_m, cfg.max_gate_m))
+
+
+def _median(x: np.ndarray) -> float:
+    """Median by partition (the upper middle for even sizes; cheaper than np.median)."""
+    k = len(x) // 2
+    return float(np.partition(x, k)[k])

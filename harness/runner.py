@@ -1,0 +1,157 @@
+"""Loop 1 (produce) and loop 2 (score): the one place where truth and estimates meet.
+
+``run_sequence`` feeds a rendered sequence's frames (images only) to the pipeline and writes the
+estimates, modes and per-stage timings to a run directory, checkpointing as it goes so that a crash
+loses nothing already computed. ``score_run`` reads those files and the sequence's truth.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from harness.core.estimates import PoseEstimate, Status
+from harness.core.provenance import environment, file_sha256, git_commit, package_versions
+from renderers.sequence import progress_bar
+from renderers.sequence_io import SequenceReader, atomic_write_bytes, atomic_write_json, write_parquet
+
+RUN_SCHEMA_VERSION = 1
+CHECKPOINT_EVERY = 20
+
+
+@dataclass(frozen=True)
+class RunPaths:
+    root: Path
+
+    @property
+    def estimates(self) -> Path:
+        return self.root / "estimates.parquet"
+
+    @property
+    def timings(self) -> Path:
+        return self.root / "timings.parquet"
+
+    @property
+    def modes(self) -> Path:
+        return self.root / "modes.parquet"
+
+    @property
+    def run_json(self) -> Path:
+        return self.root / "run.json"
+
+
+def estimate_rows(ests: list[PoseEstimate]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(estimates, timings) tables; T_cam_target is stored row-major as 16 floats (NaN when none)."""
+    rows, times = [], []
+    for e in ests:
+        T = np.full(16, np.nan) if e.T_cam_target is None else np.asarray(e.T_cam_target, float).ravel()
+        row = {"frame": e.index, "t_s": e.t_s, "status": e.status.value, "mode": e.mode, "source": e.source,
+               "confidence": e.confidence, "reason": e.reason, "T_cam_target": T.tolist()}  # fmt: skip
+        row |= {f"x_{k}": float(v) for k, v in e.extras.items()}
+        rows.append(row)
+        times += [{"frame": e.index, "stage": k, "ms": float(v)} for k, v in e.stage_ms.items()]
+        times.append({"frame": e.index, "stage": "total", "ms": float(e.extras.get("total_ms", np.nan))})
+    timings = pd.DataFrame(times, columns=["frame", "stage", "ms"])
+    return pd.DataFrame(rows), timings
+
+
+def run_sequence(
+    sequence_root: Path,
+    make_pipeline: Callable[[SequenceReader], object],
+    run_root: Path,
+    config: dict,
+    progress: bool = True,
+    frames: list[int] | None = None,
+) -> RunPaths:
+    """Run the pipeline over the sequence; writes ``run_root`` (which must not exist yet)."""
+    seq = SequenceReader(sequence_root)
+    run_root.mkdir(parents=True, exist_ok=False)
+    paths = RunPaths(run_root)
+    atomic_write_bytes(run_root / "config.yaml", yaml.safe_dump(config, sort_keys=False).encode())
+    info = {
+        "schema_version": RUN_SCHEMA_VERSION,
+        "status": "running",
+        "sequence": str(Path(sequence_root).resolve()),
+        "sequence_hash": seq.manifest.get("sequence_hash"),
+        "inputs": {"manifest.json": file_sha256(Path(sequence_root) / "manifest.json")},
+        "scenario_seed": seq.manifest.get("seed"),
+        "git_commit": git_commit(),
+        "packages": package_versions(),
+        "environment": environment(),
+        "started_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    atomic_write_json(paths.run_json, info)
+    pipeline = make_pipeline(seq)
+    ests: list[PoseEstimate] = []
+    idx = list(range(len(seq))) if frames is None else frames
+    bar = progress_bar(len(idx), progress, "pipeline")
+    try:
+        for k, i in enumerate(idx):
+            frame = seq.frame(i)  # images only: the pipeline never sees the truth
+            t0 = time.perf_counter()
+            est = pipeline.step(frame)
+            est.extras["total_ms"] = (time.perf_counter() - t0) * 1e3
+            ests.append(est)
+            bar.update(1)
+            if (k + 1) % CHECKPOINT_EVERY == 0:
+                _write(paths, ests)
+        info["status"] = "finished"
+    except BaseException as exc:
+        info["status"] = "crashed"
+        info["error"] = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+        info["traceback"] = traceback.format_exc()
+        raise
+    finally:
+        bar.close()
+        _write(paths, ests)
+        info["frames_done"] = len(ests)
+        info["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        atomic_write_json(paths.run_json, info)
+    return paths
+
+
+def _write(paths: RunPaths, ests: list[PoseEstimate]) -> None:
+    est, tim = estimate_rows(ests)
+    write_parquet(paths.estimates, est)
+    write_parquet(paths.timings, tim)
+    write_parquet(paths.modes, est[["frame", "t_s", "mode", "status"]] if len(est) else pd.DataFrame())
+
+
+def load_estimates(run_root: Path) -> pd.DataFrame:
+    return pd.read_parquet(Path(run_root) / "estimates.parquet")
+
+
+def estimate_poses(est: pd.DataFrame) -> np.ndarray:
+    """(N, 4, 4) T_cam_target stack from an estimates table (NaN where there is none)."""
+    return (
+        np.stack([np.asarray(T, float).reshape(4, 4) for T in est["T_cam_target"]]) if len(est) else np.zeros((0, 4, 4))
+    )
+
+
+def score_run(run_root: Path, bands=None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Per-frame errors joined with truth, and the band table; both written into the run."""
+    from metrics.pose import MEDIUM_BANDS_M, band_table, frame_errors
+
+    run_root = Path(run_root)
+    info = json.loads((run_root / "run.json").read_text())
+    truth = pd.read_parquet(Path(info["sequence"]) / "truth.parquet")
+    est = load_estimates(run_root)
+    truth = truth.set_index("frame").loc[est["frame"].to_numpy()]
+    T_true = np.stack([np.asarray(T, float).reshape(4, 4) for T in truth["T_left_target"]])
+    frames = est[["frame", "t_s", "status", "mode"]].copy()
+    frames["range_m"] = truth["range_m"].to_numpy()
+    frames["has_estimate"] = (est["status"] == Status.OK.value).to_numpy()
+    errs = frame_errors(estimate_poses(est), T_true, frames["range_m"].to_numpy())
+    frames = pd.concat([frames.reset_index(drop=True), errs], axis=1)
+    table = band_table(frames, bands or MEDIUM_BANDS_M)
+    write_parquet(run_root / "frames_scored.parquet", frames)
+    atomic_write_bytes(run_root / "pose_bands.csv", table.to_csv(index=False).encode())
+    return frames, table

@@ -1,0 +1,92 @@
+"""Pose acquisition on clouds sampled from the elongated mockup (5 mm noise, 5 % outliers)."""
+
+import importlib.util
+
+import numpy as np
+import pytest
+
+from algorithms.acquisition import VoxelAcquisition, VoxelAcquisitionConfig, pca_frame
+from algorithms.tracking import GridICP, GridICPConfig
+from harness.core import se3
+from harness.core.estimates import Status
+from scenarios.clouds import random_pose, sample_cloud
+
+
+def success(T, T_true) -> bool:
+    """The acceptance criterion: < 10 cm and < 5 deg (the radarsat mockup has no symmetry)."""
+    et = np.linalg.norm(T[:3, 3] - T_true[:3, 3])
+    return bool(et < 0.10 and se3.rotation_angle_deg(T[:3, :3].T @ T_true[:3, :3]) < 5.0)
+
+
+@pytest.fixture(scope="module")
+def acquirer(radarsat, radarsat_grid, model_cache, monkeypatch_module):
+    monkeypatch_module.setenv("PROXBENCH_CACHE", str(model_cache))
+    icp = GridICP(GridICPConfig(), radarsat, grid=radarsat_grid)
+    return VoxelAcquisition(VoxelAcquisitionConfig(), radarsat, icp=icp)
+
+
+@pytest.fixture(scope="module")
+def monkeypatch_module():
+    mp = pytest.MonkeyPatch()
+    yield mp
+    mp.undo()
+
+
+def rate(acq, model, view, n_poses, seed, n_points=2000):
+    rng = np.random.default_rng(seed)
+    ok = []
+    for _ in range(n_poses):
+        T = random_pose(rng, 12.0)
+        r = acq.acquire(sample_cloud(model, T, n_points, rng, view=view))
+        ok.append(r.T_cam_target is not None and r.ok and success(r.T_cam_target, T))
+    return float(np.mean(ok))
+
+
+def test_pca_frame_finds_the_major_axis(rng):
+    p = rng.normal(size=(5000, 3)) * [5.0, 1.0, 0.3]
+    R_true = se3.random_rotation(rng)
+    c, R = pca_frame(p @ R_true.T + [1, 2, 3])
+    assert np.allclose(c, [1, 2, 3], atol=0.2)
+    assert abs(R[0] @ R_true[:, 0]) > 0.999
+    assert np.isclose(np.linalg.det(R), 1.0)
+
+
+def test_single_view_clouds_see_one_side(radarsat, rng):
+    T = random_pose(rng, 12.0)
+    p = sample_cloud(radarsat, T, 3000, rng, view="single", noise_m=0.0, outlier_fraction=0.0)
+    n_full = sample_cloud(radarsat, T, 3000, rng, view="full", noise_m=0.0, outlier_fraction=0.0)
+    # a single view keeps points nearer the camera than the full surface on average
+    assert np.median(p[:, 2]) < np.median(n_full[:, 2])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("view", "required"), [("full", 0.95), ("single", 0.85)])
+def test_acquisition_success_rate_over_200_poses(acquirer, radarsat, view, required, record_property):
+    r = rate(acquirer, radarsat, view, 200, seed=2024)
+    record_property(f"success_{view}", r)
+    print(f"pca_voxel {view}-view success over 200 poses: {100 * r:.1f} %")
+    assert r >= required
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(importlib.util.find_spec("open3d") is None, reason="open3d (optional extra) not installed")
+def test_report_fpfh_alternative(radarsat, radarsat_grid, record_property):
+    """Reported, not gated: FPFH + RANSAC (Open3D) on the same kind of clouds."""
+    from algorithms.acquisition_fpfh import FPFHAcquisition, FPFHConfig
+
+    acq = FPFHAcquisition(FPFHConfig(), radarsat, icp=GridICP(GridICPConfig(), radarsat, grid=radarsat_grid))
+    for view in ("full", "single"):
+        r = rate(acq, radarsat, view, 30, seed=77)
+        record_property(f"fpfh_success_{view}", r)
+        print(f"fpfh_ransac {view}-view success over 30 poses: {100 * r:.1f} %")
+
+
+def test_too_few_points_is_no_estimate(acquirer, rng):
+    r = acquirer.acquire(rng.normal(size=(4, 3)))
+    assert r.status is Status.NO_ESTIMATE and r.reason
+
+
+def test_noise_only_is_not_accepted(acquirer, rng):
+    """A random blob has no model in it: acquisition must not report a confident pose."""
+    r = acquirer.acquire(rng.normal(size=(2000, 3)) * 2.0 + [0, 0, 12.0])
+    assert r.status is not Status.OK

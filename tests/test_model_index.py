@@ -1,0 +1,52 @@
+"""The closest-point grid against brute force (the slow, obviously correct reference)."""
+
+import numpy as np
+
+from algorithms.model_index import build_grid, load_or_build_grid
+from harness.core.geometry import closest_points_on_triangles, distance_to_mesh
+
+
+def test_exact_pass_matches_brute_force_on_the_surface(radarsat, radarsat_grid, rng):
+    p = radarsat.surface_points_m[rng.choice(len(radarsat.surface_points_m), 2000, replace=False)]
+    p = p + rng.normal(0, 0.002, p.shape)
+    d_ref = distance_to_mesh(p, radarsat.triangles_m)
+    q, n, inside, faces = radarsat_grid.exact(p)
+    d = np.linalg.norm(q - p, axis=1)
+    assert inside.all()
+    assert np.all(d >= d_ref - 1e-9)  # a point on the mesh is never closer than the closest
+    assert np.mean(np.abs(d - d_ref) < 1e-9) > 0.99
+    assert np.percentile(np.abs(d - d_ref), 99.9) < 5e-3
+    # the returned point lies on the returned face
+    on = closest_points_on_triangles(q, radarsat.triangles_m[faces])
+    assert np.abs(on - q).max() < 1e-9
+    assert np.allclose(np.linalg.norm(n, axis=1), 1.0)
+
+
+def test_grid_lookup_is_within_a_cell(radarsat, radarsat_grid, rng):
+    p = radarsat.surface_points_m[:3000] + rng.normal(0, 0.01, (3000, 3))
+    q, _, inside = radarsat_grid.lookup(p)
+    d_ref = distance_to_mesh(p, radarsat.triangles_m)
+    excess = np.linalg.norm(q - p, axis=1) - d_ref
+    assert inside.all()
+    assert np.all(excess > -1e-9)
+    assert np.percentile(excess, 95) < 1.5 * radarsat_grid.cell_m
+
+
+def test_points_outside_the_grid_are_flagged(radarsat_grid):
+    far = np.array([[100.0, 0, 0], [0, -50.0, 0]])
+    assert not radarsat_grid.lookup(far)[2].any()
+
+
+def test_cache_round_trip(radarsat, tmp_path):
+    g1 = load_or_build_grid(radarsat, 0.2, 0.3, tmp_path)
+    assert len(list(tmp_path.glob("grid-*.npz"))) == 1
+    g2 = load_or_build_grid(radarsat, 0.2, 0.3, tmp_path)
+    assert g1.shape == g2.shape and np.array_equal(g1.seed_of_cell, g2.seed_of_cell)
+    (next(tmp_path.glob("grid-*.npz"))).write_bytes(b"damaged")
+    g3 = load_or_build_grid(radarsat, 0.2, 0.3, tmp_path)  # rebuilt, not trusted
+    assert np.array_equal(g1.faces_of_seed, g3.faces_of_seed)
+
+
+def test_build_is_deterministic(radarsat):
+    a, b = build_grid(radarsat, 0.25, 0.2), build_grid(radarsat, 0.25, 0.2)
+    assert np.array_equal(a.sample_of_seed, b.sample_of_seed)

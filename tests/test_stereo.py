@@ -1,0 +1,87 @@
+"""Sparse stereo on synthetic pairs with known disparity, adaptive point count, degenerate frames."""
+
+import cv2
+import numpy as np
+import pytest
+
+from algorithms.base import STEREO, build
+from harness.core.camera import CameraIntrinsics, StereoRig
+from harness.core.estimates import Status
+from harness.core.registry import UnknownNameError
+from harness.core.types import StereoFrame
+
+W, H = 640, 480
+
+
+def rig(baseline_m=0.4):
+    return StereoRig.parallel(CameraIntrinsics.from_hfov(W, H, 40.0), baseline_m)
+
+
+def textured_pair(rng, disparity_px: float, bit_depth=12):
+    """A fronto-parallel textured plane filling the middle of the image (black around it)."""
+    tex = cv2.GaussianBlur(rng.random((H, W)).astype(np.float32), (0, 0), 2.0)
+    tex = (tex - tex.min()) / (tex.max() - tex.min())
+    tex[:, : W // 5] = 0
+    tex[:, -W // 5 :] = 0
+    xs, ys = np.meshgrid(np.arange(W, dtype=np.float32), np.arange(H, dtype=np.float32))
+    right = cv2.remap(tex, xs + disparity_px, ys, cv2.INTER_CUBIC, borderValue=0)
+    full = 2**bit_depth - 1
+    noise = rng.normal(0, 2.0, (2, H, W))
+    L = np.clip(tex * 0.8 * full + noise[0], 0, full).astype(np.uint16)
+    R = np.clip(right * 0.8 * full + noise[1], 0, full).astype(np.uint16)
+    return StereoFrame(0, 0.0, L, R, 5.0, bit_depth)
+
+
+@pytest.mark.parametrize(("name", "median_tol"), [("edges", 0.003), ("sgbm", 0.01)])  # SGBM: 1/16 px steps, locking
+def test_depth_of_a_plane(name, median_tol, rng):
+    r = rig()
+    d = 40.37
+    z_true = r.left.fx_px * r.baseline_m / d
+    st = build(STEREO, name, {"n_points": 1500}, rig=r)
+    c = st.compute(textured_pair(rng, d))
+    assert c.ok, c.reason
+    assert 500 <= len(c) <= 1500
+    z = c.points_cam_m[:, 2]
+    assert abs(np.median(z) - z_true) / z_true < median_tol
+    assert np.mean(np.abs(z - z_true) / z_true < 0.02) > 0.95
+    # pixels are consistent with the 3D points
+    assert np.allclose(r.left.project(c.points_cam_m), c.uv_left)
+    assert np.allclose(c.uv_left[:, 0] - c.uv_right[:, 0], r.left.fx_px * r.baseline_m / z)
+
+
+def test_threshold_control_tracks_the_wanted_count(rng):
+    st = build(STEREO, "edges", {"n_points": 300}, rig=rig())
+    frame = textured_pair(rng, 25.0)
+    counts = [len(st.compute(frame)) for _ in range(6)]
+    assert counts[-1] == 300  # the control law leaves enough matches to pick N from
+    assert st.high > st.cfg.canny_high  # with far more edges than needed it raised the threshold
+
+
+@pytest.mark.parametrize("name", ["edges", "sgbm"])
+@pytest.mark.parametrize("case", ["blank", "saturated", "tiny"])
+def test_degenerate_frames_give_no_estimate(name, case, rng):
+    full = 4095
+    if case == "blank":
+        L = R = np.zeros((H, W), np.uint16)
+    elif case == "saturated":
+        L = R = np.full((H, W), full, np.uint16)
+    else:  # the target is a few pixels: out of view but for a speck
+        L = np.zeros((H, W), np.uint16)
+        L[200:203, 300:303] = 3000
+        R = L.copy()
+    c = build(STEREO, name, rig=rig()).compute(StereoFrame(0, 0.0, L, R, 5.0, 12))
+    assert c.status is Status.NO_ESTIMATE
+    assert c.reason
+    assert len(c) == 0
+
+
+def test_unknown_stereo_name_lists_the_known_ones():
+    with pytest.raises(UnknownNameError, match="edges"):
+        build(STEREO, "nope", rig=rig())
+
+
+def test_unknown_config_key_is_rejected():
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match="n_pionts"):
+        build(STEREO, "edges", {"n_pionts": 10}, rig=rig())

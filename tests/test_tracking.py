@@ -1,0 +1,110 @@
+"""Grid ICP: convergence from perturbed starts, the exact pass's effect, degenerate inputs."""
+
+import numpy as np
+import pytest
+
+from algorithms.predictors import ConstantVelocityPredictor
+from algorithms.registration import kabsch, point_to_plane_step
+from algorithms.tracking import GridICP, GridICPConfig
+from harness.core import se3
+from harness.core.estimates import Status
+
+
+def perturbed(T_true, rng, max_m=0.10, max_deg=5.0):
+    """T_true moved by up to max_m and rotated by up to max_deg about the target's origin."""
+    ax = rng.normal(size=3)
+    ax /= np.linalg.norm(ax)
+    d = rng.normal(size=3)
+    d /= np.linalg.norm(d)
+    T0 = T_true @ se3.make_T(se3.so3_exp(ax * np.radians(rng.uniform(0, max_deg))), np.zeros(3))
+    T0[:3, 3] += d * rng.uniform(0, max_m)
+    return T0
+
+
+def errors(T, T_true):
+    return np.linalg.norm(T[:3, 3] - T_true[:3, 3]), se3.rotation_angle_deg(T[:3, :3].T @ T_true[:3, :3])
+
+
+def model_cloud(model, rng, n=1000, range_m=12.0):
+    T = se3.make_T(se3.random_rotation(rng), rng.uniform(-1, 1, 3) + np.array([0, 0, range_m]))
+    idx = rng.choice(len(model.surface_points_m), n, replace=False)
+    return se3.transform_points(T, model.surface_points_m[idx]), T
+
+
+def test_kabsch_recovers_a_random_motion(rng):
+    A = rng.normal(size=(50, 3))
+    T = se3.make_T(se3.random_rotation(rng), rng.normal(size=3))
+    assert np.allclose(kabsch(A, se3.transform_points(T, A)), T, atol=1e-10)
+
+
+def test_point_to_plane_step_is_exact_for_a_tiny_motion(rng):
+    A = rng.normal(size=(200, 3))
+    N = rng.normal(size=(200, 3))
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    T = se3.make_T(se3.so3_exp([1e-5, -2e-5, 1e-5]), [1e-5, 0, -1e-5])
+    assert np.allclose(point_to_plane_step(A, se3.transform_points(T, A), N), T, atol=1e-9)
+
+
+@pytest.mark.parametrize("error", ["point_to_plane"])
+def test_converges_from_10cm_5deg(radarsat, radarsat_grid, rng, error):
+    icp = GridICP(GridICPConfig(error=error), radarsat, grid=radarsat_grid)
+    ok = []
+    for _ in range(60):
+        p, T_true = model_cloud(radarsat, rng)
+        r = icp.track(p, perturbed(T_true, rng))
+        et, er = errors(r.T_cam_target, T_true)
+        ok.append(r.ok and et < 1e-3 and er < 0.05)
+    assert np.mean(ok) >= 0.95
+
+
+def test_exact_pass_removes_the_grid_bias(radarsat, radarsat_grid, rng):
+    """Noise-free model points at the true pose: the grid alone drifts by its quantisation, the
+    exact pass brings the pose back to the truth."""
+    grid_only = GridICP(GridICPConfig(error="point_to_plane", exact_iterations=0), radarsat, grid=radarsat_grid)
+    exact = GridICP(GridICPConfig(error="point_to_plane"), radarsat, grid=radarsat_grid)
+    e_grid, e_exact = [], []
+    for _ in range(10):
+        p, T_true = model_cloud(radarsat, rng, n=2000)
+        e_grid.append(errors(grid_only.track(p, T_true).T_cam_target, T_true)[0])
+        e_exact.append(errors(exact.track(p, T_true).T_cam_target, T_true)[0])
+    assert np.median(e_grid) > 1e-4  # the grid's closest points are off by up to a cell
+    assert np.max(e_exact) < 1e-5
+    assert np.median(e_exact) < np.median(e_grid) / 20
+
+
+def test_gating_rejects_outliers(radarsat, radarsat_grid, rng):
+    p, T_true = model_cloud(radarsat, rng, n=1500)
+    junk = T_true[:3, 3] + rng.uniform(-4, 4, (300, 3))
+    icp = GridICP(GridICPConfig(error="point_to_plane"), radarsat, grid=radarsat_grid)
+    r = icp.track(np.vstack([p, junk]), perturbed(T_true, rng, 0.05, 2.0))
+    et, er = errors(r.T_cam_target, T_true)
+    assert r.ok and et < 2e-3 and er < 0.1
+    assert 0.75 < r.inlier_fraction < 0.95
+
+
+def test_degenerate_inputs_give_a_status_not_an_exception(radarsat, radarsat_grid, rng):
+    icp = GridICP(GridICPConfig(), radarsat, grid=radarsat_grid)
+    T = se3.make_T(np.eye(3), [0, 0, 10.0])
+    few = icp.track(rng.normal(size=(5, 3)), T)
+    assert few.status is Status.NO_ESTIMATE and "points" in few.reason
+    empty = icp.track(np.zeros((0, 3)), T)
+    assert empty.status is Status.NO_ESTIMATE
+    far = icp.track(rng.normal(size=(500, 3)) + np.array([0, 0, 80.0]), T)  # nothing near the model
+    assert far.status in (Status.REJECTED, Status.NO_ESTIMATE)
+
+
+def test_constant_velocity_predictor_is_exact_on_constant_twist(rng):
+    w = np.radians([0.5, -1.0, 2.0])  # rad/s
+    v = np.array([0.1, -0.05, -0.3])
+    R0 = se3.random_rotation(rng)
+
+    def pose(t):
+        return se3.make_T(se3.so3_exp(w * t) @ R0, np.array([0.2, 0.1, 10.0]) + v * t)
+
+    pred = ConstantVelocityPredictor()
+    assert pred.predict(0.0) is None
+    for t in (0.0, 0.5, 1.0, 1.5):
+        pred.update(t, pose(t))
+    T = pred.predict(2.0)
+    assert np.allclose(T, pose(2.0), atol=1e-9)
+    assert np.allclose(pred.omega_dps, np.degrees(w))
