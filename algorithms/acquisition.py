@@ -110,14 +110,15 @@ class VoxelAcquisition:
 
     Config = VoxelAcquisitionConfig
 
-    def __init__(self, config: VoxelAcquisitionConfig, model: TargetModel, icp: GridICP | None = None, **_):
+    def __init__(self, config: VoxelAcquisitionConfig, model: TargetModel, icp: GridICP | None = None,
+                 cache_dir=None, **_):  # fmt: skip
         self.cfg = config
         self.model = model
-        self.templates = load_or_build_templates(model, config)
+        self.templates = load_or_build_templates(model, config, cache_dir)
         voxel = self.templates.voxel_m
         icp_cfg = GridICPConfig(error="point_to_plane", max_iterations=config.icp_iterations,
                                 max_gate_m=2.0 * voxel, min_inlier_fraction=0.0)  # fmt: skip
-        self.icp = GridICP(icp_cfg, model, grid=icp.grid if icp is not None else None)
+        self.icp = GridICP(icp_cfg, model, grid=icp.grid if icp is not None else None, cache_dir=cache_dir)
 
     def acquire(self, cloud: SparseCloud | np.ndarray) -> PoseResult:
         t = StageTimer()

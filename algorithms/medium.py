@@ -18,14 +18,15 @@ from harness.core.types import StereoFrame, TargetModel
 
 
 class MediumRange:
-    def __init__(self, variant: VariantSpec, rig: StereoRig, model: TargetModel):
+    def __init__(self, variant: VariantSpec, rig: StereoRig, model: TargetModel, cache_dir=None):
         self.v = variant
         self.cfg = variant.medium
         self.stereo = build(STEREO, variant.stereo.name, variant.stereo.config, rig=rig)
         self.motion = build(MOTION, variant.motion.name, variant.motion.config)
-        self.tracker = build(TRACKING, variant.tracking.name, variant.tracking.config, model=model)
+        self.tracker = build(TRACKING, variant.tracking.name, variant.tracking.config, model=model,
+                             cache_dir=cache_dir)  # fmt: skip
         self.acquirer = build(ACQUISITION, variant.acquisition.name, variant.acquisition.config, model=model,
-                              icp=self.tracker)  # fmt: skip
+                              icp=self.tracker, cache_dir=cache_dir)  # fmt: skip
         self.predictor = build(PREDICTORS, variant.predictor.name, variant.predictor.config)
         self.mode = "motion"
         self.lost = 0

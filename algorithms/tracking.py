@@ -44,11 +44,12 @@ class GridICP:
 
     Config = GridICPConfig
 
-    def __init__(self, config: GridICPConfig, model: TargetModel, grid: ClosestPointGrid | None = None, **_):
+    def __init__(self, config: GridICPConfig, model: TargetModel, grid: ClosestPointGrid | None = None,
+                 cache_dir=None, **_):  # fmt: skip
         self.cfg = config
         self.model = model
         cell = model.bounding_radius_m / config.cells_per_radius
-        self.grid = grid if grid is not None else load_or_build_grid(model, cell, config.padding_m)
+        self.grid = grid if grid is not None else load_or_build_grid(model, cell, config.padding_m, cache_dir)
 
     def track(self, cloud: SparseCloud | np.ndarray, T_cam_target_init: np.ndarray) -> PoseResult:
         """Refine ``T_cam_target_init`` against the cloud (points in the camera frame)."""

@@ -28,21 +28,21 @@ def load_variant_or_fail(name: str):
         raise SpecError([f"variant.{line}" for line in format_errors(e)]) from None
 
 
-def make_pipeline_factory(variant, model):
+def make_pipeline_factory(variant, model, cache_root: Path):
     from algorithms.medium import MediumRange
 
     def factory(seq):
-        return MediumRange(variant, seq.rig, model)
+        return MediumRange(variant, seq.rig, model, cache_dir=Path(cache_root) / "models")
 
     return factory
 
 
-def check_components(variant, model, rig) -> None:
+def check_components(variant, model, rig, cache_root: Path) -> None:
     """Build every component once so that a bad name or key fails before any rendering."""
     from harness.core.registry import UnknownNameError
 
     try:
-        make_pipeline_factory(variant, model)(type("Seq", (), {"rig": rig})())
+        make_pipeline_factory(variant, model, cache_root)(type("Seq", (), {"rig": rig})())
     except UnknownNameError as e:
         raise SpecError([f"variant: {e}"]) from None
     except ValidationError as e:
@@ -56,8 +56,8 @@ def run_and_report(args: argparse.Namespace) -> int:
         raise SpecError([f"frames: must be at least 1 (got {args.frames})"])
     variant = load_variant_or_fail(args.variant)
     sc = render_job.prepare(args.scenario, render_job.cli_overrides(args.frames, args.spp, args.resolution))
-    check_components(variant, sc.model, sc.rig)
     cache = args.cache or render_job.default_cache_root()
+    check_components(variant, sc.model, sc.rig, cache)
     res = render_job.render(sc, cache, None, progress=not args.no_progress)
     how = "re-used from the cache" if res.reused else "rendered"
     print(f"sequence: {res.path.resolve()}  ({res.n_frames} frames, {how})")
@@ -65,7 +65,7 @@ def run_and_report(args: argparse.Namespace) -> int:
     root = (args.runs or default_runs_root()) / run_id
     config = {"scenario": sc.spec.name, "variant": variant.model_dump(mode="json"), "sequence": str(res.path)}
     t0 = time.perf_counter()
-    paths = run_sequence(res.path, make_pipeline_factory(variant, sc.model), root, config, not args.no_progress)
+    paths = run_sequence(res.path, make_pipeline_factory(variant, sc.model, cache), root, config, not args.no_progress)
     dt = time.perf_counter() - t0
     frames, table = score_run(paths.root)
     print(f"run:      {paths.root.resolve()}  (pipeline {dt:.1f} s, {len(frames)} frames)")
