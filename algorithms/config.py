@@ -8,6 +8,8 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field
 
+from algorithms.supervisor import SupervisorConfig
+
 VARIANTS_DIR = Path(__file__).parent / "variants"
 
 
@@ -37,7 +39,9 @@ class VariantSpec(BaseModel):
     acquisition: StageChoice = StageChoice(name="pca_voxel")
     tracking: StageChoice = StageChoice(name="grid_icp")
     predictor: StageChoice = StageChoice(name="constant_velocity")
+    targets: StageChoice = StageChoice(name="dots")
     medium: MediumRangeSettings = MediumRangeSettings()
+    supervisor: SupervisorConfig = SupervisorConfig()
 
 
 def variant_names() -> list[str]:

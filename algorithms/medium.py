@@ -30,6 +30,7 @@ class MediumRange:
         self.predictor = build(PREDICTORS, variant.predictor.name, variant.predictor.config)
         self.mode = "motion"
         self.lost = 0
+        self.motion_unsafe = False
         self.last_cloud: SparseCloud | None = None
 
     def reset(self) -> None:
@@ -37,6 +38,16 @@ class MediumRange:
         self.stereo.reset()
         self.motion.reset()
         self.predictor.reset()
+
+    def seed_track(self, t_s: float, T_cam_target: np.ndarray) -> None:
+        """Start tracking from a pose known from elsewhere (the short range, on a departure)."""
+        self.predictor.reset()
+        self.predictor.update(t_s, T_cam_target)
+        self.mode, self.lost = "track", 0
+
+    @property
+    def tracking(self) -> bool:
+        return self.mode == "track"
 
     def step(self, frame: StereoFrame) -> PoseEstimate:
         ms: dict[str, float] = {}
@@ -55,6 +66,7 @@ class MediumRange:
         if not mot.ok or mot.n_frames < self.cfg.motion_frames:
             why = mot.reason or f"accumulating ({mot.n_frames}/{self.cfg.motion_frames} frames)"
             return self._estimate(frame, Status.NO_ESTIMATE, ms, reason=f"motion: {why}", extras=extras)
+        self.motion_unsafe = not mot.safe
         if self.cfg.require_safe and not mot.safe:
             return self._estimate(
                 frame,

@@ -29,10 +29,10 @@ def load_variant_or_fail(name: str):
 
 
 def make_pipeline_factory(variant, model, cache_root: Path):
-    from algorithms.medium import MediumRange
+    from algorithms.pipeline import Pipeline
 
     def factory(seq):
-        return MediumRange(variant, seq.rig, model, cache_dir=Path(cache_root) / "models")
+        return Pipeline(variant, seq.rig, model, cache_dir=Path(cache_root) / "models")
 
     return factory
 
@@ -77,7 +77,7 @@ def format_summary(frames, table) -> str:
     lines = ["", "error by range band (frames with an estimate; median / p95):"]
     head = f"{'band':<10} {'frames':>6} {'est.':>5}  {'t err [cm]':>14}  {'t err [% range]':>16}  {'rot err [deg]':>14}"
     lines.append(head)
-    for _, r in table.iterrows():
+    for _, r in table[table["frames"] > 0].iterrows():
         lines.append(
             f"{r['band']:<10} {r['frames']:>6} {r['estimates']:>5}  "
             f"{100 * r['t_err_m_median']:>6.2f} / {100 * r['t_err_m_p95']:<6.2f}  "

@@ -138,7 +138,7 @@ def estimate_poses(est: pd.DataFrame) -> np.ndarray:
 
 def score_run(run_root: Path, bands=None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Per-frame errors joined with truth, and the band table; both written into the run."""
-    from metrics.pose import MEDIUM_BANDS_M, band_table, frame_errors
+    from metrics.pose import ALL_BANDS_M, band_table, frame_errors
 
     run_root = Path(run_root)
     info = json.loads((run_root / "run.json").read_text())
@@ -151,7 +151,7 @@ def score_run(run_root: Path, bands=None) -> tuple[pd.DataFrame, pd.DataFrame]:
     frames["has_estimate"] = (est["status"] == Status.OK.value).to_numpy()
     errs = frame_errors(estimate_poses(est), T_true, frames["range_m"].to_numpy())
     frames = pd.concat([frames.reset_index(drop=True), errs], axis=1)
-    table = band_table(frames, bands or MEDIUM_BANDS_M)
+    table = band_table(frames, bands or ALL_BANDS_M)
     write_parquet(run_root / "frames_scored.parquet", frames)
     atomic_write_bytes(run_root / "pose_bands.csv", table.to_csv(index=False).encode())
     return frames, table

@@ -1,0 +1,89 @@
+"""The vision system (paper Figure 2): the supervisor's active configurations on each frame.
+
+``Pipeline.step(frame)`` runs medium range (sparse stereo -> motion -> acquisition -> tracking)
+and/or short range (visual-target detection -> pose -> tracking) as the supervisor's state says,
+checks their agreement, picks the output and lets the supervisor reconfigure for the next frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from algorithms.base import TARGETS, build
+from algorithms.config import VariantSpec
+from algorithms.medium import MediumRange
+from algorithms.supervisor import Signals, Supervisor
+from harness.core import se3
+from harness.core.camera import StereoRig
+from harness.core.estimates import PoseEstimate, PoseResult, Status
+from harness.core.types import StereoFrame, TargetModel
+
+
+class Pipeline:
+    def __init__(self, variant: VariantSpec, rig: StereoRig, model: TargetModel, cache_dir=None):
+        self.variant = variant
+        self.model = model
+        self.medium = MediumRange(variant, rig, model, cache_dir)
+        self.short = build(TARGETS, variant.targets.name, variant.targets.config, model=model, intrinsics=rig.left)
+        self.supervisor = Supervisor(variant.supervisor)
+        self.agreed = 0
+
+    def step(self, frame: StereoFrame) -> PoseEstimate:
+        sup = self.supervisor
+        mode = sup.state
+        ms: dict[str, float] = {}
+        # medium range: sparse stereo, motion, acquisition, tracking
+        mr = self.medium.step(frame) if sup.runs_medium else None
+        if mr is not None:
+            ms |= {f"medium.{k}": v for k, v in mr.stage_ms.items()}
+        # short range: visual-target detection and pose, windows from the last pose
+        sr = None
+        if sup.runs_short:
+            if self.short.predictor.T is None and mr is not None and mr.status is Status.OK:
+                self.short.predictor.update(frame.t_s, mr.T_cam_target)  # start the windows from medium range
+            sr = self.short.step(frame.left, frame.bit_depth, frame.t_s)
+            ms |= {f"short.{k}": v for k, v in sr.stage_ms.items()}
+        elif self.short.predictor.T is not None:
+            self.short.reset()
+        # agreement of the two estimates, then the output
+        agree = self._agree(mr, sr)
+        self.agreed = self.agreed + 1 if agree else 0
+        est = self._output(frame, mode, mr, sr, ms)
+        # reconfiguration for the next frame
+        rng = None if est.T_cam_target is None else self.interface_range_m(est.T_cam_target)
+        mr_ok = mr is not None and mr.status is Status.OK
+        sig = Signals(rng, mr_ok and self.medium.tracking, mr is not None and mr.status is Status.LOST,
+                      mr is not None and self.medium.motion_unsafe, sr is not None and sr.ok, self.agreed)  # fmt: skip
+        new = sup.update(sig)
+        if new != mode and not sup.runs_medium:
+            self.medium.reset()
+        if new != mode and sup.runs_medium and mode in ("sr_track", "contact") and est.T_cam_target is not None:
+            self.medium.seed_track(frame.t_s, est.T_cam_target)  # departure: medium range takes over the pose
+        return est
+
+    def interface_range_m(self, T_cam_target: np.ndarray) -> float:
+        return float(np.linalg.norm((T_cam_target @ self.model.T_target_interface)[:3, 3]))
+
+    def _agree(self, mr: PoseEstimate | None, sr: PoseResult | None) -> bool:
+        if mr is None or sr is None or mr.status is not Status.OK or not sr.ok:
+            return False
+        c = self.variant.supervisor
+        d = np.linalg.norm(mr.T_cam_target[:3, 3] - sr.T_cam_target[:3, 3])
+        tol = max(c.agree_m, c.agree_fraction * self.interface_range_m(sr.T_cam_target))
+        dr = se3.rotation_angle_deg(mr.T_cam_target[:3, :3].T @ sr.T_cam_target[:3, :3])
+        return bool(d < tol and dr < c.agree_deg)
+
+    def _output(self, frame, mode, mr, sr, ms) -> PoseEstimate:
+        short_first = mode in ("sr_track", "contact") or (mode == "overlap" and self.agreed > 0)
+        order = [("short", sr), ("medium", mr)] if short_first else [("medium", mr), ("short", sr)]
+        for source, r in order:
+            if r is not None and r.status is Status.OK and r.T_cam_target is not None:
+                ex = dict(mr.extras) if mr is not None else {}
+                if sr is not None:
+                    ex |= {"dots": float(sr.iterations), "reproj_px": sr.rms_m}
+                return PoseEstimate(frame.index, frame.t_s, Status.OK, mode, r.T_cam_target, r.confidence, "",
+                                    source, ms, None, ex)  # fmt: skip
+        reasons = [f"{n}: {r.reason}" for n, r in (("medium", mr), ("short", sr)) if r is not None and r.reason]
+        status = next((r.status for r in (mr, sr) if r is not None and r.status is not Status.OK), Status.NO_ESTIMATE)
+        return PoseEstimate(frame.index, frame.t_s, status, mode, None, 0.0, "; ".join(reasons) or "no module ran",
+                            "", ms, None, dict(mr.extras) if mr is not None else {})  # fmt: skip

@@ -1,0 +1,207 @@
+"""Short range (paper section 4.5): monocular pose of the visual target beside the grapple fixture.
+
+Per frame: (1) dots searched in windows around their predicted positions (the whole image when
+there is no prediction), (2) centroids corrected for the perspective bias of ellipse centres,
+(3) identification against the asymmetric layout, (4) closed-form planar pose (IPPE, or SQPnP)
+inside RANSAC or LMedS, refined by Levenberg-Marquardt, the two-fold planar ambiguity resolved
+with the prediction, (5) a constant-velocity tracker predicts the next pose and sizes the windows.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import cv2
+import numpy as np
+from pydantic import Field
+
+from algorithms.base import TARGETS, ComponentConfig, StageTimer
+from algorithms.imageops import image_problem, to_uint8
+from algorithms.predictors import ConstantVelocityConfig, ConstantVelocityPredictor
+from algorithms.target_detect import blobs, identify
+from harness.core import se3
+from harness.core.camera import CameraIntrinsics
+from harness.core.estimates import PoseResult, Status
+from harness.core.types import TargetModel
+
+
+class DotTrackerConfig(ComponentConfig):
+    solver: str = Field("ippe", pattern="^(ippe|sqpnp)$")
+    robust: str = Field("ransac", pattern="^(ransac|lmeds)$")
+    inlier_px: float = Field(1.5, gt=0, description="RANSAC reprojection threshold")
+    min_dots: int = Field(4, ge=4)
+    window_factor: float = Field(3.0, gt=1, description="window half-size in predicted dot radii")
+    window_margin_px: int = Field(6, ge=0)
+    max_lost: int = Field(3, ge=1, description="frames without a pose before a full-image search")
+    bias_correction: bool = Field(True, description="correct ellipse centres for perspective")
+    max_subsets: int = Field(35, ge=1, description="4-dot subsets tried by the robust solver")
+
+
+@TARGETS.register("dots")
+class DotTracker:
+    """Windowed dot tracking with full-image acquisition, for the left (end-effector) camera."""
+
+    Config = DotTrackerConfig
+
+    def __init__(self, config: DotTrackerConfig, model: TargetModel, intrinsics: CameraIntrinsics, **_):
+        self.cfg = config
+        self.K = intrinsics.K
+        self.dist = np.asarray(intrinsics.dist, float)
+        self.intr = intrinsics
+        vt = model.visual_target
+        self.T_target_vt = vt.T_target_vt
+        self.dots_vt = vt.dots_vt_m
+        self.radius_m = float(vt.dot_radii_m[0])
+        self.predictor = ConstantVelocityPredictor(ConstantVelocityConfig(smoothing=0.3))
+        self.lost = 0
+        self._circle = np.stack([np.cos(a) * self.radius_m * np.array([1, 0, 0]) +
+                                 np.sin(a) * self.radius_m * np.array([0, 1, 0])
+                                 for a in np.linspace(0, 2 * np.pi, 24, endpoint=False)])  # fmt: skip
+
+    def reset(self) -> None:
+        self.predictor.reset()
+        self.lost = 0
+
+    # ---- the frame --------------------------------------------------------------------------
+    def step(self, image: np.ndarray, bit_depth: int, t_s: float) -> PoseResult:
+        t = StageTimer()
+        problem = image_problem(image, bit_depth)
+        if problem:
+            return self._fail(Status.NO_ESTIMATE, problem, t)
+        img8 = to_uint8(image, bit_depth, float(image.max()))  # small bright dots: no percentile here
+        T_pred = self.predictor.predict(t_s) if self.lost < self.cfg.max_lost else None
+        with t("detect"):  # 1-3. windows around predicted dots, or a full-image search
+            ids, uv = self._detect_windows(img8, T_pred) if T_pred is not None else self._detect_full(img8)
+        if len(ids) < self.cfg.min_dots:
+            return self._fail(Status.NO_ESTIMATE, f"{len(ids)} dots found (need {self.cfg.min_dots})", t)
+        with t("pose"):  # 4. closed-form pose inside RANSAC / LMedS, LM refinement
+            T, inl, err = self._robust_pose(ids, uv, T_pred)
+            if T is not None and self.cfg.bias_correction:
+                uv_c = uv - self._ellipse_bias(T, ids)
+                T, inl, err = self._robust_pose(ids, uv_c, T)
+        if T is None or inl.sum() < self.cfg.min_dots:
+            return self._fail(Status.REJECTED, "no consistent pose from the dots", t)
+        self.lost = 0
+        self.predictor.update(t_s, T)  # 5. velocity tracker
+        conf = float(inl.mean()) * float(np.exp(-err / (2 * self.cfg.inlier_px)))
+        return PoseResult(Status.OK, "", conf, t.ms, T, err, float(inl.mean()), int(inl.sum()))
+
+    def _fail(self, status: Status, reason: str, t: StageTimer) -> PoseResult:
+        self.lost += 1
+        return PoseResult(status, reason, 0.0, t.ms)
+
+    # ---- detection --------------------------------------------------------------------------
+    def project_dots(self, T_cam_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Predicted dot centres (N, 2) and their radii in pixels (N,)."""
+        T_cam_vt = T_cam_target @ self.T_target_vt
+        p = se3.transform_points(T_cam_vt, self.dots_vt)
+        return self.intr.project(p), self.intr.fx_px * self.radius_m / np.maximum(p[:, 2], 1e-3)
+
+    def _detect_windows(self, img8: np.ndarray, T_pred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        uv_pred, r_px = self.project_dots(T_pred)
+        H, W = img8.shape
+        ids, out = [], []
+        for k, ((u, v), r) in enumerate(zip(uv_pred, r_px, strict=True)):
+            h = int(np.ceil(self.cfg.window_factor * r + self.cfg.window_margin_px))
+            u0, v0, u1, v1 = int(u) - h, int(v) - h, int(u) + h + 1, int(v) + h + 1
+            if u0 < 0 or v0 < 0 or u1 > W or v1 > H:
+                continue  # out of view
+            c, _ = blobs(img8[v0:v1, u0:u1], (u0, v0), min_area=max(3, int(0.2 * np.pi * r * r)))
+            if len(c) == 0:
+                continue
+            j = int(np.argmin(np.linalg.norm(c - [u, v], axis=1)))  # the blob nearest the prediction
+            ids.append(k)
+            out.append(c[j])
+        return np.array(ids, int), np.array(out).reshape(-1, 2)
+
+    def _detect_full(self, img8: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        uv, _ = blobs(img8)
+        if len(uv) > 60:  # a cluttered image: keep the most dot-like, i.e. the brightest
+            uv = uv[:60]
+        dot_idx, blob_idx = identify(uv, self.dots_vt[:, :2])
+        return dot_idx, uv[blob_idx]
+
+    def _ellipse_bias(self, T_cam_target: np.ndarray, ids: np.ndarray) -> np.ndarray:
+        """Image offset (M, 2) between the centroid of each projected disc and the projection of
+        its centre (the perspective bias of ellipse centres), from the current pose."""
+        T = T_cam_target @ self.T_target_vt
+        rim = self.dots_vt[ids][:, None, :] + self._circle[None]  # (M, 24, 3) in the vt frame
+        uv = self.intr.project(se3.transform_points(T, rim.reshape(-1, 3))).reshape(len(ids), -1, 2)
+        x, y = uv[..., 0], uv[..., 1]
+        x1, y1 = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
+        cross = x * y1 - x1 * y
+        A = cross.sum(axis=1) / 2
+        cx = ((x + x1) * cross).sum(axis=1) / (6 * A)
+        cy = ((y + y1) * cross).sum(axis=1) / (6 * A)
+        centre = self.intr.project(se3.transform_points(T, self.dots_vt[ids]))
+        return np.column_stack([cx, cy]) - centre
+
+    # ---- pose -------------------------------------------------------------------------------
+    def _solve(self, obj: np.ndarray, img: np.ndarray) -> list[np.ndarray]:
+        flag = cv2.SOLVEPNP_IPPE if self.cfg.solver == "ippe" else cv2.SOLVEPNP_SQPNP
+        try:
+            n, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, img, self.K, self.dist, flags=flag)
+        except cv2.error:
+            return []
+        return [se3.make_T(cv2.Rodrigues(r)[0], t.ravel()) for r, t in zip(rvecs[:n], tvecs[:n], strict=True)]
+
+    def _reproj(self, T_cam_vt: np.ndarray, ids: np.ndarray, uv: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(self.intr.project(se3.transform_points(T_cam_vt, self.dots_vt[ids])) - uv, axis=1)
+
+    def _robust_pose(self, ids, uv, T_pred):
+        """Best T_cam_target over 4-dot subsets (RANSAC: most inliers; LMedS: least median), then
+        LM on the inliers. The planar two-fold ambiguity: the solution nearest the prediction."""
+        obj = self.dots_vt[ids].astype(np.float64)
+        subsets = list(itertools.combinations(range(len(ids)), 4))[: self.cfg.max_subsets]
+        T_vt_pred = None if T_pred is None else T_pred @ self.T_target_vt
+        best = (np.inf, None)
+        for s in subsets:
+            s = list(s)
+            for T in self._disambiguate(self._solve(obj[s], uv[s].astype(np.float64)), T_vt_pred):
+                e = self._reproj(T, ids, uv)
+                if self.cfg.robust == "ransac":  # most inliers, ties to the smaller median error
+                    n_in = np.count_nonzero(e < self.cfg.inlier_px)
+                    cost = -n_in + min(float(np.median(e)), 1e3) * 1e-6
+                else:  # LMedS: the least median of squared errors
+                    cost = float(np.median(e**2))
+                if cost < best[0]:
+                    best = (cost, T)
+            if self.cfg.robust == "ransac" and best[0] < -len(ids) + 0.5:
+                break  # every dot agrees already
+        T = best[1]
+        if T is None:
+            return None, np.zeros(len(ids), bool), np.inf
+        e = self._reproj(T, ids, uv)
+        thr = self.cfg.inlier_px if self.cfg.robust == "ransac" else max(2.5 * 1.4826 * np.sqrt(best[0]), 0.3)
+        inl = e < thr
+        if inl.sum() >= 4:  # both planar solutions on all inliers, each refined; keep the better
+            T = self._refine_best(obj[inl], uv[inl].astype(np.float64), T, T_vt_pred)
+            e = self._reproj(T, ids, uv)
+            inl = e < thr
+        err = float(np.sqrt(np.mean(e[inl] ** 2))) if inl.any() else np.inf
+        return T @ se3.invert(self.T_target_vt), inl, err
+
+    def _refine_best(self, obj, img, T_seed, T_vt_pred):
+        """LM from the seed and from both IPPE solutions; the lowest RMS wins, or with a prediction
+        the candidate nearest to it among those within 1.5x the lowest RMS."""
+        cands = []
+        for T0 in [T_seed, *self._solve(obj, img)]:
+            r = cv2.Rodrigues(T0[:3, :3])[0].reshape(3, 1)
+            tv = T0[:3, 3].reshape(3, 1).copy()
+            r, tv = cv2.solvePnPRefineLM(obj, img, self.K, self.dist, r, tv)
+            T = se3.make_T(cv2.Rodrigues(r)[0], tv.ravel())
+            pr = self.intr.project(se3.transform_points(T, obj))
+            cands.append((float(np.sqrt(np.mean(np.sum((pr - img) ** 2, axis=1)))), T))
+        low = min(c[0] for c in cands)
+        if T_vt_pred is None:
+            return min(cands, key=lambda c: c[0])[1]
+        ok = [c for c in cands if c[0] <= 1.5 * low + 1e-6]
+        return min(ok, key=lambda c: se3.rotation_angle_deg(c[1][:3, :3].T @ T_vt_pred[:3, :3]))[1]
+
+    @staticmethod
+    def _disambiguate(sols: list[np.ndarray], T_vt_pred: np.ndarray | None) -> list[np.ndarray]:
+        """With a prediction keep the solution nearest to it; otherwise try both."""
+        if T_vt_pred is None or len(sols) < 2:
+            return sols
+        d = [se3.rotation_angle_deg(T[:3, :3].T @ T_vt_pred[:3, :3]) for T in sols]
+        return [sols[int(np.argmin(d))]]
