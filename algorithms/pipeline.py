@@ -24,7 +24,8 @@ class Pipeline:
         self.variant = variant
         self.model = model
         self.medium = MediumRange(variant, rig, model, cache_dir)
-        self.short = build(TARGETS, variant.targets.name, variant.targets.config, model=model, intrinsics=rig.left)
+        self.short = build(TARGETS, variant.targets.name, variant.targets.config, model=model, intrinsics=rig.left,
+                           rig=rig)  # fmt: skip
         self.supervisor = Supervisor(variant.supervisor)
         self.agreed = 0
 
@@ -41,7 +42,7 @@ class Pipeline:
         if sup.runs_short:
             if self.short.predictor.T is None and mr is not None and mr.status is Status.OK:
                 self.short.predictor.update(frame.t_s, mr.T_cam_target)  # start the windows from medium range
-            sr = self.short.step(frame.left, frame.bit_depth, frame.t_s)
+            sr = self.short.step(frame.left, frame.bit_depth, frame.t_s, frame.right)
             ms |= {f"short.{k}": v for k, v in sr.stage_ms.items()}
         elif self.short.predictor.T is not None:
             self.short.reset()

@@ -13,7 +13,8 @@ import numpy as np
 
 
 def blobs(img8: np.ndarray, offset: tuple[int, int] = (0, 0), min_area: int = 4, max_area: int = 40000,
-          min_fill: float = 0.75, max_aspect: float = 4.0) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+          min_fill: float = 0.75, max_aspect: float = 4.0, level: float | None = None,
+          ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """Bright elliptical blobs of an 8-bit image (Otsu threshold): centroids (K, 2), radii (K,).
 
     A blob is kept when its area is close to that of the ellipse with its second moments
@@ -22,7 +23,10 @@ def blobs(img8: np.ndarray, offset: tuple[int, int] = (0, 0), min_area: int = 4,
     """
     if int(img8.max()) < 24:  # nothing but noise in this window
         return np.zeros((0, 2)), np.zeros(0)
-    thr, mask = cv2.threshold(img8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    if level is None:
+        thr, mask = cv2.threshold(img8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    else:
+        thr, mask = cv2.threshold(img8, level, 255, cv2.THRESH_BINARY)
     n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if n <= 1:
         return np.zeros((0, 2)), np.zeros(0)
@@ -49,6 +53,29 @@ def blobs(img8: np.ndarray, offset: tuple[int, int] = (0, 0), min_area: int = 4,
     ok = np.array([k for k in ok if _circular(lab, stats[k], k)], dtype=int)
     uv = np.column_stack([cu[ok] + offset[0], cv_[ok] + offset[1]])
     return uv, np.sqrt(cnt[ok] / np.pi)
+
+
+def blobs_multilevel(img8: np.ndarray, min_area: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """Blobs of a whole image at several thresholds (Otsu, then lower), merged: dim dots beside
+    bright glints survive. The image should be background-subtracted (``highpass``)."""
+    if int(img8.max()) < 24:
+        return np.zeros((0, 2)), np.zeros(0)
+    otsu, _ = cv2.threshold(img8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    uv, rad = [], []
+    for level in (otsu, otsu / 2, otsu / 4):
+        if level < 12:
+            break
+        u, r = blobs(img8, min_area=min_area, level=level)
+        for p, q in zip(u, r, strict=True):
+            if all(np.hypot(*(p - o)) > max(q, ro) for o, ro in zip(uv, rad, strict=True)):
+                uv.append(p)
+                rad.append(q)
+    return np.array(uv).reshape(-1, 2), np.array(rad)
+
+
+def highpass(img8: np.ndarray, size: int) -> np.ndarray:
+    """The image minus its local mean (a box of ``size`` pixels): small bright things stand out."""
+    return cv2.subtract(img8, cv2.blur(img8, (size, size)))
 
 
 def _circular(lab: np.ndarray, stat: np.ndarray, k: int, min_circularity: float = 0.8) -> bool:
@@ -97,3 +124,34 @@ def identify(uv: np.ndarray, layout_xy: np.ndarray, tol_rel: float = 0.08) -> tu
                 if best == len(model):
                     return best_pairs
     return best_pairs if best >= 4 else empty
+
+
+def identify_in_clutter(uv: np.ndarray, rad: np.ndarray, layout_xy: np.ndarray, dot_radius_m: float,
+                        max_groups: int = 40) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """``identify`` among many blobs: candidate groups are a blob and its nearest neighbours of
+    similar radius, no farther apart than the layout's extent in dot radii allows."""
+    n_dots = len(layout_xy)
+    if len(uv) < 4:
+        return np.zeros(0, int), np.zeros(0, int)
+    extent = np.ptp(layout_xy, axis=0).max() / dot_radius_m  # layout size in dot radii
+    d = np.linalg.norm(uv[:, None] - uv[None], axis=2)
+    groups = []
+    for i in np.argsort(-rad):
+        similar = np.flatnonzero((rad > 0.6 * rad[i]) & (rad < 1.6 * rad[i]) & (d[i] < 1.6 * extent * rad[i]))
+        if len(similar) < 4:
+            continue
+        g = similar[np.argsort(d[i, similar])][:n_dots]
+        key = frozenset(g.tolist())
+        if key not in groups:
+            groups.append(key)
+        if len(groups) >= max_groups:
+            break
+    best = (np.zeros(0, int), np.zeros(0, int))
+    for key in groups:
+        g = np.array(sorted(key))
+        dot, blob = identify(uv[g], layout_xy)
+        if len(dot) > len(best[0]):
+            best = (dot, g[blob])
+            if len(dot) == n_dots:
+                break
+    return best

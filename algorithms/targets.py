@@ -10,19 +10,38 @@ with the prediction, (5) a constant-velocity tracker predicts the next pose and 
 from __future__ import annotations
 
 import itertools
+from typing import ClassVar
 
 import cv2
 import numpy as np
 from pydantic import Field
 
 from algorithms.base import TARGETS, ComponentConfig, StageTimer
-from algorithms.imageops import image_problem, to_uint8
+from algorithms.imageops import image_problem
 from algorithms.predictors import ConstantVelocityConfig, ConstantVelocityPredictor
-from algorithms.target_detect import blobs, identify
+from algorithms.target_detect import blobs, blobs_multilevel, highpass, identify_in_clutter
+from algorithms.target_stereo import joint_refine
 from harness.core import se3
-from harness.core.camera import CameraIntrinsics
+from harness.core.camera import CameraIntrinsics, StereoRig
 from harness.core.estimates import PoseResult, Status
 from harness.core.types import TargetModel
+
+
+class _LogImage:
+    """An 8-bit view of a DN image, log(1 + DN / knee) scaled to 255, converted on slicing (windows
+    cost only their own pixels)."""
+
+    _luts: ClassVar[dict[tuple[int, float], np.ndarray]] = {}
+
+    def __init__(self, image: np.ndarray, bit_depth: int, knee_dn: float):
+        key = (bit_depth, knee_dn)
+        if key not in self._luts:
+            dn = np.arange(2**bit_depth, dtype=float)
+            self._luts[key] = np.round(255 * np.log1p(dn / knee_dn) / np.log1p(dn[-1] / knee_dn)).astype(np.uint8)
+        self.lut, self.image, self.shape = self._luts[key], image, image.shape
+
+    def __getitem__(self, idx) -> np.ndarray:
+        return self.lut[self.image[idx]]
 
 
 class DotTrackerConfig(ComponentConfig):
@@ -35,6 +54,11 @@ class DotTrackerConfig(ComponentConfig):
     max_lost: int = Field(3, ge=1, description="frames without a pose before a full-image search")
     bias_correction: bool = Field(True, description="correct ellipse centres for perspective")
     max_subsets: int = Field(35, ge=1, description="4-dot subsets tried by the robust solver")
+    highpass_px: int = Field(129, ge=3, description="local-mean box for the full-image search")
+    filter_alpha: float = Field(0.35, gt=0, le=1, description="1: raw measurements; lower: smoother")
+    filter_gate: float = Field(0.05, gt=0, description="innovation (fraction of range) that resets the filter")
+    stereo: bool = Field(True, description="refine with the right camera's dots where it sees them")
+    log_knee_dn: float = Field(8.0, gt=0, description="8-bit view: log(1 + DN / knee), so dim dots keep contrast")
 
 
 @TARGETS.register("dots")
@@ -43,8 +67,10 @@ class DotTracker:
 
     Config = DotTrackerConfig
 
-    def __init__(self, config: DotTrackerConfig, model: TargetModel, intrinsics: CameraIntrinsics, **_):
+    def __init__(self, config: DotTrackerConfig, model: TargetModel, intrinsics: CameraIntrinsics,
+                 rig: StereoRig | None = None, **_):  # fmt: skip
         self.cfg = config
+        self.rig = rig if config.stereo else None
         self.K = intrinsics.K
         self.dist = np.asarray(intrinsics.dist, float)
         self.intr = intrinsics
@@ -63,17 +89,19 @@ class DotTracker:
         self.lost = 0
 
     # ---- the frame --------------------------------------------------------------------------
-    def step(self, image: np.ndarray, bit_depth: int, t_s: float) -> PoseResult:
+    def step(self, image: np.ndarray, bit_depth: int, t_s: float, right: np.ndarray | None = None) -> PoseResult:
         t = StageTimer()
         problem = image_problem(image, bit_depth)
         if problem:
             return self._fail(Status.NO_ESTIMATE, problem, t)
-        img8 = to_uint8(image, bit_depth, float(image.max()))  # small bright dots: no percentile here
+        img8 = _LogImage(image, bit_depth, self.cfg.log_knee_dn)  # dim dots and bright glints in 8 bits
         T_pred = self.predictor.predict(t_s) if self.lost < self.cfg.max_lost else None
         with t("detect"):  # 1-3. windows around predicted dots, or a full-image search
             ids, uv = self._detect_windows(img8, T_pred) if T_pred is not None else self._detect_full(img8)
         if len(ids) < self.cfg.min_dots:
             return self._fail(Status.NO_ESTIMATE, f"{len(ids)} dots found (need {self.cfg.min_dots})", t)
+        with t("centroid"):  # sub-pixel centroids on the linear DN image, local background removed
+            uv = self._refine_centroids(image, uv, ids, T_pred)
         with t("pose"):  # 4. closed-form pose inside RANSAC / LMedS, LM refinement
             T, inl, err = self._robust_pose(ids, uv, T_pred)
             if T is not None and self.cfg.bias_correction:
@@ -81,10 +109,43 @@ class DotTracker:
                 T, inl, err = self._robust_pose(ids, uv_c, T)
         if T is None or inl.sum() < self.cfg.min_dots:
             return self._fail(Status.REJECTED, "no consistent pose from the dots", t)
+        if right is not None and self.rig is not None:
+            with t("stereo"):  # the right camera's dots, where it sees them, in one joint fit
+                T = self._stereo(T, ids[inl], (uv_c if self.cfg.bias_correction else uv)[inl], right, bit_depth)
         self.lost = 0
+        T = self._filter(T, T_pred)
         self.predictor.update(t_s, T)  # 5. velocity tracker
         conf = float(inl.mean()) * float(np.exp(-err / (2 * self.cfg.inlier_px)))
         return PoseResult(Status.OK, "", conf, t.ms, T, err, float(inl.mean()), int(inl.sum()))
+
+    def _stereo(self, T_cam_target: np.ndarray, ids: np.ndarray, uv_l: np.ndarray, right: np.ndarray,
+                bit_depth: int) -> np.ndarray:  # fmt: skip
+        T_right_left = se3.invert(self.rig.T_left_right)
+        T_rt = T_right_left @ T_cam_target
+        uv_pred, r_px = _project(self.rig.right, T_rt @ self.T_target_vt, self.dots_vt, self.radius_m)
+        ids_r, uv_r = _window_blobs(_LogImage(right, bit_depth, self.cfg.log_knee_dn),
+                                    uv_pred, r_px, self.cfg)  # fmt: skip
+        if len(ids_r) < 4:
+            return T_cam_target
+        uv_r = _refine(right, uv_r, r_px[ids_r])
+        uv_r = uv_r - self._bias_in(self.rig.right, T_rt, ids_r) if self.cfg.bias_correction else uv_r
+        T_vt, rms = joint_refine(T_cam_target @ self.T_target_vt, self.dots_vt, ids, uv_l, ids_r, uv_r,
+                                 self.intr, self.rig.right, T_right_left)  # fmt: skip
+        return T_vt @ se3.invert(self.T_target_vt) if rms < 2 * self.cfg.inlier_px else T_cam_target
+
+    def _filter(self, T_meas: np.ndarray, T_pred: np.ndarray | None) -> np.ndarray:
+        """Alpha filter about the constant-velocity prediction (with the predictor's velocity update,
+        an alpha-beta tracker): noise shrinks by sqrt(alpha / (2 - alpha)); a jump beyond the gate
+        resets to the measurement."""
+        a = self.cfg.filter_alpha
+        if T_pred is None or a >= 1.0:
+            return T_meas
+        dt = T_meas[:3, 3] - T_pred[:3, 3]
+        dr = se3.so3_log(T_meas[:3, :3] @ T_pred[:3, :3].T)
+        rng = np.linalg.norm(T_meas[:3, 3])
+        if np.linalg.norm(dt) > self.cfg.filter_gate * rng or np.degrees(np.linalg.norm(dr)) > 5.0:
+            return T_meas
+        return se3.make_T(se3.so3_exp(a * dr) @ T_pred[:3, :3], T_pred[:3, 3] + a * dt)
 
     def _fail(self, status: Status, reason: str, t: StageTimer) -> PoseResult:
         self.lost += 1
@@ -93,47 +154,42 @@ class DotTracker:
     # ---- detection --------------------------------------------------------------------------
     def project_dots(self, T_cam_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predicted dot centres (N, 2) and their radii in pixels (N,)."""
-        T_cam_vt = T_cam_target @ self.T_target_vt
-        p = se3.transform_points(T_cam_vt, self.dots_vt)
-        return self.intr.project(p), self.intr.fx_px * self.radius_m / np.maximum(p[:, 2], 1e-3)
+        return _project(self.intr, T_cam_target @ self.T_target_vt, self.dots_vt, self.radius_m)
 
-    def _detect_windows(self, img8: np.ndarray, T_pred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _detect_windows(self, img8: _LogImage, T_pred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         uv_pred, r_px = self.project_dots(T_pred)
-        H, W = img8.shape
-        ids, out = [], []
-        for k, ((u, v), r) in enumerate(zip(uv_pred, r_px, strict=True)):
-            h = int(np.ceil(self.cfg.window_factor * r + self.cfg.window_margin_px))
-            u0, v0, u1, v1 = int(u) - h, int(v) - h, int(u) + h + 1, int(v) + h + 1
-            if u0 < 0 or v0 < 0 or u1 > W or v1 > H:
-                continue  # out of view
-            c, _ = blobs(img8[v0:v1, u0:u1], (u0, v0), min_area=max(3, int(0.2 * np.pi * r * r)))
-            if len(c) == 0:
-                continue
-            j = int(np.argmin(np.linalg.norm(c - [u, v], axis=1)))  # the blob nearest the prediction
-            ids.append(k)
-            out.append(c[j])
-        return np.array(ids, int), np.array(out).reshape(-1, 2)
+        return _window_blobs(img8, uv_pred, r_px, self.cfg)
 
-    def _detect_full(self, img8: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        uv, _ = blobs(img8)
-        if len(uv) > 60:  # a cluttered image: keep the most dot-like, i.e. the brightest
-            uv = uv[:60]
-        dot_idx, blob_idx = identify(uv, self.dots_vt[:, :2])
+    def _detect_full(self, img8: _LogImage) -> tuple[np.ndarray, np.ndarray]:
+        uv, rad = blobs_multilevel(highpass(img8[:, :], self.cfg.highpass_px))
+        dot_idx, blob_idx = identify_in_clutter(uv, rad, self.dots_vt[:, :2], self.radius_m)
         return dot_idx, uv[blob_idx]
 
+    def _refine_centroids(self, image: np.ndarray, uv: np.ndarray, ids: np.ndarray, T_pred) -> np.ndarray:
+        """Sub-pixel centroids (``_refine``); radii from the prediction, or from the layout's scale."""
+        if T_pred is not None:
+            r_px = self.project_dots(T_pred)[1][ids]
+        else:
+            spread = np.ptp(uv, axis=0).max() / max(np.ptp(self.dots_vt[ids, :2], axis=0).max(), 1e-9)
+            r_px = np.full(len(ids), spread * self.radius_m)
+        return _refine(image, uv, r_px)
+
     def _ellipse_bias(self, T_cam_target: np.ndarray, ids: np.ndarray) -> np.ndarray:
+        return self._bias_in(self.intr, T_cam_target, ids)
+
+    def _bias_in(self, intr: CameraIntrinsics, T_cam_target: np.ndarray, ids: np.ndarray) -> np.ndarray:
         """Image offset (M, 2) between the centroid of each projected disc and the projection of
         its centre (the perspective bias of ellipse centres), from the current pose."""
         T = T_cam_target @ self.T_target_vt
         rim = self.dots_vt[ids][:, None, :] + self._circle[None]  # (M, 24, 3) in the vt frame
-        uv = self.intr.project(se3.transform_points(T, rim.reshape(-1, 3))).reshape(len(ids), -1, 2)
+        uv = intr.project(se3.transform_points(T, rim.reshape(-1, 3))).reshape(len(ids), -1, 2)
         x, y = uv[..., 0], uv[..., 1]
         x1, y1 = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
         cross = x * y1 - x1 * y
         A = cross.sum(axis=1) / 2
         cx = ((x + x1) * cross).sum(axis=1) / (6 * A)
         cy = ((y + y1) * cross).sum(axis=1) / (6 * A)
-        centre = self.intr.project(se3.transform_points(T, self.dots_vt[ids]))
+        centre = intr.project(se3.transform_points(T, self.dots_vt[ids]))
         return np.column_stack([cx, cy]) - centre
 
     # ---- pose -------------------------------------------------------------------------------
@@ -205,3 +261,47 @@ class DotTracker:
             return sols
         d = [se3.rotation_angle_deg(T[:3, :3].T @ T_vt_pred[:3, :3]) for T in sols]
         return [sols[int(np.argmin(d))]]
+
+
+def _project(intr: CameraIntrinsics, T_cam_vt: np.ndarray, dots_vt: np.ndarray, radius_m: float):
+    p = se3.transform_points(T_cam_vt, dots_vt)
+    return intr.project(p), intr.fx_px * radius_m / np.maximum(p[:, 2], 1e-3)
+
+
+def _window_blobs(img8: _LogImage, uv_pred: np.ndarray, r_px: np.ndarray, cfg: DotTrackerConfig):
+    """In a window around each predicted dot, the blob nearest the prediction."""
+    H, W = img8.shape
+    ids, out = [], []
+    for k, ((u, v), r) in enumerate(zip(uv_pred, r_px, strict=True)):
+        h = int(np.ceil(cfg.window_factor * r + cfg.window_margin_px))
+        u0, v0, u1, v1 = int(u) - h, int(v) - h, int(u) + h + 1, int(v) + h + 1
+        if u0 < 0 or v0 < 0 or u1 > W or v1 > H:
+            continue  # out of view
+        c, _ = blobs(img8[v0:v1, u0:u1], (u0, v0), min_area=max(3, int(0.2 * np.pi * r * r)))
+        if len(c) == 0:
+            continue
+        j = int(np.argmin(np.linalg.norm(c - [u, v], axis=1)))
+        ids.append(k)
+        out.append(c[j])
+    return np.array(ids, int), np.array(out).reshape(-1, 2)
+
+
+def _refine(image: np.ndarray, uv: np.ndarray, r_px: np.ndarray) -> np.ndarray:
+    """Intensity-weighted centroid over a disc of 1.6 radii on the linear DN image, the median of
+    the ring out to 2.4 radii taken as background."""
+    H, W = image.shape
+    out = uv.copy()
+    for k, ((u, v), r) in enumerate(zip(uv, r_px, strict=True)):
+        R = int(np.ceil(2.4 * r)) + 1
+        u0, v0 = round(u) - R, round(v) - R
+        if u0 < 0 or v0 < 0 or u0 + 2 * R + 1 > W or v0 + 2 * R + 1 > H:
+            continue
+        win = image[v0 : v0 + 2 * R + 1, u0 : u0 + 2 * R + 1].astype(float)
+        yy, xx = np.mgrid[v0 : v0 + 2 * R + 1, u0 : u0 + 2 * R + 1]
+        d = np.hypot(xx - u, yy - v)
+        ring = (d > 1.6 * r) & (d < 2.4 * r)
+        bg = np.median(win[ring]) if ring.any() else 0.0
+        w = np.where(d <= 1.6 * r, np.maximum(win - bg, 0.0), 0.0)
+        if w.sum() > 0:
+            out[k] = (w * xx).sum() / w.sum(), (w * yy).sum() / w.sum()
+    return out
