@@ -1,11 +1,11 @@
-# proxbench: `make demo` renders the default scenario; `make test` runs the test suite.
+# proxbench: `make demo` renders the default scenario and runs the pipeline on it; `make test` runs the tests.
 # Both create .venv, install the package and, when missing, Debian's libllvm19.
 PY      ?= python3
 VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 DEMO_SCENARIO ?= full_approach
-DEMO_ARGS     ?= --frames 40 --resolution 640x480 --spp 8
+DEMO_ARGS     ?= --frames 160 --spp 8
 
 .PHONY: setup llvm demo test test-fast lint format bench clean
 
@@ -22,7 +22,7 @@ llvm:
 	@bash tools/ensure_llvm.sh
 
 demo: setup
-	$(BIN)/proxbench render $(DEMO_SCENARIO) $(DEMO_ARGS)
+	$(BIN)/proxbench run $(DEMO_SCENARIO) $(DEMO_ARGS)
 
 test: setup
 	$(BIN)/ruff check .
@@ -41,6 +41,10 @@ format: setup
 
 bench: setup
 	$(BIN)/python benchmarks/render.py
+	$(BIN)/python benchmarks/tracking.py
+	$(BIN)/python benchmarks/stereo.py
+	$(BIN)/python benchmarks/acquisition.py
+	$(BIN)/python benchmarks/targets.py
 
 clean:
 	rm -rf $(VENV) cache runs .pytest_cache .ruff_cache

@@ -36,6 +36,13 @@ class VoxelAcquisitionConfig(ComponentConfig):
     min_confidence: float = Field(0.5, ge=0, le=1)
     min_inlier_fraction: float = Field(0.6, ge=0, le=1)
     icp_iterations: int = Field(60, ge=1)
+    data_axes: int = Field(
+        1,
+        ge=1,
+        le=3,
+        description="data principal axes tried as the model's major axis "
+        "(1: the seed's PCA; 3: also views where the model's long axis is foreshortened)",
+    )
 
 
 @dataclass(frozen=True)
@@ -128,7 +135,10 @@ class VoxelAcquisition:
         with t("pca"):  # phase 1: major axis onto x
             c_data, R_data = pca_frame(p)
         with t("correlate"):  # phase 2: roll and translation by template correlation
-            hyps = self._hypotheses(p, c_data, R_data)
+            hyps = []
+            for k in range(self.cfg.data_axes):  # the k-th principal axis of the data as the model's major
+                perm = [k, (k + 1) % 3, (k + 2) % 3]  # a cyclic permutation: still a rotation
+                hyps += self._hypotheses(p, c_data, R_data[perm])
         with t("refine"):  # ICP from each peak; the most inliers wins
             results = [self.icp.track(p, T) for T, _ in hyps]
         scores = [r.inlier_fraction if r.T_cam_target is not None else -1.0 for r in results]

@@ -28,6 +28,7 @@ class Pipeline:
                            rig=rig)  # fmt: skip
         self.supervisor = Supervisor(variant.supervisor)
         self.agreed = 0
+        self.disagreed = 0
 
     def step(self, frame: StereoFrame) -> PoseEstimate:
         sup = self.supervisor
@@ -40,18 +41,23 @@ class Pipeline:
         # short range: visual-target detection and pose, windows from the last pose
         sr = None
         if sup.runs_short:
-            if self.short.predictor.T is None and mr is not None and mr.status is Status.OK:
-                self.short.predictor.update(frame.t_s, mr.T_cam_target)  # start the windows from medium range
-            sr = self.short.step(frame.left, frame.bit_depth, frame.t_s, frame.right)
+            hint = mr.T_cam_target if mr is not None and mr.status is Status.OK else None
+            sr = self.short.step(frame.left, frame.bit_depth, frame.t_s, frame.right, hint)
             ms |= {f"short.{k}": v for k, v in sr.stage_ms.items()}
         elif self.short.predictor.T is not None:
             self.short.reset()
         # agreement of the two estimates, then the output
         agree = self._agree(mr, sr)
         self.agreed = self.agreed + 1 if agree else 0
+        self.disagreed = 0 if agree or sr is None or not sr.ok else self.disagreed + 1
+        if mr is not None and self.disagreed >= self.variant.supervisor.agree_frames and sr.confidence > 0.5:
+            # the visual target is unambiguous where the model-based pose may not be (a near-symmetric
+            # view): medium range restarts its track from the short-range pose
+            self.medium.seed_track(frame.t_s, sr.T_cam_target)
+            self.disagreed = 0
         est = self._output(frame, mode, mr, sr, ms)
         # reconfiguration for the next frame
-        rng = None if est.T_cam_target is None else self.interface_range_m(est.T_cam_target)
+        rng = self.interface_range_m(est.T_cam_target) if est.T_cam_target is not None else self._rough_range()
         mr_ok = mr is not None and mr.status is Status.OK
         sig = Signals(rng, mr_ok and self.medium.tracking, mr is not None and mr.status is Status.LOST,
                       mr is not None and self.medium.motion_unsafe, sr is not None and sr.ok, self.agreed)  # fmt: skip
@@ -61,6 +67,11 @@ class Pipeline:
         if new != mode and sup.runs_medium and mode in ("sr_track", "contact") and est.T_cam_target is not None:
             self.medium.seed_track(frame.t_s, est.T_cam_target)  # departure: medium range takes over the pose
         return est
+
+    def _rough_range(self) -> float | None:
+        """Model-free range: the median depth of this frame's stereo points (None without them)."""
+        c = self.medium.last_cloud if self.supervisor.runs_medium else None
+        return float(np.median(c.points_cam_m[:, 2])) if c is not None and c.ok else None
 
     def interface_range_m(self, T_cam_target: np.ndarray) -> float:
         return float(np.linalg.norm((T_cam_target @ self.model.T_target_interface)[:3, 3]))

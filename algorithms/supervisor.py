@@ -50,7 +50,7 @@ class SupervisorConfig(ComponentConfig):
 class Signals:
     """What the supervisor sees after a frame (estimates only, never the truth)."""
 
-    range_m: float | None  # range to the interface from this frame's output, None without one
+    range_m: float | None  # range to the interface from this frame's output, else a model-free one, else None
     mr_tracking: bool  # the medium-range chain tracks with a pose
     mr_lost: bool  # the medium-range chain gave up its track
     motion_unsafe: bool  # model-free motion above the configured limits
@@ -74,6 +74,8 @@ GUARDS: dict[str, Guard] = {
     "motion_safe": lambda s, c: not s.motion_unsafe,
     "mr_tracking": lambda s, c: s.mr_tracking,
     "mr_lost": lambda s, c: s.mr_lost,
+    "mr_lost and sr_ok": lambda s, c: s.mr_lost and s.sr_ok,
+    "sr_ok, no medium track, range < MRmin": lambda s, c: s.sr_ok and not s.mr_tracking and _below("mr_min_m")(s, c),
     "range < SRmax": _below("sr_max_m"),
     "range > SRmax+h": _above("sr_max_m"),
     "agreed and range < MRmin": lambda s, c: s.agreed_frames >= c.agree_frames and _below("mr_min_m")(s, c),
@@ -87,12 +89,15 @@ GUARDS: dict[str, Guard] = {
 TRANSITIONS: tuple[tuple[str, str, str], ...] = (
     (MR_ACQUIRE, "motion_unsafe", HOLD),
     (MR_ACQUIRE, "mr_tracking", MR_TRACK),
+    (MR_ACQUIRE, "range < SRmax", OVERLAP),  # no medium pose yet (ambiguous view): short range starts anyway
     (HOLD, "motion_safe", MR_ACQUIRE),
     (MR_TRACK, "mr_lost", MR_ACQUIRE),
     (MR_TRACK, "range < SRmax", OVERLAP),
     (MR_TRACK, "range > MRmax+h", MR_ACQUIRE),
     (OVERLAP, "agreed and range < MRmin", SR_TRACK),
     (OVERLAP, "range > SRmax+h", MR_TRACK),
+    (OVERLAP, "mr_lost and sr_ok", SR_TRACK),  # fallback: medium range lost while short range tracks
+    (OVERLAP, "sr_ok, no medium track, range < MRmin", SR_TRACK),  # nothing to agree with: short range alone
     (OVERLAP, "mr_lost", MR_ACQUIRE),
     (SR_TRACK, "range < SRmin", CONTACT),
     (SR_TRACK, "range > MRmin+h", OVERLAP),

@@ -63,7 +63,7 @@ def blobs_multilevel(img8: np.ndarray, min_area: int = 4) -> tuple[np.ndarray, n
     otsu, _ = cv2.threshold(img8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     uv, rad = [], []
     for level in (otsu, otsu / 2, otsu / 4):
-        if level < 12:
+        if level < 24:  # the noise floor of the 8-bit view
             break
         u, r = blobs(img8, min_area=min_area, level=level)
         for p, q in zip(u, r, strict=True):
@@ -91,13 +91,14 @@ def _circular(lab: np.ndarray, stat: np.ndarray, k: int, min_circularity: float 
     return P > 0 and 4 * np.pi * cv2.contourArea(c) / P**2 >= min_circularity
 
 
-def identify(uv: np.ndarray, layout_xy: np.ndarray, tol_rel: float = 0.08) -> tuple[np.ndarray, np.ndarray]:
+def identify(uv: np.ndarray, layout_xy: np.ndarray, tol_rel: float = 0.08, min_hits: int = 5,
+             ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """Match detected blobs to the layout's dots with no prior.
 
     Hypotheses map 4 vertices of the blobs' convex hull onto 4 vertices of the layout's hull, both
     in hull order (either sense, any rotation), by a homography; the hypothesis that lands the most
-    layout dots on distinct blobs wins. Returns (dot index (M,), blob index (M,)); empty when
-    fewer than 4 fit.
+    layout dots on distinct blobs wins. Four points always fit a homography, so a hypothesis must
+    land at least ``min_hits`` (> 4) dots. Returns (dot index (M,), blob index (M,)), or empty.
     """
     empty = (np.zeros(0, int), np.zeros(0, int))
     if len(uv) < 4:
@@ -123,7 +124,7 @@ def identify(uv: np.ndarray, layout_xy: np.ndarray, tol_rel: float = 0.08) -> tu
                 best, best_pairs = int(hit.sum()), (np.flatnonzero(hit), j[hit])
                 if best == len(model):
                     return best_pairs
-    return best_pairs if best >= 4 else empty
+    return best_pairs if best >= min_hits else empty
 
 
 def identify_in_clutter(uv: np.ndarray, rad: np.ndarray, layout_xy: np.ndarray, dot_radius_m: float,

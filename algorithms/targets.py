@@ -89,7 +89,10 @@ class DotTracker:
         self.lost = 0
 
     # ---- the frame --------------------------------------------------------------------------
-    def step(self, image: np.ndarray, bit_depth: int, t_s: float, right: np.ndarray | None = None) -> PoseResult:
+    def step(self, image: np.ndarray, bit_depth: int, t_s: float, right: np.ndarray | None = None,
+             hint: np.ndarray | None = None) -> PoseResult:  # fmt: skip
+        """One frame. ``hint``: a rough T_cam_target from elsewhere (medium range) that limits the
+        full-image search to where the target should be."""
         t = StageTimer()
         problem = image_problem(image, bit_depth)
         if problem:
@@ -97,7 +100,12 @@ class DotTracker:
         img8 = _LogImage(image, bit_depth, self.cfg.log_knee_dn)  # dim dots and bright glints in 8 bits
         T_pred = self.predictor.predict(t_s) if self.lost < self.cfg.max_lost else None
         with t("detect"):  # 1-3. windows around predicted dots, or a full-image search
-            ids, uv = self._detect_windows(img8, T_pred) if T_pred is not None else self._detect_full(img8)
+            if T_pred is not None:
+                ids, uv = self._detect_windows(img8, T_pred)
+            else:
+                ids, uv = self._detect_full(img8, hint)
+                if len(ids) < self.cfg.min_dots and hint is not None:  # the hint may be wrong: whole image
+                    ids, uv = self._detect_full(img8)
         if len(ids) < self.cfg.min_dots:
             return self._fail(Status.NO_ESTIMATE, f"{len(ids)} dots found (need {self.cfg.min_dots})", t)
         with t("centroid"):  # sub-pixel centroids on the linear DN image, local background removed
@@ -160,10 +168,20 @@ class DotTracker:
         uv_pred, r_px = self.project_dots(T_pred)
         return _window_blobs(img8, uv_pred, r_px, self.cfg)
 
-    def _detect_full(self, img8: _LogImage) -> tuple[np.ndarray, np.ndarray]:
-        uv, rad = blobs_multilevel(highpass(img8[:, :], self.cfg.highpass_px))
+    def _detect_full(self, img8: _LogImage, hint: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        u0, v0, u1, v1 = 0, 0, img8.shape[1], img8.shape[0]
+        if hint is not None:  # a region of interest around where the hint puts the dots
+            uvh, _ = self.project_dots(hint)
+            c, ext = uvh.mean(axis=0), np.ptp(uvh, axis=0).max()
+            h = int(max(1.5 * ext, 40))
+            u0, v0 = max(int(c[0]) - h, 0), max(int(c[1]) - h, 0)
+            u1, v1 = min(int(c[0]) + h, img8.shape[1]), min(int(c[1]) + h, img8.shape[0])
+            if u1 - u0 < 16 or v1 - v0 < 16:
+                return np.zeros(0, int), np.zeros((0, 2))
+        crop = img8[v0:v1, u0:u1]
+        uv, rad = blobs_multilevel(highpass(crop, min(self.cfg.highpass_px, 2 * (min(crop.shape) // 2) - 1)))
         dot_idx, blob_idx = identify_in_clutter(uv, rad, self.dots_vt[:, :2], self.radius_m)
-        return dot_idx, uv[blob_idx]
+        return dot_idx, uv[blob_idx] + [u0, v0]
 
     def _refine_centroids(self, image: np.ndarray, uv: np.ndarray, ids: np.ndarray, T_pred) -> np.ndarray:
         """Sub-pixel centroids (``_refine``); radii from the prediction, or from the layout's scale."""

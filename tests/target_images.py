@@ -31,7 +31,7 @@ def target_image(model: TargetModel, intr: CameraIntrinsics, T_cam_target: np.nd
     half = vt.plate_size_m[0] / 2
     plate = np.array([[-half, -half, 0], [half, -half, 0], [half, half, 0], [-half, half, 0]])
     pp = np.round(intr.project(se3.transform_points(T, plate)) * (1 << SHIFT)).astype(np.int32)
-    cv2.fillPoly(img, [pp], 0.08, cv2.LINE_AA, SHIFT)
+    cv2.fillPoly(img, [pp], 0.005, cv2.LINE_AA, SHIFT)  # a black plate, as rendered
     for k, (d, r) in enumerate(zip(vt.dots_vt_m, vt.dot_radii_m, strict=True)):
         if k not in hide:
             cv2.fillPoly(img, [_poly(intr, T, d, r)], 0.85, cv2.LINE_AA, SHIFT)

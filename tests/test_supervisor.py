@@ -30,6 +30,7 @@ CASES = [
     (MR_ACQUIRE, sig(motion_unsafe=True), HOLD),
     (MR_ACQUIRE, sig(range_m=15, mr_tracking=True), MR_TRACK),
     (MR_ACQUIRE, sig(), MR_ACQUIRE),
+    (MR_ACQUIRE, sig(range_m=2.3), OVERLAP),
     (HOLD, sig(motion_unsafe=False), MR_ACQUIRE),
     (HOLD, sig(motion_unsafe=True), HOLD),
     (MR_TRACK, sig(range_m=10, mr_lost=True), MR_ACQUIRE),
@@ -41,6 +42,9 @@ CASES = [
     (OVERLAP, sig(range_m=2.0, mr_tracking=True, sr_ok=True, agreed=5), OVERLAP),  # agreed, not yet at MRmin
     (OVERLAP, sig(range_m=2.8, mr_tracking=True), MR_TRACK),
     (OVERLAP, sig(range_m=2.0, mr_lost=True), MR_ACQUIRE),
+    (OVERLAP, sig(range_m=2.0, mr_lost=True, sr_ok=True), SR_TRACK),
+    (OVERLAP, sig(range_m=1.5, sr_ok=True), SR_TRACK),
+    (OVERLAP, sig(range_m=2.0, sr_ok=True), OVERLAP),
     (SR_TRACK, sig(range_m=0.2, sr_ok=True), CONTACT),
     (SR_TRACK, sig(range_m=1.8, sr_ok=True), OVERLAP),
     (SR_TRACK, sig(range_m=1.0, sr_ok=True), SR_TRACK),
