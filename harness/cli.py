@@ -44,6 +44,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--runs", type=Path, default=None, help="runs root (default $PROXBENCH_RUNS or ./runs)")
     run.add_argument("--run-id", help="name of the run directory (default: scenario-variant-time)")
     run.add_argument("--no-progress", action="store_true")
+
+    rs = sub.add_parser("rescore", help="score a run again from its files (no render, no pipeline)")
+    rs.add_argument("runs", nargs="+", type=Path, help="run directories")
     return p
 
 
@@ -98,6 +101,20 @@ def cmd_run(args: argparse.Namespace) -> int:
     return run_job.run_and_report(args)
 
 
+def cmd_rescore(args: argparse.Namespace) -> int:
+    from harness.run_job import format_summary
+    from harness.runner import score_run
+
+    for run in args.runs:
+        if not (run / "estimates.parquet").is_file():
+            raise FileNotFoundError(f"{run} is not a run directory (no estimates.parquet)")
+        t0 = time.perf_counter()
+        frames, table = score_run(run)
+        print(f"{run}: re-scored {len(frames)} frames in {time.perf_counter() - t0:.2f} s")
+        print(format_summary(frames, table))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     from scenarios.library import SpecError
 
@@ -107,10 +124,12 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_scenarios(args)
         if args.command == "run":
             return cmd_run(args)
+        if args.command == "rescore":
+            return cmd_rescore(args)
         return cmd_render(args)
     except SpecError as e:
         return _fail(e.problems, EXIT_BAD_INPUT)
-    except FileExistsError as e:
+    except (FileExistsError, FileNotFoundError) as e:
         return _fail([str(e)], EXIT_BAD_INPUT)
     except Exception as e:  # environment problems get their advice, not a traceback
         from renderers.mitsuba.llvm import LLVMNotFoundError

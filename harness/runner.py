@@ -137,21 +137,43 @@ def estimate_poses(est: pd.DataFrame) -> np.ndarray:
 
 
 def score_run(run_root: Path, bands=None) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Per-frame errors joined with truth, and the band table; both written into the run."""
+    """Loop 2: per-frame errors joined with truth, the band table and the Scorecard, all read from
+    files and written into the run (frames_scored.parquet, pose_bands.csv, scorecard.json)."""
     from metrics.pose import ALL_BANDS_M, band_table, frame_errors
+    from metrics.score import build_scorecard
 
     run_root = Path(run_root)
     info = json.loads((run_root / "run.json").read_text())
-    truth = pd.read_parquet(Path(info["sequence"]) / "truth.parquet")
+    seq_root = Path(info["sequence"])
+    truth = pd.read_parquet(seq_root / "truth.parquet")
     est = load_estimates(run_root)
     truth = truth.set_index("frame").loc[est["frame"].to_numpy()]
     T_true = np.stack([np.asarray(T, float).reshape(4, 4) for T in truth["T_left_target"]])
+    T_est = estimate_poses(est)
     frames = est[["frame", "t_s", "status", "mode"]].copy()
     frames["range_m"] = truth["range_m"].to_numpy()
     frames["has_estimate"] = (est["status"] == Status.OK.value).to_numpy()
-    errs = frame_errors(estimate_poses(est), T_true, frames["range_m"].to_numpy())
+    errs = frame_errors(T_est, T_true, frames["range_m"].to_numpy())
     frames = pd.concat([frames.reset_index(drop=True), errs], axis=1)
     table = band_table(frames, bands or ALL_BANDS_M)
+    sources = {"estimates.parquet": run_root, "timings.parquet": run_root, "truth.parquet": seq_root}
+    inputs = {name: file_sha256(folder / name) for name, folder in sources.items()}
+    timings = pd.read_parquet(run_root / "timings.parquet")
+    card = build_scorecard(run_root.name, frames, T_est, T_true, timings, _model_points(seq_root), inputs)
     write_parquet(run_root / "frames_scored.parquet", frames)
     atomic_write_bytes(run_root / "pose_bands.csv", table.to_csv(index=False).encode())
+    atomic_write_bytes(run_root / "scorecard.json", card.to_json().encode())
     return frames, table
+
+
+def _model_points(seq_root: Path) -> np.ndarray | None:
+    """A subsample of the target model's surface points for ADD (the mockup named in the manifest)."""
+    from renderers.assets import build_target_model
+
+    spec = json.loads((seq_root / "manifest.json").read_text()).get("spec", {})
+    target = spec.get("target", {})
+    try:
+        model = build_target_model(target["mockup"], target.get("params"), n_surface_points=2000)
+    except (KeyError, ValueError):
+        return None
+    return model.surface_points_m

@@ -24,13 +24,17 @@ def translation_error_m(T_est: np.ndarray, T_true: np.ndarray) -> np.ndarray:
 
 
 def rotation_error_deg(T_est: np.ndarray, T_true: np.ndarray) -> np.ndarray:
-    """Geodesic angle (N,) in degrees of R_est^T R_true: arccos((trace - 1) / 2).
+    """Geodesic angle (N,) in degrees of M = R_est^T R_true: arccos((trace M - 1) / 2).
 
-    The rotation error of BOP (e_RE) and, in radians, the SPEED score's orientation term.
+    The rotation error of BOP (e_RE) and, in radians, the SPEED score's orientation term. Computed
+    as atan2(|vee(M - M^T)| / 2, (trace M - 1) / 2), the same angle without arccos' loss of
+    precision near 0 and 180 deg.
     """
     R_e, R_t = np.asarray(T_est)[..., :3, :3], np.asarray(T_true)[..., :3, :3]
-    tr = np.einsum("...ji,...ji->...", R_e, R_t)  # trace(R_e^T R_t)
-    return np.degrees(np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0)))
+    M = np.swapaxes(R_e, -1, -2) @ R_t
+    c = (np.trace(M, axis1=-2, axis2=-1) - 1.0) / 2.0
+    v = np.stack([M[..., 2, 1] - M[..., 1, 2], M[..., 0, 2] - M[..., 2, 0], M[..., 1, 0] - M[..., 0, 1]], axis=-1)
+    return np.degrees(np.arctan2(np.linalg.norm(v, axis=-1) / 2.0, c))
 
 
 def relative_translation_error(T_est: np.ndarray, T_true: np.ndarray, range_m: np.ndarray) -> np.ndarray:

@@ -1,0 +1,135 @@
+"""Build a run's Scorecard from its per-frame table and timings (pure: arrays in, Scorecard out)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from metrics import envelopes, failures, rate, speed, trajectory
+from metrics.pose import ALL_BANDS_M, assign_band, band_label, frame_errors
+from metrics.scorecard import Scorecard
+
+
+def build_scorecard(
+    run_id: str,
+    frames: pd.DataFrame,
+    T_est: np.ndarray,
+    T_true: np.ndarray,
+    timings: pd.DataFrame,
+    model_points_m: np.ndarray | None = None,
+    inputs: dict | None = None,
+) -> Scorecard:
+    """``frames``: one row per frame in time order with frame, t_s, status, mode, range_m; ``T_est``
+    (N, 4, 4) NaN where there is no pose; ``T_true`` (N, 4, 4); ``timings`` long (frame, stage, ms)."""
+    sc = Scorecard(run_id, inputs=inputs or {})
+    status, mode = frames["status"].to_numpy(), frames["mode"].to_numpy()
+    t_s, rng = frames["t_s"].to_numpy(float), frames["range_m"].to_numpy(float)
+    ok = status == "ok"
+    err = frame_errors(T_est, T_true, rng)
+    within = envelopes.within_requirement(rng, err["t_err_m"], err["r_err_deg"])
+    _counts(sc, status, ok)
+    _bands(sc, rng, err, ok)
+    _requirements(sc, rng, err)
+    _scores(sc, T_est, T_true, ok, model_points_m)
+    _failures(sc, status, mode, t_s, rng, ok, within)
+    _rate(sc, timings, frames)
+    return sc
+
+
+def _counts(sc, status, ok):
+    n = len(status)
+    sc.add("frames", n, "count", "none", n)
+    for s in ("ok", "no_estimate", "rejected", "lost"):
+        sc.add(f"count.{s}", int(np.count_nonzero(status == s)), "count", "lower" if s != "ok" else "higher", n)
+    sc.add("availability", failures.availability(status), "fraction", "higher", n)
+
+
+def _bands(sc, rng, err, ok):
+    labels = assign_band(rng, ALL_BANDS_M)
+    for hi, lo in ALL_BANDS_M:
+        b = band_label(lo, hi)
+        sel = labels == b
+        for col, unit in (("t_err_m", "m"), ("t_err_pct", "%"), ("r_err_deg", "deg")):
+            for q in (50, 95):
+                name = f"{col}.p{q}[{b}]"
+                if not sel.any():
+                    sc.na(name, unit, "lower")
+                    continue
+                v = err[col].to_numpy()[sel & ok]
+                sc.add(name, np.percentile(v, q) if len(v) else None, unit, "lower", len(v))
+
+
+def _requirements(sc, rng, err):
+    for row in envelopes.band_requirements(rng, err["t_err_m"], err["r_err_deg"]):
+        name = f"requirement.fraction[{row['band']}]"
+        if row["frames"] == 0:
+            sc.na(name, "fraction", "higher")
+            sc.na(f"requirement.pass[{row['band']}]", "bool", "higher")
+        else:
+            sc.add(name, row["fraction"], "fraction", "higher", row["frames"])
+            sc.add(f"requirement.pass[{row['band']}]", float(row["pass"]), "bool", "higher", row["frames"])
+
+
+def _scores(sc, T_est, T_true, ok, points):
+    e, t = T_est[ok], T_true[ok]
+    n = int(ok.sum())
+    if n == 0:
+        for name, unit in (("speed2019.mean", "1"), ("speed2021.mean", "1"), ("ape_t.rmse", "m"),
+                           ("ape_r.rmse", "deg"), ("rpe_t.rmse", "m"), ("add.mean", "m")):  # fmt: skip
+            sc.add(name, None, unit, "lower", 0)
+        return
+    sc.add("speed2019.mean", float(np.mean(speed.speed_score_2019(e, t))), "1", "lower", n)
+    sc.add("speed2021.mean", float(np.mean(speed.speed_score_2021(e, t))), "1", "lower", n)
+    sc.add("ape_t.rmse", trajectory.rmse(trajectory.ape_translation_m(e, t)), "m", "lower", n)
+    sc.add("ape_r.rmse", trajectory.rmse(trajectory.ape_rotation_deg(e, t)), "deg", "lower", n)
+    pair = ok[:-1] & ok[1:]  # RPE only between consecutive frames that both have a pose
+    if pair.any():
+        E = trajectory.rpe_translation_m(T_est, T_true)[pair]
+        sc.add("rpe_t.rmse", trajectory.rmse(E), "m", "lower", int(pair.sum()))
+    else:
+        sc.add("rpe_t.rmse", None, "m", "lower", 0)
+    if points is not None:
+        sc.add("add.mean", float(np.mean(speed.add(e, t, points))), "m", "lower", n)
+    else:
+        sc.na("add.mean", "m", "lower")
+
+
+def _failures(sc, status, mode, t_s, rng, ok, within):
+    n = len(status)
+    sc.add("time_to_first_pose_s", failures.time_to_first_pose_s(status, t_s), "s", "lower", n)
+    lo = failures.losses(status, t_s)
+    sc.add("track_losses", len(lo), "count", "lower", n)
+    reacq = [d for _, d in lo if np.isfinite(d)]
+    if lo:
+        sc.add("reacquisition_s.mean", float(np.mean(reacq)) if reacq else None, "s", "lower", len(lo))
+    else:
+        sc.na("reacquisition_s.mean", "s", "lower")
+    sc.add("false_acquisitions", failures.false_acquisitions(status, mode, within), "count", "lower", n)
+    sc.add("divergences", failures.divergences(ok, within), "count", "lower", n)
+    sc.add("gross_error_frames", int(failures.gross_errors(ok, within).sum()), "count", "lower", n)
+    sc.add("supervisor.chatter", failures.chatter(mode), "count", "lower", n)
+    h = failures.handover_range_m(mode, rng)
+    if np.isfinite(h):
+        sc.add("supervisor.handover_range_m", h, "m", "none", 1)
+    else:
+        sc.na("supervisor.handover_range_m", "m", "none")
+    contact = np.flatnonzero(mode == "contact")
+    if len(contact):
+        i = contact[-1]
+        sc.add("contact.out_of_envelope", float(not (ok[i] and within[i])), "bool", "lower", 1)
+    else:
+        sc.na("contact.out_of_envelope", "bool", "lower")
+
+
+def _rate(sc, timings, frames):
+    t = timings.assign(stage=timings["stage"].str.split(".").str[:2].str.join("."))  # module.stage
+    for stage, row in rate.latency_table(t).iterrows():
+        for q in ("p50", "p95", "max"):
+            sc.add(f"latency.{q}_ms[{stage}]", row[f"{q}_ms"], "ms", "lower", int(row["frames"]))
+    tot = timings[timings["stage"] == "total"].set_index("frame")["ms"].reindex(frames["frame"]).to_numpy()
+    sc.add("rate.achieved_hz", rate.achieved_hz(tot), "Hz", "higher", len(tot))
+    for phase, (miss, n) in rate.deadline_misses(tot, frames["mode"].to_numpy()).items():
+        if n:
+            sc.add(f"rate.deadline_miss_fraction[{phase}]", miss / n, "fraction", "lower", n)
+        else:
+            sc.na(f"rate.deadline_miss_fraction[{phase}]", "fraction", "lower")

@@ -1,0 +1,54 @@
+"""The Scorecard of a run: named measurements with unit, better direction and status.
+
+A measurement that could not be made for lack of estimates is ``failed``; one that does not apply
+(a band the run never entered, a handover that is not part of the scenario) is ``not_applicable``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+METRIC_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Measurement:
+    value: float | None
+    unit: str
+    better: str  # "lower", "higher" or "none" (informative)
+    status: str = "ok"  # ok | failed | not_applicable
+    n: int = 0  # samples behind the value
+
+
+@dataclass
+class Scorecard:
+    run_id: str
+    metric_version: int = METRIC_VERSION
+    inputs: dict = field(default_factory=dict)  # hashes of what was scored
+    measurements: dict[str, Measurement] = field(default_factory=dict)
+
+    def add(self, name: str, value, unit: str, better: str, n: int = 0, status: str | None = None) -> None:
+        v = None if value is None or (isinstance(value, float) and not np.isfinite(value)) else float(value)
+        st = status or ("ok" if v is not None else "failed")
+        self.measurements[name] = Measurement(v, unit, better, st, int(n))
+
+    def na(self, name: str, unit: str, better: str) -> None:
+        self.measurements[name] = Measurement(None, unit, better, "not_applicable", 0)
+
+    def value(self, name: str) -> float | None:
+        return self.measurements[name].value
+
+    def to_json(self) -> str:
+        d = {"run_id": self.run_id, "metric_version": self.metric_version, "inputs": self.inputs,
+             "measurements": {k: asdict(m) for k, m in sorted(self.measurements.items())}}  # fmt: skip
+        return json.dumps(d, indent=1, sort_keys=False)
+
+    @classmethod
+    def from_json(cls, text: str) -> Scorecard:
+        d = json.loads(text)
+        sc = cls(d["run_id"], d["metric_version"], d.get("inputs", {}))
+        sc.measurements = {k: Measurement(**m) for k, m in d["measurements"].items()}
+        return sc
