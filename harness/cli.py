@@ -47,6 +47,9 @@ def _parser() -> argparse.ArgumentParser:
 
     rs = sub.add_parser("rescore", help="score a run again from its files (no render, no pipeline)")
     rs.add_argument("runs", nargs="+", type=Path, help="run directories")
+    from harness.results_cli import add_parsers
+
+    add_parsers(sub)
     return p
 
 
@@ -126,6 +129,10 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_run(args)
         if args.command == "rescore":
             return cmd_rescore(args)
+        from harness.results_cli import COMMANDS
+
+        if args.command in COMMANDS:
+            return COMMANDS[args.command](args)
         return cmd_render(args)
     except SpecError as e:
         return _fail(e.problems, EXIT_BAD_INPUT)

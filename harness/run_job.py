@@ -50,7 +50,7 @@ def check_components(variant, model, rig, cache_root: Path) -> None:
 
 
 def run_and_report(args: argparse.Namespace) -> int:
-    from harness.runner import run_sequence, score_run
+    from harness.runner import run_sequence, score_run, write_model
 
     if args.frames is not None and args.frames < 1:
         raise SpecError([f"frames: must be at least 1 (got {args.frames})"])
@@ -67,6 +67,7 @@ def run_and_report(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     paths = run_sequence(res.path, make_pipeline_factory(variant, sc.model, cache), root, config, not args.no_progress)
     dt = time.perf_counter() - t0
+    write_model(paths.root, sc.model)
     frames, table = score_run(paths.root)
     print(f"run:      {paths.root.resolve()}  (pipeline {dt:.1f} s, {len(frames)} frames)")
     print(format_summary(frames, table))

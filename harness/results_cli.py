@@ -1,0 +1,153 @@
+"""``proxbench query | compare | gate | report``: the results side of the command line."""
+
+from __future__ import annotations
+
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+from scenarios.library import SpecError
+
+SUITES_DIR = Path(__file__).resolve().parents[1] / "scenarios" / "suites"
+
+
+def add_parsers(sub) -> None:
+    q = sub.add_parser("query", help="SQL over the runs' frames and scorecards (DuckDB)")
+    q.add_argument("sql")
+    q.add_argument("--runs", nargs="+", default=["runs"], help="run directories or globs (default: runs/)")
+    c = sub.add_parser("compare", help="per-metric verdicts of run B against run A")
+    c.add_argument("a", type=Path)
+    c.add_argument("b", type=Path)
+    c.add_argument("--all", action="store_true", help="also list metrics within noise")
+    g = sub.add_parser("gate", help="run a suite and compare it with a committed baseline (exit 1 on regression)")
+    g.add_argument("--suite", default="ci")
+    g.add_argument("--baseline", type=Path, default=Path("results/baselines/ci.json"))
+    g.add_argument("--update-baseline", action="store_true", help="rewrite the baseline from this run")
+    g.add_argument("--runs", type=Path, default=None, help="where the suite's runs go (default: runs/gate-SUITE)")
+    g.add_argument("--cache", type=Path, help="cache root (default $PROXBENCH_CACHE or ./cache)")
+    r = sub.add_parser("report", help="one self-contained HTML page (and Markdown) for runs")
+    r.add_argument("runs", nargs="+", help="run directories or globs")
+    r.add_argument("-o", "--out", type=Path, default=Path("report.html"))
+
+
+def machine_id() -> str:
+    """This machine: host name and CPU (rates are only compared on the same one)."""
+    cpu = ""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+        cpu = next(ln.split(":", 1)[1].strip() for ln in lines if ln.startswith("model name"))
+    except (OSError, StopIteration):
+        cpu = platform.processor()
+    return f"{platform.node()} | {cpu}"
+
+
+def cmd_query(args) -> int:
+    from results.store import find_runs, query
+
+    runs = find_runs(args.runs)
+    if not runs:
+        raise FileNotFoundError(f"no scored runs under {' '.join(map(str, args.runs))}")
+    df = query(args.sql, runs)
+    print(df.to_string(index=False))
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from results.compare import compare
+    from results.store import load_scorecard
+
+    t = compare(load_scorecard(args.a), load_scorecard(args.b))
+    if t.attrs.get("not_comparable_reason"):
+        print(f"not comparable: {t.attrs['not_comparable_reason']}")
+    shown = t if args.all else t[t["verdict"] != "within noise"]
+    print(shown.to_string(index=False) if len(shown) else "every metric within noise")
+    print("verdicts: " + ", ".join(f"{k}={v}" for k, v in t["verdict"].value_counts().items()))
+    return 0
+
+
+def load_suite(name: str) -> dict:
+    p = Path(name) if Path(name).suffix else SUITES_DIR / f"{name}.yaml"
+    if not p.is_file():
+        known = ", ".join(sorted(q.stem for q in SUITES_DIR.glob("*.yaml")))
+        raise SpecError([f"suite: unknown suite '{name}' (known: {known})"])
+    return yaml.safe_load(p.read_text())
+
+
+def run_suite(suite: dict, runs_root: Path, cache: Path) -> dict[str, Path]:
+    """Render (cached) and run every entry; each run directory is replaced if it exists."""
+    import shutil
+
+    from harness import render_job
+    from harness.run_job import check_components, load_variant_or_fail, make_pipeline_factory
+    from harness.runner import run_sequence, score_run, write_model
+
+    out = {}
+    for key, e in suite["entries"].items():
+        t0 = time.perf_counter()
+        variant = load_variant_or_fail(e.get("variant", "default"))
+        sc = render_job.prepare(e["scenario"], e.get("overrides", {}))
+        check_components(variant, sc.model, sc.rig, cache)
+        seq = render_job.render(sc, cache, None, progress=False)
+        root = runs_root / key
+        if root.exists():
+            shutil.rmtree(root)
+        config = {"scenario": sc.spec.name, "variant": variant.model_dump(mode="json"), "suite_entry": key}
+        run_sequence(seq.path, make_pipeline_factory(variant, sc.model, cache), root, config, progress=False)
+        write_model(root, sc.model)
+        score_run(root)
+        out[key] = root
+        print(f"  {key}: {e['scenario']} / {variant.name}, {seq.n_frames} frames, {time.perf_counter() - t0:.0f} s",
+              file=sys.stderr)  # fmt: skip
+    return out
+
+
+def cmd_gate(args) -> int:
+    from harness import render_job
+    from results.gate import evaluate, load_baseline, make_baseline
+    from results.store import load_scorecard
+
+    suite = load_suite(args.suite)
+    runs_root = args.runs or Path("runs") / f"gate-{suite['name']}"
+    cache = args.cache or render_job.default_cache_root()
+    print(f"gate: suite {suite['name']} ({len(suite['entries'])} runs) -> {runs_root}", file=sys.stderr)
+    cards = {k: load_scorecard(p) for k, p in run_suite(suite, runs_root, cache).items()}
+    if args.update_baseline:
+        args.baseline.parent.mkdir(parents=True, exist_ok=True)
+        args.baseline.write_text(json.dumps(make_baseline(cards, machine_id(), suite["name"]), indent=1) + "\n")
+        print(f"baseline written: {args.baseline}")
+        return 0
+    if not args.baseline.is_file():
+        raise FileNotFoundError(f"no baseline {args.baseline} (make one with --update-baseline)")
+    table, code = evaluate(cards, load_baseline(args.baseline), machine_id())
+    bad = table[table["verdict"].isin(["worse", "newly failing"])]
+    nc = table[table["verdict"] == "not comparable"]
+    for key in table.attrs.get("missing", []):
+        print(f"REGRESSION {key}: no run for this baseline entry")
+    for _, r in bad.iterrows():
+        print(f"REGRESSION {r['entry']}: {r['metric']} {r['verdict']} ({_fmt(r['a'])} -> {_fmt(r['b'])} {r['unit']})")
+    counts = ", ".join(f"{k}={v}" for k, v in table["verdict"].value_counts().items())
+    print(f"gate: {'FAIL' if code else 'pass'} ({counts}; {len(nc)} not comparable)")
+    return code
+
+
+def _fmt(v) -> str:
+    return "None" if v is None or v != v else f"{v:.4g}"
+
+
+def cmd_report(args) -> int:
+    from results.report import write_report
+    from results.store import find_runs
+
+    runs = find_runs(args.runs)
+    if not runs:
+        raise FileNotFoundError(f"no scored runs in {' '.join(args.runs)}")
+    html, md = write_report(runs, args.out)
+    print(f"report: {html.resolve()}\nsummary: {md.resolve()}")
+    return 0
+
+
+COMMANDS = {"query": cmd_query, "compare": cmd_compare, "gate": cmd_gate, "report": cmd_report}
