@@ -7,7 +7,7 @@ STAMP   := $(VENV)/.installed
 DEMO_SCENARIO ?= full_approach
 DEMO_ARGS     ?= --frames 160 --spp 8
 
-.PHONY: setup llvm demo test test-fast lint format bench clean
+.PHONY: setup llvm chromium demo test test-fast gate lint format bench clean
 
 setup: $(STAMP) llvm
 
@@ -21,12 +21,19 @@ $(STAMP): pyproject.toml
 llvm:
 	@bash tools/ensure_llvm.sh
 
+chromium:
+	@bash tools/ensure_chromium.sh
+
 demo: setup
 	$(BIN)/proxbench run $(DEMO_SCENARIO) $(DEMO_ARGS)
 
-test: setup
+test: setup chromium
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
+
+# the CI regression gate: scenarios/suites/ci.yaml against the committed baseline (exit 1 on regression)
+gate: setup
+	$(BIN)/proxbench gate --suite ci --baseline results/baselines/ci.json
 
 test-fast: setup
 	$(BIN)/python -m pytest -q -m "not render and not slow"

@@ -28,6 +28,15 @@ class MediumRangeSettings(BaseModel):
     require_safe: bool = Field(True, description="acquire only when the motion is within the limits")
 
 
+class FaultInjection(BaseModel):
+    """Noise added to every output pose: for testing that scoring and the gate catch a regression."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    pose_noise_m: float = Field(0.0, ge=0)
+    pose_noise_deg: float = Field(0.0, ge=0)
+    seed: int = 0
+
+
 class VariantSpec(BaseModel):
     """A pipeline variant: one component per stage of the seed's block diagram."""
 
@@ -42,6 +51,7 @@ class VariantSpec(BaseModel):
     targets: StageChoice = StageChoice(name="dots")
     medium: MediumRangeSettings = MediumRangeSettings()
     supervisor: SupervisorConfig = SupervisorConfig()
+    fault_injection: FaultInjection = FaultInjection()
 
 
 def variant_names() -> list[str]:

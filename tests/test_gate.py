@@ -1,0 +1,91 @@
+"""compare and gate: an unchanged rerun passes, injected noise fails naming the metric, another
+metric version is not comparable; and the same end to end through ``proxbench gate``."""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from harness.cli import main
+from harness.core import se3
+from metrics.score import build_scorecard
+from results.compare import compare, matches
+from results.gate import evaluate, make_baseline
+from tests.test_metrics import run_tables
+
+
+def card(rng_seed=0, noise_m=0.0, inputs=None):
+    rng = np.random.default_rng(rng_seed)
+    frames, T_est, T_true, tim = run_tables(rng)
+    T_est = T_est + 0.0
+    g = np.random.default_rng(99)
+    T_est = np.stack([se3.make_T(se3.so3_exp(g.normal(size=3) * 1e-4), g.normal(size=3) * (1e-3 + noise_m)) @ T
+                      for T in T_true])  # fmt: skip
+    return build_scorecard("r", frames, T_est, T_true, tim, inputs=inputs or {"truth.parquet": "abc"})
+
+
+def test_glob_matching_treats_brackets_literally():
+    assert matches("t_err_m.p50[20-10 m]", "t_err_m.p50*")
+    assert matches("latency.p50_ms[total]", "latency.p50_ms[total]")
+    assert not matches("latency.p50_msX", "latency.p50_ms[total]")
+
+
+def test_unchanged_rerun_passes():
+    base = make_baseline({"e": card()}, "m1", "s")
+    table, code = evaluate({"e": card()}, base, "m1")
+    assert code == 0 and set(table["verdict"]) <= {"within noise", "not applicable"}
+
+
+def test_injected_noise_fails_naming_the_metric():
+    base = make_baseline({"e": card()}, "m1", "s")
+    table, code = evaluate({"e": card(noise_m=0.05)}, base, "m1")
+    assert code == 1
+    worse = set(table.loc[table["verdict"] == "worse", "metric"])
+    assert any(m.startswith("t_err_m.p50") for m in worse)
+
+
+def test_metric_version_change_is_not_comparable_not_a_regression():
+    a, b = card(), card(noise_m=0.05)
+    b.metric_version = a.metric_version + 1
+    t = compare(a, b)
+    assert set(t["verdict"]) == {"not comparable"} and "metric version" in t.attrs["not_comparable_reason"]
+    _, code = evaluate({"e": b}, make_baseline({"e": a}, "m1", "s"), "m1")
+    assert code == 0
+
+
+def test_other_inputs_and_other_machines():
+    t = compare(card(), card(inputs={"truth.parquet": "other"}))
+    assert set(t["verdict"]) == {"not comparable"}
+    base = make_baseline({"e": card()}, "machine-a", "s")
+    table, _ = evaluate({"e": card()}, base, "machine-b")
+    lat = table[table["metric"].str.startswith("latency")]
+    assert len(lat) and set(lat["verdict"]) == {"not comparable"}  # rates only on the same machine
+
+
+def test_missing_entry_fails():
+    base = make_baseline({"e": card(), "f": card()}, "m1", "s")
+    _, code = evaluate({"e": card()}, base, "m1")
+    assert code == 1
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_gate_command_end_to_end(tmp_path, capsys):
+    over = {"frames": 10, "rig": {"width_px": 320, "height_px": 240}, "render": {"spp": 2}}
+    suite = {
+        "name": "tiny",
+        "entries": {"short": {"scenario": "short_capture", "variant": "default", "overrides": over}},
+    }
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(suite))
+    noisy = json.loads(json.dumps(suite))
+    noisy["entries"]["short"]["variant"] = str(tmp_path / "noisy.yaml")
+    (tmp_path / "noisy.yaml").write_text("name: noisy\nfault_injection: {pose_noise_m: 0.05, pose_noise_deg: 3}\n")
+    (tmp_path / "noisy_suite.yaml").write_text(yaml.safe_dump(noisy))
+    common = ["--baseline", str(tmp_path / "b.json"), "--cache", str(tmp_path / "c"), "--runs", str(tmp_path / "r")]
+    assert main(["gate", "--suite", str(tmp_path / "tiny.yaml"), *common, "--update-baseline"]) == 0
+    assert main(["gate", "--suite", str(tmp_path / "tiny.yaml"), *common]) == 0
+    assert "gate: pass" in capsys.readouterr().out
+    assert main(["gate", "--suite", str(tmp_path / "noisy_suite.yaml"), *common]) == 1
+    out = capsys.readouterr().out
+    assert "REGRESSION short: t_err_m.p50" in out or "REGRESSION short: r_err_deg.p50" in out
