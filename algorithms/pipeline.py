@@ -99,7 +99,9 @@ class Pipeline:
         return bool(d < tol and dr < c.agree_deg)
 
     def _output(self, frame, mode, mr, sr, ms) -> PoseEstimate:
-        short_first = mode in ("sr_track", "contact") or (mode == "overlap" and self.agreed > 0)
+        # short range is mm-accurate where it sees the target, medium range cm-accurate: in the overlap the
+        # short-range pose is the output whenever there is one (the handover itself waits for agreement)
+        short_first = mode in ("overlap", "sr_track", "contact")
         order = [("short", sr), ("medium", mr)] if short_first else [("medium", mr), ("short", sr)]
         for source, r in order:
             if r is not None and r.status is Status.OK and r.T_cam_target is not None:

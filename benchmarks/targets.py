@@ -44,12 +44,24 @@ def main() -> None:
     sc = render_job.prepare("short_capture", {"frames": args.frames, "render": {"spp": 8}})
     seq = SequenceReader(render_job.render(sc, args.cache, progress=False).path)
     frames = [seq.frame(i) for i in range(len(seq))]
-    tr = DotTracker(DotTrackerConfig(), sc.model, seq.rig.left)
+    H, W = frames[0].left.shape
+    print(f"# short_capture, {len(frames)} rendered frames {W}x{H} (2 m -> 0.2 m), one thread, best of 3 per frame")
+    for label, rig in (("left camera only", None), ("with the right camera's refinement", seq.rig)):
+        full, win, dots = measure(DotTracker(DotTrackerConfig(), sc.model, seq.rig.left, rig=rig), frames)
+        print(f"{label}:")
+        print(f"  full-image acquisition: median {1e3 * np.median(full):.1f} ms = {1 / np.median(full):.0f} Hz "
+              f"(p95 {1e3 * np.percentile(full, 95):.1f} ms)")  # fmt: skip
+        print(f"  windowed tracking:      median {1e3 * np.median(win):.2f} ms = {1 / np.median(win):.0f} Hz "
+              f"(p95 {1e3 * np.percentile(win, 95):.2f} ms), median {np.median(dots):.0f} dots; "
+              f"{0.1 / np.median(win):.0f}x the seed's 10 Hz")  # fmt: skip
+
+
+def measure(tr, frames):
     full, win, dots = [], [], []
     for f in frames:
         tr.reset()
-        full.append(best_of(lambda f=f: (tr.reset(), tr.step(f.left, f.bit_depth, f.t_s))))
-        r0 = tr.step(f.left, f.bit_depth, f.t_s)  # acquire, then time a windowed step on the same frame
+        full.append(best_of(lambda f=f: (tr.reset(), tr.step(f.left, f.bit_depth, f.t_s, f.right))))
+        r0 = tr.step(f.left, f.bit_depth, f.t_s, f.right)  # acquire, then time a windowed step on the same frame
         if not r0.ok:
             continue
         state = (tr.predictor.t_s, tr.predictor.T.copy(), tr.predictor.v_mps.copy(), tr.predictor.omega_rps.copy())
@@ -57,17 +69,11 @@ def main() -> None:
         def windowed(f=f, state=state):
             tr.predictor.t_s, tr.predictor.T, tr.predictor.v_mps, tr.predictor.omega_rps = (
                 state[0], state[1].copy(), state[2].copy(), state[3].copy())  # fmt: skip
-            return tr.step(f.left, f.bit_depth, f.t_s + 0.05)
+            return tr.step(f.left, f.bit_depth, f.t_s + 0.05, f.right)
 
         win.append(best_of(windowed))
         dots.append(windowed().iterations)
-    H, W = frames[0].left.shape
-    print(f"# short_capture, {len(frames)} rendered frames {W}x{H} (2 m -> 0.2 m), one thread, best of 3 per frame")
-    print(f"full-image acquisition: median {1e3 * np.median(full):.1f} ms = {1 / np.median(full):.0f} Hz "
-          f"(p95 {1e3 * np.percentile(full, 95):.1f} ms)")  # fmt: skip
-    print(f"windowed tracking:      median {1e3 * np.median(win):.2f} ms = {1 / np.median(win):.0f} Hz "
-          f"(p95 {1e3 * np.percentile(win, 95):.2f} ms), median {np.median(dots):.0f} dots")  # fmt: skip
-    print(f"seed: 10 Hz tracking with 5-10 features -> windowed speed-up {0.1 / np.median(win):.0f}x")
+    return full, win, dots
 
 
 if __name__ == "__main__":
