@@ -52,8 +52,11 @@ class Pipeline:
         # agreement of the two estimates, then the output
         agree = self._agree(mr, sr)
         self.agreed = self.agreed + 1 if agree else 0
-        self.disagreed = 0 if agree or sr is None or not sr.ok else self.disagreed + 1
-        if mr is not None and self.disagreed >= self.variant.supervisor.agree_frames and sr.confidence > 0.5:
+        if sr is not None and sr.ok:  # frames without a short-range pose neither confirm nor clear a conflict
+            self.disagreed = 0 if agree else self.disagreed + 1
+        gross = self._gross_conflict(mr, sr)
+        conflict = gross or self.disagreed >= self.variant.supervisor.agree_frames
+        if mr is not None and sr is not None and sr.ok and sr.confidence > 0.5 and conflict:
             # the visual target is unambiguous where the model-based pose may not be (a near-symmetric
             # view): medium range restarts its track from the short-range pose
             self.medium.seed_track(frame.t_s, sr.T_cam_target)
@@ -88,6 +91,13 @@ class Pipeline:
 
     def interface_range_m(self, T_cam_target: np.ndarray) -> float:
         return float(np.linalg.norm((T_cam_target @ self.model.T_target_interface)[:3, 3]))
+
+    @staticmethod
+    def _gross_conflict(mr: PoseEstimate | None, sr: PoseResult | None, deg: float = 20.0) -> bool:
+        """Both have a pose and their attitudes differ by more than ``deg``: one of them is wrong."""
+        if mr is None or sr is None or mr.status is not Status.OK or not sr.ok:
+            return False
+        return se3.rotation_angle_deg(mr.T_cam_target[:3, :3].T @ sr.T_cam_target[:3, :3]) > deg
 
     def _agree(self, mr: PoseEstimate | None, sr: PoseResult | None) -> bool:
         if mr is None or sr is None or mr.status is not Status.OK or not sr.ok:

@@ -38,6 +38,7 @@ class SupervisorConfig(ComponentConfig):
     agree_fraction: float = Field(0.03, ge=0, description="... or this fraction of the range, whichever is larger")
     agree_deg: float = Field(3.0, gt=0)
     agree_frames: int = Field(2, ge=1, description="consecutive agreeing frames before the handover")
+    dwell_frames: int = Field(2, ge=1, description="a transition fires after its guard held this many frames in a row")
 
     @model_validator(mode="after")
     def _ordered(self):
@@ -112,13 +113,17 @@ class Supervisor:
         self.cfg = config or SupervisorConfig()
         self.state = initial
         self.history: list[tuple[str, str, str]] = []
+        self._pending: tuple[str, str, str] | None = None
+        self._held = 0
 
     def update(self, s: Signals) -> str:
-        for state, guard, nxt in TRANSITIONS:
-            if state == self.state and GUARDS[guard](s, self.cfg):
-                self.history.append((self.state, guard, nxt))
-                self.state = nxt
-                break
+        row = next((r for r in TRANSITIONS if r[0] == self.state and GUARDS[r[1]](s, self.cfg)), None)
+        self._held = self._held + 1 if row is not None and row == self._pending else 1
+        self._pending = row
+        if row is not None and self._held >= self.cfg.dwell_frames:  # a dwell time on top of hysteresis
+            self.history.append(row)
+            self.state = row[2]
+            self._pending, self._held = None, 0
         return self.state
 
     @property

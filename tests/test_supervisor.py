@@ -18,7 +18,7 @@ from algorithms.supervisor import (
     SupervisorConfig,
 )
 
-CFG = SupervisorConfig(mr_max_m=25, sr_max_m=2.5, mr_min_m=1.6, sr_min_m=0.25, hysteresis=0.08)
+CFG = SupervisorConfig(mr_max_m=25, sr_max_m=2.5, mr_min_m=1.6, sr_min_m=0.25, hysteresis=0.08, dwell_frames=1)
 
 
 def sig(range_m=None, mr_tracking=False, mr_lost=False, motion_unsafe=False, sr_ok=False, agreed=0):
@@ -103,3 +103,17 @@ def test_full_approach_and_departure_sequence():
 def test_thresholds_must_be_ordered():
     with pytest.raises(ValidationError, match="mr_max_m > sr_max_m"):
         SupervisorConfig(mr_max_m=20, sr_max_m=1.0, mr_min_m=1.5, sr_min_m=0.2)
+
+
+def test_dwell_time_needs_the_guard_twice_in_a_row():
+    sup = Supervisor(CFG.model_copy(update={"dwell_frames": 2}), initial=MR_TRACK)
+    assert sup.update(sig(range_m=2.4, mr_tracking=True)) == MR_TRACK  # once: not yet
+    assert sup.update(sig(range_m=2.6, mr_tracking=True)) == MR_TRACK  # the guard broke: start again
+    assert sup.update(sig(range_m=2.4, mr_tracking=True)) == MR_TRACK
+    assert sup.update(sig(range_m=2.3, mr_tracking=True)) == OVERLAP
+
+
+def test_a_one_frame_outlier_range_does_not_reconfigure():
+    sup = Supervisor(CFG.model_copy(update={"dwell_frames": 2}), initial=OVERLAP)
+    states = [sup.update(sig(range_m=r, mr_tracking=True, sr_ok=True)) for r in (2.0, 2.9, 2.0, 1.9, 3.0, 1.8)]
+    assert set(states) == {OVERLAP}
