@@ -10,8 +10,6 @@ reported as ``rejected`` so that the caller retries with more data, as the seed 
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,7 +17,7 @@ import numpy as np
 from pydantic import Field
 
 from algorithms.base import ACQUISITION, ComponentConfig, StageTimer
-from algorithms.model_index import default_cache_dir, mesh_hash, sample_surface
+from algorithms.model_index import cached_npz, default_cache_dir, mesh_hash, sample_surface
 from algorithms.tracking import GridICP, GridICPConfig
 from harness.core import se3
 from harness.core.estimates import PoseResult, SparseCloud, Status
@@ -95,20 +93,15 @@ def build_templates(model: TargetModel, cfg: VoxelAcquisitionConfig) -> Template
 def load_or_build_templates(model: TargetModel, cfg: VoxelAcquisitionConfig, cache_dir: Path | None = None):
     cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     key = f"templates-v{TEMPLATE_VERSION}-{mesh_hash(model)}-{cfg.n_rotations}-{cfg.voxels_per_radius:.6g}"
-    path = cache_dir / f"{key}.npz"
-    if path.is_file():
-        try:
-            z = np.load(path)
-            return Templates(z["c"], z["R"], float(z["voxel"]), int(z["n"]), z["angles"], z["spectra"])
-        except (OSError, KeyError, ValueError):
-            pass
-    t = build_templates(model, cfg)
-    cache_dir.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=cache_dir, suffix=".npz.partial")
-    with os.fdopen(fd, "wb") as f:
-        np.savez(f, c=t.c_model, R=t.R_canon_target, voxel=t.voxel_m, n=t.n, angles=t.angles_rad, spectra=t.spectra)
-    os.replace(tmp, path)
-    return t
+
+    def load(z) -> Templates:
+        return Templates(z["c"], z["R"], float(z["voxel"]), int(z["n"]), z["angles"], z["spectra"])
+
+    def arrays(t: Templates) -> dict:
+        return {"c": t.c_model, "R": t.R_canon_target, "voxel": t.voxel_m, "n": t.n, "angles": t.angles_rad,
+                "spectra": t.spectra}  # fmt: skip
+
+    return cached_npz(cache_dir / f"{key}.npz", load, lambda: build_templates(model, cfg), arrays)
 
 
 @ACQUISITION.register("pca_voxel")

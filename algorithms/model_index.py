@@ -12,15 +12,18 @@ from __future__ import annotations
 import hashlib
 import os
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, TypeVar
 
 import numpy as np
 
-from harness.core.geometry import closest_points_on_triangles
+from harness.core.geometry import closest_points_on_triangles, sample_triangles
 from harness.core.types import TargetModel
 
 GRID_VERSION = 2
+T = TypeVar("T")
 
 
 def mesh_hash(model: TargetModel) -> str:
@@ -35,13 +38,7 @@ def sample_surface(model: TargetModel, spacing_m: float, seed: int = 0) -> tuple
     tri = model.triangles_m
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     n = int(np.ceil(area.sum() / spacing_m**2))
-    rng = np.random.default_rng(seed)
-    face = rng.choice(len(tri), size=n, p=area / area.sum())
-    a, b = rng.random(n), rng.random(n)
-    flip = a + b > 1
-    a[flip], b[flip] = 1 - a[flip], 1 - b[flip]
-    t = tri[face]
-    pts = t[:, 0] + a[:, None] * (t[:, 1] - t[:, 0]) + b[:, None] * (t[:, 2] - t[:, 0])
+    pts, face = sample_triangles(tri, n, np.random.default_rng(seed))
     return np.vstack([pts, model.vertices_m]), np.concatenate([face, _vertex_faces(model)])
 
 
@@ -244,27 +241,37 @@ def default_cache_dir() -> Path:
     return Path(os.environ.get("PROXBENCH_CACHE", "cache")) / "models"
 
 
+def cached_npz(path: Path, load: Callable[[Any], T], build: Callable[[], T], arrays: Callable[[T], dict]) -> T:
+    """``load(np.load(path))`` when the cache file is good, else ``build()``, saved atomically."""
+    if path.is_file():
+        try:
+            return load(np.load(path))
+        except (OSError, KeyError, ValueError):
+            pass  # a damaged cache file is rebuilt, never trusted
+    obj = build()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.partial")
+    with os.fdopen(fd, "wb") as f:
+        np.savez(f, **arrays(obj))
+    os.replace(tmp, path)
+    return obj
+
+
 def load_or_build_grid(
     model: TargetModel, cell_m: float, padding_m: float, cache_dir: Path | None = None
 ) -> ClosestPointGrid:
     """The grid for this mesh and these parameters, from the disk cache when it is there."""
     cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     key = f"grid-v{GRID_VERSION}-{mesh_hash(model)}-{cell_m:.6g}-{padding_m:.6g}"
-    path = cache_dir / f"{key}.npz"
-    if path.is_file():
-        try:
-            z = np.load(path)
-            return ClosestPointGrid(z["origin_m"], float(z["cell_m"]), tuple(int(x) for x in z["shape"]),
-                                    z["seed_of_cell"], z["sample_of_seed"], z["faces_of_seed"], z["points_m"],
-                                    z["normals"], z["face_of_sample"], model.triangles_m)  # fmt: skip
-        except (OSError, KeyError, ValueError):
-            pass  # a damaged cache file is rebuilt
-    g = build_grid(model, cell_m, padding_m)
-    cache_dir.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=cache_dir, suffix=".npz.partial")
-    with os.fdopen(fd, "wb") as f:
-        np.savez(f, origin_m=g.origin_m, cell_m=g.cell_m, shape=np.array(g.shape), seed_of_cell=g.seed_of_cell,
-                 sample_of_seed=g.sample_of_seed, faces_of_seed=g.faces_of_seed, points_m=g.points_m,
-                 normals=g.normals, face_of_sample=g.face_of_sample)  # fmt: skip
-    os.replace(tmp, path)
-    return g
+    names = ("seed_of_cell", "sample_of_seed", "faces_of_seed", "points_m", "normals", "face_of_sample")
+
+    def load(z) -> ClosestPointGrid:
+        shape = tuple(int(x) for x in z["shape"])
+        return ClosestPointGrid(z["origin_m"], float(z["cell_m"]), shape, *(z[k] for k in names), model.triangles_m)
+
+    def arrays(g: ClosestPointGrid) -> dict:
+        return {"origin_m": g.origin_m, "cell_m": g.cell_m, "shape": np.array(g.shape)} | {
+            k: getattr(g, k) for k in names
+        }
+
+    return cached_npz(cache_dir / f"{key}.npz", load, lambda: build_grid(model, cell_m, padding_m), arrays)

@@ -10,19 +10,14 @@ from __future__ import annotations
 import numpy as np
 
 from harness.core import se3
+from harness.core.geometry import sample_triangles
 from harness.core.types import TargetModel
 
 
 def _dense(model: TargetModel, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     tri = model.triangles_m
     cr = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    area = 0.5 * np.linalg.norm(cr, axis=1)
-    face = rng.choice(len(tri), size=n, p=area / area.sum())
-    a, b = rng.random(n), rng.random(n)
-    flip = a + b > 1
-    a[flip], b[flip] = 1 - a[flip], 1 - b[flip]
-    t = tri[face]
-    pts = t[:, 0] + a[:, None] * (t[:, 1] - t[:, 0]) + b[:, None] * (t[:, 2] - t[:, 0])
+    pts, face = sample_triangles(tri, n, rng)
     normals = cr[face] / np.maximum(np.linalg.norm(cr[face], axis=1, keepdims=True), 1e-15)
     return pts, normals
 

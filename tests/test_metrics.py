@@ -142,3 +142,25 @@ def test_scorecard_json_round_trip(rng):
     sc = build_scorecard("r", frames, T_est, T_true, tim)
     back = Scorecard.from_json(sc.to_json())
     assert back.measurements == sc.measurements and back.run_id == "r"
+
+
+def test_bootstrap_ci_covers_the_true_median(rng):
+    from metrics.aggregate import bootstrap_ci
+
+    hits = 0
+    for k in range(100):
+        x = rng.normal(3.0, 1.0, 60)
+        _, lo, hi = bootstrap_ci(x, rng=np.random.default_rng(k), n_boot=500)
+        hits += lo <= 3.0 <= hi
+    assert 88 <= hits <= 99  # a 95 % interval, within sampling error over 100 trials
+
+
+def test_aggregate_counts_failed_runs_and_drops_not_applicable():
+    from metrics.aggregate import aggregate
+
+    rows = [{"scenario": "s", "variant": "v", "metric": "m", "value": float(k), "status": "ok"} for k in range(9)]
+    rows += [{"scenario": "s", "variant": "v", "metric": "m", "value": None, "status": "failed"},
+             {"scenario": "s", "variant": "v", "metric": "m", "value": None, "status": "not_applicable"}]  # fmt: skip
+    a = aggregate(pd.DataFrame(rows)).iloc[0]
+    assert a["runs"] == 10 and a["failed"] == 1 and a["p50"] == 4.0
+    assert a["median_ci_low"] <= 4.0 <= a["median_ci_high"]

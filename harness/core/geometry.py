@@ -82,3 +82,15 @@ def distance_to_mesh(points: np.ndarray, triangles: np.ndarray, chunk: int = 64)
         q = closest_points_on_triangles(p, triangles[None, :, :, :])
         out[i : i + chunk] = np.sqrt(np.min(np.sum((q - p) ** 2, axis=-1), axis=1))
     return out
+
+
+def sample_triangles(triangles: np.ndarray, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` points uniform over the area of a triangle soup (F, 3, 3): points (n, 3), face (n,)."""
+    cr = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    area = 0.5 * np.linalg.norm(cr, axis=1)
+    face = rng.choice(len(triangles), size=n, p=area / area.sum())
+    a, b = rng.random(n), rng.random(n)
+    flip = a + b > 1
+    a[flip], b[flip] = 1 - a[flip], 1 - b[flip]
+    t = triangles[face]
+    return t[:, 0] + a[:, None] * (t[:, 1] - t[:, 0]) + b[:, None] * (t[:, 2] - t[:, 0]), face
