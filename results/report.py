@@ -80,6 +80,8 @@ def _figures(frames: pd.DataFrame, cards: pd.DataFrame, runs: list[Path]) -> lis
     ax.legend(fontsize=7)
     figs.append(("Requirement per range band (missing poses count as failures; dashed: pass line)", _png(fig)))
 
+    figs.append(("Failure modes per range band", _png(_failure_figure(frames, labels))))
+
     fig, ax = plt.subplots(figsize=(11, 0.6 + 0.5 * frames["run_id"].nunique()))
     for k, (_run, g) in enumerate(frames.groupby("run_id")):
         y = [MODE_ORDER.index(m) if m in MODE_ORDER else -1 for m in g["mode"]]
@@ -105,6 +107,34 @@ def _figures(frames: pd.DataFrame, cards: pd.DataFrame, runs: list[Path]) -> lis
             figs.append((f"Estimated model over the left image: {run.name} (green within the envelope, red outside)",
                          img))  # fmt: skip
     return figs
+
+
+def _failure_figure(frames: pd.DataFrame, labels: list[str]):
+    """Per band and run: frames by status (ok, no estimate, rejected, lost) and with a pose outside
+    the requirement (gross), stacked."""
+    import matplotlib.pyplot as plt
+
+    from metrics.pose import assign_band
+
+    f = frames.assign(band=assign_band(frames["range_m"].to_numpy(), ALL_BANDS_M))
+    f["gross"] = f["has_estimate"] & ~within_requirement(f["range_m"], f["t_err_m"], f["r_err_deg"])
+    kinds = [("no_estimate", "tab:gray"), ("rejected", "tab:orange"), ("lost", "tab:red"), ("gross", "tab:purple")]
+    runs = sorted(f["run_id"].unique())
+    fig, ax = plt.subplots(figsize=(11, 3.2))
+    width = 0.8 / max(len(runs), 1)
+    for k, run in enumerate(runs):
+        g = f[f["run_id"] == run]
+        bottom = np.zeros(len(labels))
+        for kind, colour in kinds:
+            col = g["gross"] if kind == "gross" else g["status"] == kind
+            vals = np.array([col[g["band"] == b].sum() for b in labels], float)
+            ax.bar(np.arange(len(labels)) + k * width, vals, width, bottom=bottom, color=colour,
+                   label=kind if k == 0 else None, edgecolor="white", lw=0.3)  # fmt: skip
+            bottom += vals
+    ax.set_xticks(np.arange(len(labels)) + 0.4 - width / 2, labels)
+    ax.set_ylabel("frames (runs side by side)")
+    ax.legend(fontsize=7)
+    return fig
 
 
 def _thumbnails(run: Path, n: int = 6) -> str | None:
