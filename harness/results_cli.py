@@ -82,7 +82,7 @@ def run_suite(suite: dict, runs_root: Path, cache: Path) -> dict[str, Path]:
     import shutil
 
     from harness import render_job
-    from harness.run_job import check_components, load_variant_or_fail, make_pipeline_factory
+    from harness.run_job import build_pipeline, load_variant_or_fail
     from harness.runner import run_sequence, score_run, write_model
 
     out = {}
@@ -90,13 +90,13 @@ def run_suite(suite: dict, runs_root: Path, cache: Path) -> dict[str, Path]:
         t0 = time.perf_counter()
         variant = load_variant_or_fail(e.get("variant", "default"))
         sc = render_job.prepare(e["scenario"], e.get("overrides", {}))
-        check_components(variant, sc.model, sc.rig, cache)
+        pipeline = build_pipeline(variant, sc.model, sc.rig, cache)
         seq = render_job.render(sc, cache, None, progress=False)
         root = runs_root / key
         if root.exists():
             shutil.rmtree(root)
         config = {"scenario": sc.spec.name, "variant": variant.model_dump(mode="json"), "suite_entry": key}
-        run_sequence(seq.path, make_pipeline_factory(variant, sc.model, cache), root, config, progress=False)
+        run_sequence(seq.path, lambda _seq, p=pipeline: p, root, config, progress=False)
         write_model(root, sc.model)
         score_run(root)
         out[key] = root

@@ -28,21 +28,14 @@ def load_variant_or_fail(name: str):
         raise SpecError([f"variant.{line}" for line in format_errors(e)]) from None
 
 
-def make_pipeline_factory(variant, model, cache_root: Path):
+def build_pipeline(variant, model, rig, cache_root: Path):
+    """The pipeline for this rig and model, built before any rendering so that a bad component name
+    or key fails first (SpecError, exit 2); its off-line structures come from the model cache."""
     from algorithms.pipeline import Pipeline
-
-    def factory(seq):
-        return Pipeline(variant, seq.rig, model, cache_dir=Path(cache_root) / "models")
-
-    return factory
-
-
-def check_components(variant, model, rig, cache_root: Path) -> None:
-    """Build every component once so that a bad name or key fails before any rendering."""
     from harness.core.registry import UnknownNameError
 
     try:
-        make_pipeline_factory(variant, model, cache_root)(type("Seq", (), {"rig": rig})())
+        return Pipeline(variant, rig, model, cache_dir=Path(cache_root) / "models")
     except UnknownNameError as e:
         raise SpecError([f"variant: {e}"]) from None
     except ValidationError as e:
@@ -57,7 +50,7 @@ def run_and_report(args: argparse.Namespace) -> int:
     variant = load_variant_or_fail(args.variant)
     sc = render_job.prepare(args.scenario, render_job.cli_overrides(args.frames, args.spp, args.resolution))
     cache = args.cache or render_job.default_cache_root()
-    check_components(variant, sc.model, sc.rig, cache)
+    pipeline = build_pipeline(variant, sc.model, sc.rig, cache)
     res = render_job.render(sc, cache, None, progress=not args.no_progress)
     how = "re-used from the cache" if res.reused else "rendered"
     print(f"sequence: {res.path.resolve()}  ({res.n_frames} frames, {how})")
@@ -65,7 +58,7 @@ def run_and_report(args: argparse.Namespace) -> int:
     root = (args.runs or default_runs_root()) / run_id
     config = {"scenario": sc.spec.name, "variant": variant.model_dump(mode="json"), "sequence": str(res.path)}
     t0 = time.perf_counter()
-    paths = run_sequence(res.path, make_pipeline_factory(variant, sc.model, cache), root, config, not args.no_progress)
+    paths = run_sequence(res.path, lambda _seq: pipeline, root, config, not args.no_progress)
     dt = time.perf_counter() - t0
     write_model(paths.root, sc.model)
     frames, table = score_run(paths.root)
