@@ -8,7 +8,7 @@ import numpy as np
 from harness.core.camera import StereoRig
 
 
-def to_uint8(img: np.ndarray, bit_depth: int, scale_dn: float | None = None) -> np.ndarray:
+def to_uint8(img: np.ndarray, scale_dn: float | None = None) -> np.ndarray:
     """Stretch a DN image to 8 bits; ``scale_dn`` maps to 255 (default: the 99.9th percentile)."""
     if scale_dn is None:
         scale_dn = robust_max(img)

@@ -79,7 +79,7 @@ class RigidMotion:
         if not cloud.ok or len(cloud) < MIN_MATCHES:
             self.reset()
             return MotionResult(Status.NO_ESTIMATE, cloud.reason or "too few stereo points", stage_ms=t.ms)
-        right8 = to_uint8(frame.right, frame.bit_depth, robust_max(frame.right))
+        right8 = to_uint8(frame.right, robust_max(frame.right))
         if self.prev is None:
             self._start(frame, cloud, right8)
             return MotionResult(Status.NO_ESTIMATE, "first frame: no motion yet", stage_ms=t.ms, n_frames=1,

@@ -73,8 +73,8 @@ class EdgeStereo:
             return _empty(problem, t.ms)
         with t("rectify"):
             scale = robust_max(frame.left)
-            L8 = to_uint8(frame.left, frame.bit_depth, scale)
-            R8 = to_uint8(frame.right, frame.bit_depth, scale)
+            L8 = to_uint8(frame.left, scale)
+            R8 = to_uint8(frame.right, scale)
             L8, R8 = self.rect.rectify(L8, R8)
             self._sat = self._saturation_mask(frame) if self.cfg.drop_saturated else None
         # 1. edges matched along epipolar rows; the thresholds adapt towards about N points
@@ -282,7 +282,7 @@ class SGBMStereo:
             return _empty(problem, t.ms)
         with t("rectify"):
             scale = robust_max(frame.left)
-            L8, R8 = self.rect.rectify(to_uint8(frame.left, 16, scale), to_uint8(frame.right, 16, scale))
+            L8, R8 = self.rect.rectify(to_uint8(frame.left, scale), to_uint8(frame.right, scale))
         with t("match"):
             disp = self.sgbm.compute(L8, R8).astype(np.float32) / 16.0
             v, u = np.nonzero((disp > self.dmin + 0.5) & (self.cfg.min_signal <= L8))

@@ -72,16 +72,15 @@ class GridICP:
     def _exact_closest(self):
         """Exact closest points: the first call searches the cell's candidate faces, later calls
         (the points move by less than a millimetre) project onto the faces found then."""
-        faces: list[np.ndarray] = []
+        found: list[tuple[np.ndarray, np.ndarray]] = []  # (faces, inside) of the first call
 
         def closest(p: np.ndarray):
-            if not faces:
+            if not found:
                 q, n, inside, f = self.grid.exact_fast(p)
-                faces.append(f)
-                self._inside = inside
+                found.append((f, inside))
                 return q, n, inside
-            q, n = self.grid.on_faces(p, faces[0])
-            return q, n, self._inside
+            q, n = self.grid.on_faces(p, found[0][0])
+            return q, n, found[0][1]
 
         return closest
 

@@ -27,7 +27,7 @@ def tracker(model, **over):
 def test_blob_centroids_are_subpixel(radarsat, rng):
     T = facing_pose(radarsat, 0.8, rng)
     img = target_image(radarsat, INTR, T, rng)
-    uv, _ = blobs(to_uint8(img, 12, float(img.max())))
+    uv, _ = blobs(to_uint8(img, float(img.max())))
     truth, _ = tracker(radarsat).project_dots(T)
     d = np.linalg.norm(uv[:, None] - truth[None], axis=2).min(axis=0)
     assert len(uv) == 8 and d.max() < 0.25
