@@ -6,20 +6,30 @@ with the data's voxel grid over all translations at once (FFT). The best peaks b
 hypotheses; ICP refines each, and the one with the most inliers wins. The confidence combines the
 correlation peak against the runner-up hypothesis and the ICP inlier fraction; a low confidence is
 reported as ``rejected`` so that the caller retries with more data, as the seed does.
+
+``verify: silhouette`` (proxbench's default variant) ranks the refined hypotheses by what the camera
+would see under each instead: inliers under one gate shared by all hypotheses (each one's own
+adaptive gate widens for poorer fits and rewarded them), times the fraction of the left image's lit
+pixels that the model's silhouette covers (``algorithms.verification``). A near-symmetric target
+turned half round fits the points almost as well but leaves its wings' light uncovered.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
+import scipy.fft as sfft
 from pydantic import Field
 
 from algorithms.base import ACQUISITION, ComponentConfig, StageTimer
 from algorithms.model_index import cached_npz, default_cache_dir, mesh_hash, sample_surface
 from algorithms.tracking import GridICP, GridICPConfig
+from algorithms.verification import SilhouetteScorer
 from harness.core import se3
+from harness.core.camera import CameraIntrinsics
 from harness.core.estimates import PoseResult, SparseCloud, Status
 from harness.core.types import TargetModel
 
@@ -34,6 +44,18 @@ class VoxelAcquisitionConfig(ComponentConfig):
     min_confidence: float = Field(0.5, ge=0, le=1)
     min_inlier_fraction: float = Field(0.6, ge=0, le=1)
     icp_iterations: int = Field(60, ge=1)
+    icp_points: int = Field(4000, ge=MIN_POINTS, description="points each hypothesis' ICP uses (subsampled)")
+    icp_exact_iterations: int = Field(4, ge=0, description="exact passes of each hypothesis' ICP (0: grid only)")
+    fft_workers: int = Field(1, ge=1, description="threads of the correlation's FFTs (scipy.fft)")
+    max_points: int = Field(
+        8000, ge=MIN_POINTS, description="accumulated points beyond this are subsampled (seeded) before acquiring"
+    )
+    seed: int = Field(0, description="seed of the subsampling generator")
+    verify: Literal["none", "silhouette"] = Field(
+        "none", description="rank hypotheses by ICP inliers alone (the seed) or also by the image (silhouette)"
+    )
+    shared_gate_fraction: float = Field(0.01, gt=0, description="verification: inlier gate = this x range")
+    shared_gate_min_m: float = Field(0.03, gt=0, description="verification: the shared gate's floor")
     data_axes: int = Field(
         1,
         ge=1,
@@ -111,20 +133,29 @@ class VoxelAcquisition:
     Config = VoxelAcquisitionConfig
 
     def __init__(self, config: VoxelAcquisitionConfig, model: TargetModel, icp: GridICP | None = None,
-                 cache_dir=None, **_):  # fmt: skip
+                 cache_dir=None, intrinsics: CameraIntrinsics | None = None, **_):  # fmt: skip
         self.cfg = config
         self.model = model
+        if config.verify == "silhouette" and intrinsics is None:
+            raise ValueError("verify: silhouette needs the camera intrinsics")
+        self.scorer = SilhouetteScorer(model, intrinsics) if config.verify == "silhouette" else None
         self.templates = load_or_build_templates(model, config, cache_dir)
         voxel = self.templates.voxel_m
         icp_cfg = GridICPConfig(error="point_to_plane", max_iterations=config.icp_iterations,
-                                max_gate_m=2.0 * voxel, min_inlier_fraction=0.0)  # fmt: skip
+                                max_gate_m=2.0 * voxel, min_inlier_fraction=0.0, max_points=config.icp_points,
+                                exact_iterations=config.icp_exact_iterations)  # fmt: skip
         self.icp = GridICP(icp_cfg, model, grid=icp.grid if icp is not None else None, cache_dir=cache_dir)
 
-    def acquire(self, cloud: SparseCloud | np.ndarray) -> PoseResult:
+    def acquire(self, cloud: SparseCloud | np.ndarray, image: np.ndarray | None = None) -> PoseResult:
+        """Pose from the points (camera frame) with no prior; ``image`` (the left image, DN) is used by
+        ``verify: silhouette`` and ignored otherwise."""
         t = StageTimer()
         p = cloud.points_cam_m if isinstance(cloud, SparseCloud) else np.asarray(cloud, dtype=float)
         if len(p) < MIN_POINTS:
             return PoseResult(Status.NO_ESTIMATE, f"only {len(p)} points (need {MIN_POINTS})", stage_ms=t.ms)
+        if len(p) > self.cfg.max_points:
+            keep = np.random.default_rng(self.cfg.seed).choice(len(p), self.cfg.max_points, replace=False)
+            p = p[np.sort(keep)]
         with t("pca"):  # phase 1: major axis onto x
             c_data, R_data = pca_frame(p)
         with t("correlate"):  # phase 2: roll and translation by template correlation
@@ -134,12 +165,17 @@ class VoxelAcquisition:
                 hyps += self._hypotheses(p, c_data, R_data[perm])
         with t("refine"):  # ICP from each peak; the most inliers wins
             results = [self.icp.track(p, T) for T, _ in hyps]
-        scores = [r.inlier_fraction if r.T_cam_target is not None else -1.0 for r in results]
+        verified = self.scorer is not None and image is not None
+        if verified:
+            with t("verify"):  # what the camera would see under each hypothesis
+                scores = self._verify(p, results, image)
+        else:
+            scores = [r.inlier_fraction if r.T_cam_target is not None else -1.0 for r in results]
         k = int(np.argmax(scores))
         best = results[k]
         if best.T_cam_target is None:
             return PoseResult(Status.NO_ESTIMATE, best.reason, stage_ms=t.ms)
-        conf = self._confidence(hyps, results, k)
+        conf = _confidence(results, scores, k, relative=verified)
         status, reason = Status.OK, ""
         if best.inlier_fraction < self.cfg.min_inlier_fraction:
             status, reason = Status.REJECTED, f"ICP inlier fraction {best.inlier_fraction:.2f} too low"
@@ -157,8 +193,8 @@ class VoxelAcquisition:
         out = []
         for flip in (np.eye(3), np.diag([-1.0, -1.0, 1.0])):  # both signs of the major axis
             R_cd = flip @ R_data  # camera -> data canonical
-            D = np.fft.rfftn(voxelize((p - c_data) @ R_cd.T, tp.voxel_m, tp.n))
-            corr = np.fft.irfftn(tp.spectra * D[None], s=(tp.n,) * 3, axes=(1, 2, 3))
+            D = sfft.rfftn(voxelize((p - c_data) @ R_cd.T, tp.voxel_m, tp.n)).astype(np.complex64)
+            corr = sfft.irfftn(tp.spectra * D[None], s=(tp.n,) * 3, axes=(1, 2, 3), workers=self.cfg.fft_workers)
             flat = corr.reshape(n_roll, -1)
             j_best = np.argmax(flat, axis=1)
             score = flat[np.arange(n_roll), j_best]
@@ -175,18 +211,43 @@ class VoxelAcquisition:
                 out.append((se3.make_T(R, t), float(score[j])))
         return out
 
-    @staticmethod
-    def _confidence(hyps, results, k) -> float:
-        """Inlier fraction of the winner, scaled down when another hypothesis that ends at a
-        different pose explains the data almost as well."""
-        best = results[k]
-        rivals = [
-            r.inlier_fraction
-            for i, r in enumerate(results)
-            if i != k and r.T_cam_target is not None and _pose_distance(r.T_cam_target, best.T_cam_target) > 0.1
-        ]
-        margin = 1.0 if not rivals else float(np.clip((best.inlier_fraction - max(rivals)) / 0.2, 0.0, 1.0))
-        return float(best.inlier_fraction * (0.5 + 0.5 * margin))
+    def _verify(self, p: np.ndarray, results: list[PoseResult], image: np.ndarray) -> list[float]:
+        """Per hypothesis: inlier fraction under one shared, range-scaled gate times the IoU of its
+        silhouette with the lit pixels (-1 for a hypothesis without a pose)."""
+        range_m = float(np.median(p[:, 2]))
+        gate = max(self.cfg.shared_gate_min_m, self.cfg.shared_gate_fraction * range_m)
+        lit = self.scorer.lit(image, range_m)
+        out = []
+        for r in results:
+            if r.T_cam_target is None:
+                out.append(-1.0)
+                continue
+            p_target = se3.transform_points(se3.invert(r.T_cam_target), p)
+            q, _, inside = self.icp.grid.lookup(p_target)
+            d = np.linalg.norm(q - p_target, axis=1)
+            frac = float(np.mean(inside & (d < gate)))
+            out.append(frac * self.scorer.iou(r.T_cam_target, lit))
+        return out
+
+
+def _confidence(results: list[PoseResult], scores: list[float], k: int, relative: bool = False) -> float:
+    """The winner's score scaled down when another hypothesis that ends at a different pose scores
+    almost as well: full at a margin of 0.2 (``relative``: of 20 % of the winner's score, and the
+    winner's ICP inlier fraction in place of its score), half at none."""
+    best = results[k]
+    rivals = [
+        scores[i]
+        for i, r in enumerate(results)
+        if i != k and r.T_cam_target is not None and _pose_distance(r.T_cam_target, best.T_cam_target) > 0.1
+    ]
+    if not rivals:
+        margin = 1.0
+    elif relative:
+        margin = float(np.clip((scores[k] - max(rivals)) / max(0.2 * scores[k], 1e-9), 0.0, 1.0))
+    else:
+        margin = float(np.clip((scores[k] - max(rivals)) / 0.2, 0.0, 1.0))
+    base = best.inlier_fraction if relative else scores[k]
+    return float(base * (0.5 + 0.5 * margin))
 
 
 def _pose_distance(T1: np.ndarray, T2: np.ndarray) -> float:

@@ -44,7 +44,7 @@ class FPFHAcquisition:
         )
         return pcd, f
 
-    def acquire(self, cloud: SparseCloud | np.ndarray) -> PoseResult:
+    def acquire(self, cloud: SparseCloud | np.ndarray, image: np.ndarray | None = None) -> PoseResult:
         o3d, reg = self.o3d, self.o3d.pipelines.registration
         t = StageTimer()
         p = cloud.points_cam_m if isinstance(cloud, SparseCloud) else np.asarray(cloud, dtype=float)

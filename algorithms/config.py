@@ -29,11 +29,13 @@ class MediumRangeSettings(BaseModel):
 
 
 class FaultInjection(BaseModel):
-    """Noise added to every output pose: for testing that scoring and the gate catch a regression."""
+    """Faults for testing that scoring and the gate catch a regression: noise added to every output
+    pose, and a per-frame sleep that stretches each frame's time by ``delay_factor``."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
     pose_noise_m: float = Field(0.0, ge=0)
     pose_noise_deg: float = Field(0.0, ge=0)
+    delay_factor: float = Field(1.0, ge=1, le=100, description="2: each frame sleeps as long as it worked")
     seed: int = 0
 
 

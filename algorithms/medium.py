@@ -26,12 +26,13 @@ class MediumRange:
         self.tracker = build(TRACKING, variant.tracking.name, variant.tracking.config, model=model,
                              cache_dir=cache_dir)  # fmt: skip
         self.acquirer = build(ACQUISITION, variant.acquisition.name, variant.acquisition.config, model=model,
-                              icp=self.tracker, cache_dir=cache_dir)  # fmt: skip
+                              icp=self.tracker, cache_dir=cache_dir, intrinsics=rig.left)  # fmt: skip
         self.predictor = build(PREDICTORS, variant.predictor.name, variant.predictor.config)
         self.mode = "motion"
         self.lost = 0
         self.motion_unsafe = False
         self.last_cloud: SparseCloud | None = None
+        self.prev_t_s: float | None = None
 
     def reset(self) -> None:
         self.mode, self.lost = "motion", 0
@@ -50,6 +51,11 @@ class MediumRange:
         return self.mode == "track"
 
     def step(self, frame: StereoFrame) -> PoseEstimate:
+        est = self._step(frame)
+        self.prev_t_s = frame.t_s
+        return est
+
+    def _step(self, frame: StereoFrame) -> PoseEstimate:
         ms: dict[str, float] = {}
         # sparse 3D from the stereo pair
         cloud = self.stereo.compute(frame)
@@ -77,7 +83,7 @@ class MediumRange:
             )
         # model-based acquisition on the accumulated points; retried until confident
         self.mode = "acquire"
-        acq = self.acquirer.acquire(mot.points_cam_m)
+        acq = self.acquirer.acquire(mot.points_cam_m, frame.left)
         _add(ms, "acquisition", acq.stage_ms)
         if not acq.ok:
             return self._estimate(frame, acq.status, ms, reason=f"acquisition: {acq.reason}", conf=acq.confidence)
@@ -85,7 +91,10 @@ class MediumRange:
         res = self.tracker.track(cloud, acq.T_cam_target)
         _add(ms, "tracking", res.stage_ms)
         T = res.T_cam_target if res.ok else acq.T_cam_target
+        # the predictor starts with the model-free motion's velocity, not at rest
         self.predictor.reset()
+        if mot.T_cur_prev is not None and self.prev_t_s is not None:
+            self.predictor.update(self.prev_t_s, se3.invert(mot.T_cur_prev) @ T)
         self.predictor.update(frame.t_s, T)
         self.mode, self.lost = "track", 0
         return self._estimate(frame, Status.OK, ms, T, acq.confidence, source="acquisition", res=res)

@@ -8,6 +8,7 @@ checks their agreement, picks the output and lets the supervisor reconfigure for
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 
@@ -34,6 +35,14 @@ class Pipeline:
         self.fault_rng = np.random.default_rng(variant.fault_injection.seed)
 
     def step(self, frame: StereoFrame) -> PoseEstimate:
+        t0 = time.perf_counter()
+        est = self._step(frame)
+        delay = self.variant.fault_injection.delay_factor
+        if delay > 1:  # injected slowdown (tests of the latency gate)
+            time.sleep((delay - 1) * (time.perf_counter() - t0))
+        return est
+
+    def _step(self, frame: StereoFrame) -> PoseEstimate:
         sup = self.supervisor
         mode = sup.state
         ms: dict[str, float] = {}

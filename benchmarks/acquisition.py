@@ -1,8 +1,11 @@
 """Pose acquisition: success rate (< 10 cm and < 5 deg) and time at 4000 points, full and single
 views of the radarsat mockup (5 mm noise, 5 % outliers), for pca_voxel and (when Open3D is
-installed) the FPFH + RANSAC alternative. Target: median <= 1 s at 4000 points.
+installed) the FPFH + RANSAC alternative. Target: median <= 1 s at 4000 points. ``--variant``
+takes pca_voxel's settings from a variant file (the pipeline's own: ``default``), so the figure is
+the one the pipeline pays per attempt (without the image term, which needs an image: about 5 ms per
+hypothesis, ``acquisition.verify`` in a run's timings).
 
-    .venv/bin/python benchmarks/acquisition.py [--poses 100]
+    .venv/bin/python benchmarks/acquisition.py [--poses 100] [--points 2000] [--variant default]
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from algorithms.base import ACQUISITION, build
+from harness.core.camera import CameraIntrinsics
 from renderers.assets import build_target_model
 from scenarios.clouds import random_pose, sample_cloud
 from tests.test_acquisition import success
@@ -27,13 +31,22 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--poses", type=int, default=100)
     ap.add_argument("--points", type=int, default=4000)
+    ap.add_argument("--variant", default=None, help="take pca_voxel's config from this variant")
     args = ap.parse_args()
+    over = {}
+    if args.variant:
+        from algorithms.config import load_variant
+
+        v = load_variant(args.variant)
+        over = dict(v.acquisition.config) if v.acquisition.name == "pca_voxel" else {}
+        print(f"# pca_voxel settings of variant {v.name}: {over}")
     model = build_target_model("radarsat")
     names = ["pca_voxel"] + (["fpfh_ransac"] if importlib.util.find_spec("open3d") else [])
     print(f"# {args.poses} random poses at ~12 m per view, {args.points} points, 5 mm noise, 5 % outliers")
     print(f"{'method':<12} {'view':<7} {'success':>8} {'median s':>9} {'p95 s':>7}  status counts")
     for name in names:
-        acq = build(ACQUISITION, name, model=model)
+        intr = CameraIntrinsics.from_hfov(1024, 768, 40.0)  # verification's, unused without an image
+        acq = build(ACQUISITION, name, over if name == "pca_voxel" else None, model=model, intrinsics=intr)
         for view in ("full", "single"):
             rng = np.random.default_rng(99)
             ok, dt, statuses = [], [], {}

@@ -82,6 +82,7 @@ def run_suite(suite: dict, runs_root: Path, cache: Path) -> dict[str, Path]:
     import shutil
 
     from harness import render_job
+    from harness.calibration import CalibrationWorkload
     from harness.run_job import build_pipeline, load_variant_or_fail
     from harness.runner import run_sequence, score_run, write_model
 
@@ -96,7 +97,8 @@ def run_suite(suite: dict, runs_root: Path, cache: Path) -> dict[str, Path]:
         if root.exists():
             shutil.rmtree(root)
         config = {"scenario": sc.spec.name, "variant": variant.model_dump(mode="json"), "suite_entry": key}
-        run_sequence(seq.path, lambda _seq, p=pipeline: p, root, config, progress=False)
+        run_sequence(seq.path, lambda _seq, p=pipeline: p, root, config, progress=False,
+                     calibration=CalibrationWorkload())  # fmt: skip
         write_model(root, sc.model)
         score_run(root)
         out[key] = root
@@ -107,7 +109,7 @@ def run_suite(suite: dict, runs_root: Path, cache: Path) -> dict[str, Path]:
 
 def cmd_gate(args) -> int:
     from harness import render_job
-    from results.gate import evaluate, load_baseline, make_baseline
+    from results.gate import evaluate, fmt_value, latency_lines, load_baseline, make_baseline
     from results.store import load_scorecard
 
     suite = load_suite(args.suite)
@@ -122,20 +124,24 @@ def cmd_gate(args) -> int:
         return 0
     if not args.baseline.is_file():
         raise FileNotFoundError(f"no baseline {args.baseline} (make one with --update-baseline)")
-    table, code = evaluate(cards, load_baseline(args.baseline), machine_id())
+    floors = {k: e["floors"] for k, e in suite["entries"].items() if e.get("floors")}
+    table, code = evaluate(cards, load_baseline(args.baseline), machine_id(), floors)
     bad = table[table["verdict"].isin(["worse", "newly failing"])]
     nc = table[table["verdict"] == "not comparable"]
     for key in table.attrs.get("missing", []):
         print(f"REGRESSION {key}: no run for this baseline entry")
+    for key in table.attrs.get("nothing_compared", []):
+        print(f"REGRESSION {key}: no metric could be compared with the baseline (other inputs or metric version?)")
     for _, r in bad.iterrows():
-        print(f"REGRESSION {r['entry']}: {r['metric']} {r['verdict']} ({_fmt(r['a'])} -> {_fmt(r['b'])} {r['unit']})")
+        a, b = fmt_value(r["a"]), fmt_value(r["b"])
+        print(f"REGRESSION {r['entry']}: {r['metric']} {r['verdict']} ({a} -> {b} {r['unit']})")
+    for _, r in table[table["verdict"] == "below floor"].iterrows():
+        print(f"FLOOR {r['entry']}: {r['metric']} = {fmt_value(r['b'])} {r['unit']} breaks the floor ({r['floor']})")
+    for line in latency_lines(cards, load_baseline(args.baseline), table):
+        print(line)
     counts = ", ".join(f"{k}={v}" for k, v in table["verdict"].value_counts().items())
     print(f"gate: {'FAIL' if code else 'pass'} ({counts}; {len(nc)} not comparable)")
     return code
-
-
-def _fmt(v) -> str:
-    return "None" if v is None or v != v else f"{v:.4g}"
 
 
 def cmd_report(args) -> int:

@@ -7,6 +7,7 @@ loses nothing already computed. ``score_run`` reads those files and the sequence
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 import traceback
@@ -18,6 +19,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
+from harness.calibration import WORKLOAD_VERSION, CalibrationWorkload, single_threaded
 from harness.core.estimates import PoseEstimate, Status
 from harness.core.provenance import environment, file_sha256, git_commit, package_versions
 from renderers.sequence import progress_bar
@@ -25,6 +27,7 @@ from renderers.sequence_io import SequenceReader, atomic_write_bytes, atomic_wri
 
 RUN_SCHEMA_VERSION = 1
 CHECKPOINT_EVERY = 20
+CALIBRATION_STAGE = "calibration"
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,8 @@ def estimate_rows(ests: list[PoseEstimate]) -> tuple[pd.DataFrame, pd.DataFrame]
         rows.append(row)
         times += [{"frame": e.index, "stage": k, "ms": float(v)} for k, v in e.stage_ms.items()]
         times.append({"frame": e.index, "stage": "total", "ms": float(e.extras.get("total_ms", np.nan))})
+        if "calibration_ms" in e.extras:  # the calibration chunk timed right after this frame (not pipeline work)
+            times.append({"frame": e.index, "stage": CALIBRATION_STAGE, "ms": float(e.extras["calibration_ms"])})
     timings = pd.DataFrame(times, columns=["frame", "stage", "ms"])
     return pd.DataFrame(rows), timings
 
@@ -70,8 +75,13 @@ def run_sequence(
     config: dict,
     progress: bool = True,
     frames: list[int] | None = None,
+    calibration: CalibrationWorkload | None = None,
 ) -> RunPaths:
-    """Run the pipeline over the sequence; writes ``run_root`` (which must not exist yet)."""
+    """Run the pipeline over the sequence; writes ``run_root`` (which must not exist yet).
+
+    With ``calibration``, one chunk of that fixed workload is timed right after every frame and
+    stored as the ``calibration`` stage of ``timings.parquet``, so that latency can be judged as a
+    ratio that survives a slower or loaded machine (``metrics.rate.calibrated_latency``)."""
     seq = SequenceReader(sequence_root)
     run_root.mkdir(parents=True, exist_ok=False)
     paths = RunPaths(run_root)
@@ -93,16 +103,14 @@ def run_sequence(
     ests: list[PoseEstimate] = []
     idx = list(range(len(seq))) if frames is None else frames
     bar = progress_bar(len(idx), progress, "pipeline")
+    timing_mode = contextlib.nullcontext()
+    if calibration is not None:
+        timing_mode = single_threaded()
+        info["calibration"] = {"workload_version": WORKLOAD_VERSION, "seed": calibration.seed,
+                               "repeats": calibration.repeats, "opencv_threads": 1}  # fmt: skip
     try:
-        for k, i in enumerate(idx):
-            frame = seq.frame(i)  # images only: the pipeline never sees the truth
-            t0 = time.perf_counter()
-            est = pipeline.step(frame)
-            est.extras["total_ms"] = (time.perf_counter() - t0) * 1e3
-            ests.append(est)
-            bar.update(1)
-            if (k + 1) % CHECKPOINT_EVERY == 0:
-                _write(paths, ests)
+        with timing_mode:
+            _frame_loop(seq, pipeline, idx, paths, ests, bar, calibration)
         info["status"] = "finished"
     except BaseException as exc:
         info["status"] = "crashed"
@@ -116,6 +124,23 @@ def run_sequence(
         info["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
         atomic_write_json(paths.run_json, info)
     return paths
+
+
+def _frame_loop(seq, pipeline, idx, paths: RunPaths, ests: list[PoseEstimate], bar, calibration) -> None:
+    """Step the pipeline frame by frame (timed), a calibration chunk after each when asked."""
+    if calibration is not None:
+        calibration.warm_up()
+    for k, i in enumerate(idx):
+        frame = seq.frame(i)  # images only: the pipeline never sees the truth
+        t0 = time.perf_counter()
+        est = pipeline.step(frame)
+        est.extras["total_ms"] = (time.perf_counter() - t0) * 1e3
+        if calibration is not None:
+            est.extras["calibration_ms"] = calibration.run_ms()
+        ests.append(est)
+        bar.update(1)
+        if (k + 1) % CHECKPOINT_EVERY == 0:
+            _write(paths, ests)
 
 
 def _write(paths: RunPaths, ests: list[PoseEstimate]) -> None:

@@ -75,3 +75,14 @@ def handover_range_m(mode: np.ndarray, range_m: np.ndarray, to_mode: str = "sr_t
     """True range at the first frame in ``to_mode`` (NaN if it never came)."""
     i = np.flatnonzero(np.asarray(mode) == to_mode)
     return float(range_m[i[0]]) if len(i) else float("nan")
+
+
+FLIP_DEG = 90.0
+
+
+def flipped(ok: np.ndarray, r_err_deg: np.ndarray, threshold_deg: float = FLIP_DEG) -> np.ndarray:
+    """Frames whose pose is turned by more than ``threshold_deg`` from the truth (N,) bool: the pose
+    of a near-symmetric target wrong by a symmetry (a half turn about an axis), not an inaccurate
+    one. proxbench's own failure mode (the ASTRA 2002 seed has no name for it); BOP's ADI/ADD-S,
+    reported beside ADD, shows such an error as small where ADD shows it as large."""
+    return np.asarray(ok, bool) & (np.nan_to_num(np.asarray(r_err_deg, float), nan=0.0) > threshold_deg)

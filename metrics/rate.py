@@ -35,3 +35,26 @@ def achieved_hz(total_ms: np.ndarray) -> float:
     ms = np.asarray(total_ms, float)
     ms = ms[np.isfinite(ms)]
     return float(1000.0 / np.median(ms)) if len(ms) else float("nan")
+
+
+def calibrated_latency(total_ms: np.ndarray, calibration_ms: np.ndarray, statistic: str = "mean") -> float:
+    """Frame time in units of a fixed calibration workload timed beside it.
+
+    ``total_ms`` (N,) the pipeline's wall-clock ms per frame; ``calibration_ms`` (N,) the wall-clock
+    ms of one chunk of ``harness.calibration.CalibrationWorkload`` timed right after the same frame,
+    in the same process. ``statistic="mean"``: sum of frame times over sum of calibration times
+    (the gated figure: stable when frame times are bimodal, as acquisition vs tracking frames
+    are); ``"p50"``: the median of the per-frame ratios. Timing the two together cancels the
+    machine's speed and, to within about 10 % (``benchmarks/gate_latency.py``), a load from
+    other processes (cf. pyperf and asv, which compare timings only as ratios measured together).
+    Frames lacking either time are skipped; NaN where none has both.
+    """
+    t, c = np.asarray(total_ms, float), np.asarray(calibration_ms, float)
+    ok = np.isfinite(t) & np.isfinite(c) & (c > 0)
+    if not ok.any():
+        return float("nan")
+    if statistic == "mean":
+        return float(t[ok].sum() / c[ok].sum())
+    if statistic == "p50":
+        return float(np.median(t[ok] / c[ok]))
+    raise ValueError(f"unknown statistic '{statistic}' (known: mean, p50)")

@@ -29,6 +29,7 @@ def build_scorecard(
     within = envelopes.within_requirement(rng, err["t_err_m"], err["r_err_deg"])
     _counts(sc, status, ok)
     _bands(sc, rng, err, ok)
+    _flips(sc, rng, err, ok)
     _requirements(sc, rng, err)
     _scores(sc, T_est, T_true, ok, model_points_m)
     _failures(sc, status, mode, t_s, rng, ok, within)
@@ -59,6 +60,19 @@ def _bands(sc, rng, err, ok):
                 sc.add(name, np.percentile(v, q) if len(v) else None, unit, "lower", len(v))
 
 
+def _flips(sc, rng, err, ok):
+    flip = failures.flipped(ok, err["r_err_deg"].to_numpy())
+    sc.add("flipped_frames", int(flip.sum()), "count", "lower", len(ok))
+    labels = assign_band(rng, ALL_BANDS_M)
+    for hi, lo in ALL_BANDS_M:
+        b = band_label(lo, hi)
+        sel = labels == b
+        if sel.any():
+            sc.add(f"flipped_frames[{b}]", int(flip[sel].sum()), "count", "lower", int(sel.sum()))
+        else:
+            sc.na(f"flipped_frames[{b}]", "count", "lower")
+
+
 def _requirements(sc, rng, err):
     for row in envelopes.band_requirements(rng, err["t_err_m"], err["r_err_deg"]):
         name = f"requirement.fraction[{row['band']}]"
@@ -74,8 +88,8 @@ def _scores(sc, T_est, T_true, ok, points):
     e, t = T_est[ok], T_true[ok]
     n = int(ok.sum())
     if n == 0:
-        for name, unit in (("speed2019.mean", "1"), ("speed2021.mean", "1"), ("ape_t.rmse", "m"),
-                           ("ape_r.rmse", "deg"), ("rpe_t.rmse", "m"), ("add.mean", "m")):  # fmt: skip
+        for name, unit in (("speed2019.mean", "1"), ("speed2021.mean", "1"), ("ape_t.rmse", "m"), ("ape_r.rmse", "deg"),
+                           ("rpe_t.rmse", "m"), ("add.mean", "m"), ("adi.mean", "m")):  # fmt: skip
             sc.add(name, None, unit, "lower", 0)
         return
     sc.add("speed2019.mean", float(np.mean(speed.speed_score_2019(e, t))), "1", "lower", n)
@@ -90,8 +104,10 @@ def _scores(sc, T_est, T_true, ok, points):
         sc.add("rpe_t.rmse", None, "m", "lower", 0)
     if points is not None:
         sc.add("add.mean", float(np.mean(speed.add(e, t, points))), "m", "lower", n)
+        sc.add("adi.mean", float(np.mean(speed.adi(e, t, points))), "m", "lower", n)  # ADD-S, beside ADD
     else:
         sc.na("add.mean", "m", "lower")
+        sc.na("adi.mean", "m", "lower")
 
 
 def _failures(sc, status, mode, t_s, rng, ok, within):
@@ -127,6 +143,13 @@ def _rate(sc, timings, frames):
         for q in ("p50", "p95", "max"):
             sc.add(f"latency.{q}_ms[{stage}]", row[f"{q}_ms"], "ms", "lower", int(row["frames"]))
     tot = timings[timings["stage"] == "total"].set_index("frame")["ms"].reindex(frames["frame"]).to_numpy()
+    cal = timings[timings["stage"] == "calibration"].groupby("frame")["ms"].sum().reindex(frames["frame"]).to_numpy()
+    for stat in ("mean", "p50"):
+        name, ratio = f"latency_ratio.{stat}[total]", rate.calibrated_latency(tot, cal, stat)
+        if np.isfinite(ratio):
+            sc.add(name, ratio, "x calibration", "lower", int(np.isfinite(cal).sum()))
+        else:
+            sc.na(name, "x calibration", "lower")  # a run timed without the calibration
     sc.add("rate.achieved_hz", rate.achieved_hz(tot), "Hz", "higher", len(tot))
     for phase, (miss, n) in rate.deadline_misses(tot, frames["mode"].to_numpy()).items():
         if n:

@@ -14,6 +14,9 @@ import pandas as pd
 
 from metrics.scorecard import Measurement, Scorecard
 
+# Relative tolerance of the calibrated latency (frame time / calibration time), from its measured
+# spread over reruns, idle and with both cores loaded: `python benchmarks/gate_latency.py`.
+LATENCY_RATIO_TOLERANCE = 0.5
 # (pattern, abs, rel): the first matching pattern applies
 DEFAULT_RULES: tuple[tuple[str, float, float], ...] = (
     ("count.*", 1.0, 0.1),
@@ -23,10 +26,12 @@ DEFAULT_RULES: tuple[tuple[str, float, float], ...] = (
     ("t_err_m.*", 0.002, 0.25),
     ("t_err_pct.*", 0.05, 0.25),
     ("r_err_deg.*", 0.05, 0.25),
+    ("latency_ratio.*", 0.0, LATENCY_RATIO_TOLERANCE),
     ("latency.*", 2.0, 0.5),
     ("rate.*", 0.05, 0.5),
     ("*", 1e-9, 0.1),
 )
+# raw wall-clock figures: compared only on the same machine (latency_ratio.* is machine-independent)
 RATE_PATTERNS = ("latency.*", "rate.*")
 
 
@@ -92,4 +97,4 @@ def compare(a: Scorecard, b: Scorecard, same_machine: bool = True, rules=DEFAULT
 
 
 def regressions(table: pd.DataFrame) -> pd.DataFrame:
-    return table[table["verdict"].isin(["worse", "newly failing"])]
+    return table[table["verdict"].isin(["worse", "newly failing", "below floor"])]

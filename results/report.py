@@ -110,15 +110,18 @@ def _figures(frames: pd.DataFrame, cards: pd.DataFrame, runs: list[Path]) -> lis
 
 
 def _failure_figure(frames: pd.DataFrame, labels: list[str]):
-    """Per band and run: frames by status (ok, no estimate, rejected, lost) and with a pose outside
-    the requirement (gross), stacked."""
+    """Per band and run: frames by status (ok, no estimate, rejected, lost), with a pose turned by a
+    near-symmetry (flipped, > 90 deg) and with another pose outside the requirement (gross), stacked."""
     import matplotlib.pyplot as plt
 
+    from metrics.failures import flipped
     from metrics.pose import assign_band
 
     f = frames.assign(band=assign_band(frames["range_m"].to_numpy(), ALL_BANDS_M))
-    f["gross"] = f["has_estimate"] & ~within_requirement(f["range_m"], f["t_err_m"], f["r_err_deg"])
-    kinds = [("no_estimate", "tab:gray"), ("rejected", "tab:orange"), ("lost", "tab:red"), ("gross", "tab:purple")]
+    f["flipped"] = flipped(f["has_estimate"].to_numpy(), f["r_err_deg"].to_numpy())
+    f["gross"] = f["has_estimate"] & ~f["flipped"] & ~within_requirement(f["range_m"], f["t_err_m"], f["r_err_deg"])
+    kinds = [("no_estimate", "tab:gray"), ("rejected", "tab:orange"), ("lost", "tab:red"), ("flipped", "black"),
+             ("gross", "tab:purple")]  # fmt: skip
     runs = sorted(f["run_id"].unique())
     fig, ax = plt.subplots(figsize=(11, 3.2))
     width = 0.8 / max(len(runs), 1)
@@ -126,7 +129,7 @@ def _failure_figure(frames: pd.DataFrame, labels: list[str]):
         g = f[f["run_id"] == run]
         bottom = np.zeros(len(labels))
         for kind, colour in kinds:
-            col = g["gross"] if kind == "gross" else g["status"] == kind
+            col = g[kind] if kind in ("gross", "flipped") else g["status"] == kind
             vals = np.array([col[g["band"] == b].sum() for b in labels], float)
             ax.bar(np.arange(len(labels)) + k * width, vals, width, bottom=bottom, color=colour,
                    label=kind if k == 0 else None, edgecolor="white", lw=0.3)  # fmt: skip
@@ -177,7 +180,7 @@ def _thumbnails(run: Path, n: int = 6) -> str | None:
 
 
 def summary_markdown(cards: pd.DataFrame) -> str:
-    keys = ["availability", "speed2019.mean", "ape_t.rmse", "false_acquisitions", "track_losses",
+    keys = ["availability", "speed2019.mean", "ape_t.rmse", "flipped_frames", "false_acquisitions", "track_losses",
             "supervisor.chatter", "rate.achieved_hz"]  # fmt: skip
     lines = ["| run | scenario | variant | " + " | ".join(keys) + " |", "|" + "---|" * (3 + len(keys))]
     for run, g in cards.groupby("run_id"):

@@ -8,8 +8,11 @@ import pytest
 from algorithms.acquisition import VoxelAcquisition, VoxelAcquisitionConfig, pca_frame
 from algorithms.tracking import GridICP, GridICPConfig
 from harness.core import se3
+from harness.core.camera import CameraIntrinsics
 from harness.core.estimates import Status
 from scenarios.clouds import random_pose, sample_cloud
+
+INTR = CameraIntrinsics.from_hfov(1024, 768, 40.0)
 
 
 def success(T, T_true) -> bool:
@@ -65,6 +68,21 @@ def test_acquisition_success_rate_over_200_poses(acquirer, radarsat, view, requi
     r = rate(acquirer, radarsat, view, 200, seed=2024)
     record_property(f"success_{view}", r)
     print(f"pca_voxel {view}-view success over 200 poses: {100 * r:.1f} %")
+    assert r >= required
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("view", "required"), [("full", 0.95), ("single", 0.85)])
+def test_default_variant_acquisition_success_rate(radarsat, radarsat_grid, model_cache, view, required):
+    """The default variant's acquisition settings (three data axes, subsampled and shorter ICP per
+    hypothesis) on the same clouds, without an image (verification needs one)."""
+    from algorithms.config import load_variant
+
+    cfg = VoxelAcquisitionConfig(**load_variant("default").acquisition.config)
+    icp = GridICP(GridICPConfig(), radarsat, grid=radarsat_grid)
+    acq = VoxelAcquisition(cfg, radarsat, icp=icp, cache_dir=model_cache, intrinsics=INTR)
+    r = rate(acq, radarsat, view, 100, seed=2025)
+    print(f"default variant {view}-view success over 100 poses: {100 * r:.1f} %")
     assert r >= required
 
 

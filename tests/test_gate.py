@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 import yaml
 
+from algorithms.config import VARIANTS_DIR
 from harness.cli import main
 from harness.core import se3
 from metrics.score import build_scorecard
-from results.compare import compare, matches
+from results.compare import compare, matches, regressions
 from results.gate import evaluate, make_baseline
 from tests.test_metrics import run_tables
 
@@ -50,17 +51,19 @@ def test_metric_version_change_is_not_comparable_not_a_regression():
     b.metric_version = a.metric_version + 1
     t = compare(a, b)
     assert set(t["verdict"]) == {"not comparable"} and "metric version" in t.attrs["not_comparable_reason"]
-    _, code = evaluate({"e": b}, make_baseline({"e": a}, "m1", "s"), "m1")
-    assert code == 0
+    table, code = evaluate({"e": b}, make_baseline({"e": a}, "m1", "s"), "m1")
+    assert not len(regressions(table))  # nothing is called worse ...
+    assert code == 1 and table.attrs["nothing_compared"] == ["e"]  # ... but a gate that compared nothing fails
 
 
 def test_other_inputs_and_other_machines():
     t = compare(card(), card(inputs={"truth.parquet": "other"}))
     assert set(t["verdict"]) == {"not comparable"}
-    base = make_baseline({"e": card()}, "machine-a", "s")
-    table, _ = evaluate({"e": card()}, base, "machine-b")
-    lat = table[table["metric"].str.startswith("latency")]
-    assert len(lat) and set(lat["verdict"]) == {"not comparable"}  # rates only on the same machine
+    t = compare(card(), card(), same_machine=False)
+    raw = t[t["metric"].str.startswith(("latency.", "rate."))]
+    assert len(raw) and set(raw["verdict"]) == {"not comparable"}  # raw rates only on the same machine
+    ratio = t[t["metric"].str.startswith("latency_ratio.")]
+    assert len(ratio) and "not comparable" not in set(ratio["verdict"])  # the calibrated ratio on any machine
 
 
 def test_missing_entry_fails():
@@ -89,3 +92,36 @@ def test_gate_command_end_to_end(tmp_path, capsys):
     assert main(["gate", "--suite", str(tmp_path / "noisy_suite.yaml"), *common]) == 1
     out = capsys.readouterr().out
     assert "REGRESSION short: t_err_m.p50" in out or "REGRESSION short: r_err_deg.p50" in out
+    # a per-frame sleep as long as the frame's work: the calibrated latency catches it
+    slow = json.loads(json.dumps(suite))
+    slow["entries"]["short"]["variant"] = str(tmp_path / "slow.yaml")
+    v = yaml.safe_load((VARIANTS_DIR / "default.yaml").read_text()) | {"name": "default-slow"}
+    (tmp_path / "slow.yaml").write_text(yaml.safe_dump(v | {"fault_injection": {"delay_factor": 2.0}}))
+    (tmp_path / "slow_suite.yaml").write_text(yaml.safe_dump(slow))
+    assert main(["gate", "--suite", str(tmp_path / "slow_suite.yaml"), *common]) == 1
+    out = capsys.readouterr().out
+    assert "REGRESSION short: latency_ratio.mean[total] worse" in out
+    assert "latency short: p50" in out and "calibration" in out
+
+
+def test_a_floor_fails_the_gate_although_the_baseline_has_the_same_bad_value():
+    bad = card(noise_m=0.5)
+    base = make_baseline({"e": bad}, "m1", "s")
+    _, code = evaluate({"e": card(noise_m=0.5)}, base, "m1")
+    assert code == 0  # unchanged against its own baseline
+    floors = {"e": {"requirement.fraction[20-10 m]": {"min": 0.9}, "flipped_frames": {"max": 0}}}
+    table, code = evaluate({"e": card(noise_m=0.5)}, base, "m1", floors)
+    assert code == 1
+    below = table[table["verdict"] == "below floor"]
+    assert list(below["metric"]) == ["requirement.fraction[20-10 m]"]
+    assert set(table.loc[table["metric"] == "flipped_frames", "verdict"]) >= {"meets floor"}
+    with pytest.raises(ValueError, match="min"):
+        evaluate({"e": card()}, base, "m1", {"e": {"flipped_frames": {"at_most": 0}}})
+
+
+def test_nothing_compared_fails():
+    base = make_baseline({"e": card()}, "m1", "s")
+    table, code = evaluate({"e": card(inputs={"truth.parquet": "changed"})}, base, "m1")
+    assert code == 1 and table.attrs["nothing_compared"] == ["e"]
+    _, code = evaluate({"e": card()}, {"entries": {}}, "m1")
+    assert code == 1

@@ -164,3 +164,18 @@ def test_aggregate_counts_failed_runs_and_drops_not_applicable():
     a = aggregate(pd.DataFrame(rows)).iloc[0]
     assert a["runs"] == 10 and a["failed"] == 1 and a["p50"] == 4.0
     assert a["median_ci_low"] <= 4.0 <= a["median_ci_high"]
+
+
+def test_a_half_turned_pose_is_flipped_and_small_in_adi(rng):
+    from harness.core import se3
+
+    frames, T_est, T_true, tim = run_tables(rng)
+    half = se3.make_T(se3.so3_exp(np.array([0.0, np.pi, 0.0])), np.zeros(3))
+    T_est = T_est.copy()
+    T_est[:5] = T_true[:5] @ half  # the first five (20-18 m) turned half round about the target's y
+    pts = rng.normal(size=(400, 3)) * [2.0, 0.2, 2.0]  # a flat, nearly symmetric target
+    pts = np.vstack([pts, pts * [-1, 1, -1]])  # exactly symmetric under the half turn
+    sc = build_scorecard("r", frames, T_est, T_true, tim, pts)
+    assert sc.value("flipped_frames") == 5 and sc.value("flipped_frames[20-10 m]") == 5
+    assert sc.value("flipped_frames[10-5 m]") == 0
+    assert sc.value("adi.mean") < 0.05 * sc.value("add.mean")  # ADI forgives the symmetry, ADD does not

@@ -1,0 +1,169 @@
+"""Hypothesis verification against the image: does the model, drawn at a pose, match what is lit?
+
+A point cloud from one viewpoint fits a near-symmetric target almost equally well turned half
+round (the bus, the SAR panel and the faces towards the camera map onto themselves; only the
+wings and yokes break the symmetry). The image does not: under the half turn the wings move to
+the other end. ``SilhouetteScorer`` draws the model's filled silhouette at a pose and compares it
+with the left image's lit pixels: IoU (intersection over union; measured on the CI `full_approach`
+at 640x480, 17-12 m: 0.60-0.67 for the hypotheses near the truth, 0.50-0.53 for the half-turned
+ones), or ``coverage``, the lit fraction inside the silhouette (weaker: 0.92-0.96 against 0.90-0.97).
+Black space is the background; a lit Earth behind the target (not yet rendered) would need a
+background model.
+
+Both masks are made at a working resolution chosen per frame so that the target spans about
+``target_px`` pixels (the cost does not grow as the range closes;
+``../shared/notes/medium-flip-diagnosis.md`` measured the same idea at full resolution).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from harness.core.camera import CameraIntrinsics
+from harness.core.types import TargetModel
+
+MIN_DEPTH_M = 0.05
+
+
+@dataclass(frozen=True)
+class LitMask:
+    """Lit pixels of one image (bool (h, w)) at a working resolution, and that resolution's K."""
+
+    mask: np.ndarray
+    n_lit: int
+    K: np.ndarray  # (3, 3) intrinsics at the working resolution
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return self.mask.shape[1], self.mask.shape[0]
+
+
+class SilhouetteScorer:
+    """The model's silhouette at a pose against an image's lit pixels."""
+
+    def __init__(self, model: TargetModel, intrinsics: CameraIntrinsics, target_px: float = 120.0,
+                 max_width_px: int = 320, close_fraction: float = 0.075):  # fmt: skip
+        self.model = model
+        self.intr = intrinsics
+        self.target_px = target_px
+        self.max_width_px = max_width_px
+        self.close_px = max(1, round(close_fraction * target_px) | 1)  # odd
+
+    def scale_for(self, range_m: float | None) -> float:
+        """Working scale: the target (bounding diameter) spans about ``target_px`` at ``range_m``."""
+        s = min(1.0, self.max_width_px / self.intr.width_px)
+        if range_m is not None and range_m > 0:
+            diameter_px = 2 * self.model.bounding_radius_m * self.intr.fx_px / range_m
+            s = min(s, self.target_px / max(diameter_px, 1e-9))
+        return max(s, 16.0 / self.intr.width_px)
+
+    def lit(self, image: np.ndarray, range_m: float | None = None) -> LitMask:
+        """Lit pixels: above the dark background by 5 robust sigmas and 2 % of the robust maximum, then
+        closed by ``close_fraction`` of the target's size (fills the dark cells between a solar
+        panel's lit grid lines, so that the lit region approaches the target's outline)."""
+        s = self.scale_for(range_m)
+        size = (max(1, round(self.intr.width_px * s)), max(1, round(self.intr.height_px * s)))
+        sx, sy = size[0] / self.intr.width_px, size[1] / self.intr.height_px
+        # pixel centres map as (u + 0.5) * s - 0.5 under resizing
+        K = np.array([[self.intr.fx_px * sx, 0, (self.intr.cx_px + 0.5) * sx - 0.5],
+                      [0, self.intr.fy_px * sy, (self.intr.cy_px + 0.5) * sy - 0.5], [0, 0, 1.0]])  # fmt: skip
+        small = cv2.resize(image.astype(np.float32), size, interpolation=cv2.INTER_AREA)
+        bg = float(np.median(small))
+        dark = small[small <= bg]
+        sigma = 1.4826 * float(np.median(np.abs(dark - bg))) if dark.size else 0.0
+        hi = float(np.percentile(small, 99.9))
+        thr = bg + max(5.0 * sigma, 0.02 * (hi - bg), 1.0)
+        mask = (small > thr).astype(np.uint8)
+        kernel = np.ones((self.close_px, self.close_px), np.uint8)
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel).astype(bool)
+        return LitMask(mask, int(mask.sum()), K)
+
+    def silhouette(self, T_cam_target: np.ndarray, lit: LitMask) -> np.ndarray:
+        """The model's filled silhouette (bool (h, w)): the pixel centres inside any triangle in front
+        of the camera (no back-face culling, so it does not depend on the mesh's winding). Every
+        triangle's bounding-box pixels are tested at once (a ragged, vectorised rasteriser);
+        ``silhouette_reference`` is the slow, obviously correct version."""
+        tri = self._project(T_cam_target, lit)
+        w, h = lit.size
+        mask = np.zeros((h, w), bool)
+        if not len(tri):
+            return mask
+        lo = np.clip(np.floor(tri.min(axis=1)).astype(np.int64), 0, [w - 1, h - 1])
+        hi = np.clip(np.ceil(tri.max(axis=1)).astype(np.int64), 0, [w - 1, h - 1])
+        bw, bh = hi[:, 0] - lo[:, 0] + 1, hi[:, 1] - lo[:, 1] + 1
+        n = bw * bh
+        idx = np.repeat(np.arange(len(tri)), n)
+        local = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+        x = lo[idx, 0] + local % bw[idx]
+        y = lo[idx, 1] + local // bw[idx]
+        ok = _inside_flat(tri[idx], x.astype(float), y.astype(float))
+        mask[y[ok], x[ok]] = True
+        return mask
+
+    def silhouette_reference(self, T_cam_target: np.ndarray, lit: LitMask) -> np.ndarray:
+        """Each triangle's pixels tested one triangle at a time (slow; for tests)."""
+        uv = self._project(T_cam_target, lit)
+        mask = np.zeros(lit.mask.shape, bool)
+        for tri in uv:
+            _fill_one(mask, tri)
+        return mask
+
+    def _project(self, T_cam_target: np.ndarray, lit: LitMask) -> np.ndarray:
+        """Triangles (F, 3, 2) in working pixels, those with a vertex behind the camera dropped."""
+        v = self.model.vertices_m @ T_cam_target[:3, :3].T + T_cam_target[:3, 3]
+        faces = self.model.faces[np.all(v[self.model.faces, 2] > MIN_DEPTH_M, axis=1)]
+        uv = (v @ lit.K.T)[:, :2] / v[:, 2:3]
+        tri = uv[faces]
+        w, h = lit.size
+        lo, hi = tri.min(axis=1), tri.max(axis=1)
+        keep = (hi[:, 0] >= 0) & (lo[:, 0] < w) & (hi[:, 1] >= 0) & (lo[:, 1] < h)
+        return tri[keep]
+
+    def coverage(self, T_cam_target: np.ndarray, lit: LitMask) -> float:
+        """Fraction of the lit pixels inside the silhouette at ``T_cam_target`` (0 with none lit).
+
+        Unlike IoU it is not lowered by the target's dark parts (solar cells, shadowed faces)."""
+        if lit.n_lit == 0:
+            return 0.0
+        return float(np.count_nonzero(self.silhouette(T_cam_target, lit) & lit.mask) / lit.n_lit)
+
+    def iou(self, T_cam_target: np.ndarray, lit: LitMask) -> float:
+        """Intersection over union of the silhouette at ``T_cam_target`` and the lit pixels (0 when both
+        are empty)."""
+        sil = self.silhouette(T_cam_target, lit)
+        union = np.count_nonzero(sil | lit.mask)
+        return float(np.count_nonzero(sil & lit.mask) / union) if union else 0.0
+
+
+def _inside(tri: np.ndarray, px: np.ndarray) -> np.ndarray:
+    """Pixel centres ``px`` (F, M, 2) inside or on triangles ``tri`` (F, 3, 2), either winding."""
+    e = []
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        d = tri[:, None, b] - tri[:, None, a]
+        q = px - tri[:, None, a]
+        e.append(d[..., 0] * q[..., 1] - d[..., 1] * q[..., 0])
+    e = np.stack(e)
+    return np.all(e >= 0, axis=0) | np.all(e <= 0, axis=0)
+
+
+def _inside_flat(tri: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Pixel centre (x[k], y[k]) inside or on triangle tri[k] (K, 3, 2), either winding."""
+    e = []
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        dx, dy = tri[:, b, 0] - tri[:, a, 0], tri[:, b, 1] - tri[:, a, 1]
+        e.append(dx * (y - tri[:, a, 1]) - dy * (x - tri[:, a, 0]))
+    e0, e1, e2 = e
+    return ((e0 >= 0) & (e1 >= 0) & (e2 >= 0)) | ((e0 <= 0) & (e1 <= 0) & (e2 <= 0))
+
+
+def _fill_one(mask: np.ndarray, tri: np.ndarray) -> None:
+    h, w = mask.shape
+    x0, y0 = np.clip(np.floor(tri.min(axis=0)).astype(int), 0, [w - 1, h - 1])
+    x1, y1 = np.clip(np.ceil(tri.max(axis=0)).astype(int), 0, [w - 1, h - 1])
+    xs, ys = np.meshgrid(np.arange(x0, x1 + 1), np.arange(y0, y1 + 1))
+    px = np.stack([xs.ravel(), ys.ravel()], -1)[None].astype(float)
+    ok = _inside(tri[None], px)[0]
+    mask[ys.ravel()[ok], xs.ravel()[ok]] = True
