@@ -7,7 +7,7 @@ STAMP   := $(VENV)/.installed
 DEMO_SCENARIO ?= full_approach
 DEMO_ARGS     ?= --frames 160 --spp 8
 
-.PHONY: setup llvm chromium demo test test-fast gate lint format bench clean
+.PHONY: setup llvm chromium demo test test-fast gate lint format bench bench-gate clean
 
 setup: $(STAMP) llvm
 
@@ -52,6 +52,10 @@ bench: setup
 	$(BIN)/python benchmarks/stereo.py
 	$(BIN)/python benchmarks/acquisition.py
 	$(BIN)/python benchmarks/targets.py
+
+# reruns of the unchanged gate (idle, both cores loaded) and a 2x slowdown: the latency ratio's spread
+bench-gate: setup
+	$(BIN)/python benchmarks/gate_latency.py
 
 clean:
 	rm -rf $(VENV) cache runs .pytest_cache .ruff_cache

@@ -105,7 +105,8 @@ def latency_lines(cards: dict[str, Scorecard], baseline: dict, table: pd.DataFra
         v = table[(table["entry"] == key) & (table["metric"] == LATENCY_FIGURES[2])]["verdict"]
         verdict = v.iloc[0] if len(v) else "not gated"
         f = [fmt_value(w) + " -> " + fmt_value(n.value if n else None) for w, n in zip(was, now, strict=True)]
-        lines.append(f"latency {key}: p50 {f[0]} ms, calibration {f[1]} ms, ratio {f[2]} ({verdict})")
+        lines.append(f"latency {key}: frame p50 {f[0]} ms, calibration p50 {f[1]} ms, "
+                     f"frame/calibration (mean) {f[2]} ({verdict})")  # fmt: skip
     return lines
 
 
