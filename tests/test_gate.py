@@ -101,7 +101,7 @@ def test_gate_command_end_to_end(tmp_path, capsys):
     assert main(["gate", "--suite", str(tmp_path / "slow_suite.yaml"), *common]) == 1
     out = capsys.readouterr().out
     assert "REGRESSION short: latency_ratio.mean[total] worse" in out
-    assert "latency short: p50" in out and "calibration" in out
+    assert "latency short: frame p50" in out and "calibration p50" in out
 
 
 def test_a_floor_fails_the_gate_although_the_baseline_has_the_same_bad_value():
