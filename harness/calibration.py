@@ -9,9 +9,10 @@ measured in the same process right after each frame. A load that slows the pipel
 calibration by about as much; a change that slows the pipeline itself does not.
 
 Both are timed with OpenCV on one thread (``single_threaded``): measured on this 2-core kind of
-machine, with two busy processes beside it, one thread keeps the pipeline/calibration ratio within
-about 10 % of the idle figure, while OpenCV's default two threads move it by 20-35 % (the two share
-the cores differently from the single-threaded numpy work). One thread costs the pipeline < 5 %.
+machine, with two busy processes beside it, the ratio of 30 frames moved by -11 % to +7.5 % with one
+thread and by -35 % to +26 % with OpenCV's default two (the two share the cores differently from the
+single-threaded numpy work); one thread cost the pipeline < 5 %. Over whole gate runs
+(``benchmarks/gate_latency.py``) the loaded ratio stayed within -10 % / +23 % of the baseline.
 
 ``CalibrationWorkload.run_ms()`` runs one chunk and returns its wall-clock duration in ms. The input
 data is built once from a seeded ``numpy.random.Generator`` so every chunk does identical work.

@@ -45,8 +45,9 @@ def calibrated_latency(total_ms: np.ndarray, calibration_ms: np.ndarray, statist
     in the same process. ``statistic="mean"``: sum of frame times over sum of calibration times
     (the gated figure: stable when frame times are bimodal, as acquisition vs tracking frames
     are); ``"p50"``: the median of the per-frame ratios. Timing the two together cancels the
-    machine's speed and, to within about 10 % (``benchmarks/gate_latency.py``), a load from
-    other processes (cf. pyperf and asv, which compare timings only as ratios measured together).
+    machine's speed and, to within -10 % / +23 % over gate reruns with both cores busy
+    (``benchmarks/gate_latency.py``), a load from other processes (cf. pyperf and asv, which
+    compare timings only as ratios measured together).
     Frames lacking either time are skipped; NaN where none has both.
     """
     t, c = np.asarray(total_ms, float), np.asarray(calibration_ms, float)
