@@ -54,7 +54,6 @@ def slow_suite(suite: dict, tmp: Path) -> Path:
         v.setdefault("fault_injection", {})["delay_factor"] = 2.0
         (tmp / f"{key}-slow.yaml").write_text(yaml.safe_dump(v))
         e["variant"] = str(tmp / f"{key}-slow.yaml")
-    out["name"] = f"{suite['name']}"
     (tmp / "slow.yaml").write_text(yaml.safe_dump(out))
     return tmp / "slow.yaml"
 

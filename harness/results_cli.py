@@ -125,7 +125,8 @@ def cmd_gate(args) -> int:
     if not args.baseline.is_file():
         raise FileNotFoundError(f"no baseline {args.baseline} (make one with --update-baseline)")
     floors = {k: e["floors"] for k, e in suite["entries"].items() if e.get("floors")}
-    table, code = evaluate(cards, load_baseline(args.baseline), machine_id(), floors)
+    baseline = load_baseline(args.baseline)
+    table, code = evaluate(cards, baseline, machine_id(), floors)
     bad = table[table["verdict"].isin(["worse", "newly failing"])]
     nc = table[table["verdict"] == "not comparable"]
     for key in table.attrs.get("missing", []):
@@ -137,7 +138,7 @@ def cmd_gate(args) -> int:
         print(f"REGRESSION {r['entry']}: {r['metric']} {r['verdict']} ({a} -> {b} {r['unit']})")
     for _, r in table[table["verdict"] == "below floor"].iterrows():
         print(f"FLOOR {r['entry']}: {r['metric']} = {fmt_value(r['b'])} {r['unit']} breaks the floor ({r['floor']})")
-    for line in latency_lines(cards, load_baseline(args.baseline), table):
+    for line in latency_lines(cards, baseline, table):
         print(line)
     counts = ", ".join(f"{k}={v}" for k, v in table["verdict"].value_counts().items())
     print(f"gate: {'FAIL' if code else 'pass'} ({counts}; {len(nc)} not comparable)")
