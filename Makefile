@@ -7,7 +7,7 @@ STAMP   := $(VENV)/.installed
 DEMO_SCENARIO ?= full_approach
 DEMO_ARGS     ?= --frames 160 --spp 8
 
-.PHONY: setup llvm chromium demo test test-fast gate lint format bench bench-gate clean
+.PHONY: setup llvm chromium demo test test-fast gate lint format bench bench-gate fuzz kill9 clean
 
 setup: $(STAMP) llvm
 
@@ -52,6 +52,14 @@ bench: setup
 	$(BIN)/python benchmarks/stereo.py
 	$(BIN)/python benchmarks/acquisition.py
 	$(BIN)/python benchmarks/targets.py
+
+# property-based fuzzing of scenario, variant and suite documents: 2000 per schema (make test runs 150)
+fuzz: setup
+	PROXBENCH_FUZZ_EXAMPLES=2000 $(BIN)/python -m pytest -q tests/test_fuzz.py
+
+# kill -9 at random moments of render, run and gate (20 trials each): nothing lost, resume identical
+kill9: setup
+	$(BIN)/python benchmarks/kill9.py --trials 20
 
 # reruns of the unchanged gate (idle, both cores loaded) and a 2x slowdown: the latency ratio's spread
 bench-gate: setup

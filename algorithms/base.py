@@ -15,7 +15,7 @@ from harness.core.registry import Registry
 class ComponentConfig(BaseModel):
     """Base of every component's config: frozen, unknown keys rejected."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
 
 STEREO: Registry[type] = Registry("stereo matcher")
@@ -36,6 +36,13 @@ def build(registry: Registry[type], name: str, overrides: dict[str, Any] | None 
 
     cls = registry.get(name)
     return cls(cls.Config(**(overrides or {})), **context)
+
+
+def check_config(registry: Registry[type], name: str, overrides: dict[str, Any] | None = None) -> None:
+    """Validate a component's name and config without building it (no model, no caches)."""
+    import algorithms.components  # noqa: F401  (registers every component)
+
+    registry.get(name).Config(**(overrides or {}))
 
 
 class StageTimer:

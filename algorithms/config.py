@@ -5,22 +5,22 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field
 
 from algorithms.supervisor import SupervisorConfig
+from harness.core.fileio import SAFE_NAME, SAFE_NAME_MAX, YamlError, load_yaml_file
 
 VARIANTS_DIR = Path(__file__).parent / "variants"
 
 
 class StageChoice(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
     name: str
     config: dict[str, Any] = Field(default_factory=dict)
 
 
 class MediumRangeSettings(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
     motion_frames: int = Field(3, ge=2, description="stereo pairs of motion estimation before acquiring")
     max_lost: int = Field(3, ge=1, description="consecutive rejected tracks before re-acquiring")
     max_jump_m: float = Field(0.5, gt=0, description="a track further than this from the prediction is rejected")
@@ -32,7 +32,7 @@ class FaultInjection(BaseModel):
     """Faults for testing that scoring and the gate catch a regression: noise added to every output
     pose, and a per-frame sleep that stretches each frame's time by ``delay_factor``."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
     pose_noise_m: float = Field(0.0, ge=0)
     pose_noise_deg: float = Field(0.0, ge=0)
     delay_factor: float = Field(1.0, ge=1, le=100, description="2: each frame sleeps as long as it worked")
@@ -42,8 +42,8 @@ class FaultInjection(BaseModel):
 class VariantSpec(BaseModel):
     """A pipeline variant: one component per stage of the seed's block diagram."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
-    name: str
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+    name: str = Field(pattern=SAFE_NAME, max_length=SAFE_NAME_MAX, description="becomes part of a run's folder name")
     description: str = ""
     stereo: StageChoice = StageChoice(name="edges")
     motion: StageChoice = StageChoice(name="rigid_3d")
@@ -62,12 +62,32 @@ def variant_names() -> list[str]:
 
 def load_variant(name_or_path: str | Path) -> VariantSpec:
     """A variant by name (``algorithms/variants/NAME.yaml``) or path; raises FileNotFoundError
-    listing the known names, or pydantic's ValidationError."""
+    listing the known names, YamlError (not YAML, duplicate keys, not a mapping), or pydantic's
+    ValidationError."""
     p = Path(name_or_path)
     if not p.suffix:
         p = VARIANTS_DIR / f"{name_or_path}.yaml"
     if not p.is_file():
         raise FileNotFoundError(f"unknown variant '{name_or_path}' (known: {', '.join(variant_names())})")
-    data = yaml.safe_load(p.read_text()) or {}
+    data = load_yaml_file(p)
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise YamlError(f"{p} must hold a mapping of fields (got {type(data).__name__})")
     data.setdefault("name", p.stem)
-    return VariantSpec(**data)
+    return VariantSpec.model_validate(data)
+
+
+STAGE_REGISTRIES = ("stereo", "motion", "acquisition", "tracking", "predictor", "targets")
+
+
+def check_components(variant: VariantSpec) -> None:
+    """Every stage's component exists and its config validates (UnknownNameError or
+    ValidationError), without building anything."""
+    from algorithms import base
+
+    regs = {"stereo": base.STEREO, "motion": base.MOTION, "acquisition": base.ACQUISITION,
+            "tracking": base.TRACKING, "predictor": base.PREDICTORS, "targets": base.TARGETS}  # fmt: skip
+    for stage in STAGE_REGISTRIES:
+        choice = getattr(variant, stage)
+        base.check_config(regs[stage], choice.name, choice.config)

@@ -10,8 +10,8 @@ Grids are cached on disk, keyed by the mesh hash and the grid parameters.
 from __future__ import annotations
 
 import hashlib
+import io
 import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +19,8 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from harness.core.checkpoint import mark_static
+from harness.core.fileio import atomic_write_bytes
 from harness.core.geometry import closest_points_on_triangles, sample_triangles
 from harness.core.types import TargetModel
 
@@ -168,12 +170,11 @@ class _FacePlanes:
     edge_off: np.ndarray  # (F, 3) offsets so that inside means edge_n . (p - v0) >= edge_off
 
 
-_PLANES: dict[int, _FacePlanes] = {}
-
-
 def _face_planes(g: ClosestPointGrid) -> _FacePlanes:
-    key = id(g.triangles_m)
-    if key not in _PLANES:
+    """The grid's face planes, built on first use and kept on the grid itself (a cache keyed by
+    ``id()`` went stale when a freed mesh's address was re-used)."""
+    planes = g.__dict__.get("_planes")
+    if planes is None:
         t = g.triangles_m
         n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
         twice_area = np.linalg.norm(n, axis=1)
@@ -184,8 +185,9 @@ def _face_planes(g: ClosestPointGrid) -> _FacePlanes:
             en[:, j] = np.cross(n, b - a)
             off[:, j] = np.einsum("fi,fi->f", en[:, j], a - t[:, 0])
         off[twice_area < 1e-12] = np.inf  # degenerate faces always take the full test
-        _PLANES[key] = _FacePlanes(t[:, 0].copy(), n, en, off)
-    return _PLANES[key]
+        planes = _FacePlanes(t[:, 0].copy(), n, en, off)
+        object.__setattr__(g, "_planes", planes)
+    return planes
 
 
 def build_grid(model: TargetModel, cell_m: float, padding_m: float, k_faces: int = 6) -> ClosestPointGrid:
@@ -245,16 +247,15 @@ def cached_npz(path: Path, load: Callable[[Any], T], build: Callable[[], T], arr
     """``load(np.load(path))`` when the cache file is good, else ``build()``, saved atomically."""
     if path.is_file():
         try:
-            return load(np.load(path))
-        except (OSError, KeyError, ValueError):
+            return mark_static(load(np.load(path)), path.stem)
+        except (OSError, KeyError, ValueError, EOFError):
             pass  # a damaged cache file is rebuilt, never trusted
     obj = build()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.partial")
-    with os.fdopen(fd, "wb") as f:
-        np.savez(f, **arrays(obj))
-    os.replace(tmp, path)
-    return obj
+    buf = io.BytesIO()
+    np.savez(buf, **arrays(obj))
+    atomic_write_bytes(path, buf.getvalue())
+    return mark_static(obj, path.stem)
 
 
 def load_or_build_grid(

@@ -15,9 +15,11 @@ import numpy as np
 from algorithms.base import TARGETS, build
 from algorithms.config import VariantSpec
 from algorithms.medium import MediumRange
+from algorithms.model_index import mesh_hash
 from algorithms.supervisor import Signals, Supervisor
 from harness.core import se3
 from harness.core.camera import StereoRig
+from harness.core.checkpoint import mark_static
 from harness.core.estimates import PoseEstimate, PoseResult, Status
 from harness.core.types import StereoFrame, TargetModel
 
@@ -25,7 +27,7 @@ from harness.core.types import StereoFrame, TargetModel
 class Pipeline:
     def __init__(self, variant: VariantSpec, rig: StereoRig, model: TargetModel, cache_dir=None):
         self.variant = variant
-        self.model = model
+        self.model = mark_static(model, f"model-{mesh_hash(model)}")  # rebuilt, not stored, in checkpoints
         self.medium = MediumRange(variant, rig, model, cache_dir)
         self.short = build(TARGETS, variant.targets.name, variant.targets.config, model=model, intrinsics=rig.left,
                            rig=rig)  # fmt: skip

@@ -7,12 +7,11 @@ import sys
 import time
 from pathlib import Path
 
-EXIT_BAD_INPUT = 2
-EXIT_ENVIRONMENT = 3
-
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="proxbench", description=__doc__)
+    p = argparse.ArgumentParser(
+        prog="proxbench", description=__doc__, epilog="--debug (anywhere): show the traceback of a failure"
+    )
     sub = p.add_subparsers(dest="command", required=True)
 
     sc = sub.add_parser("scenarios", help="list or show the named scenarios")
@@ -29,13 +28,15 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, help="write the sequence here instead of the cache")
     r.add_argument("--cache", type=Path, help="cache root (default $PROXBENCH_CACHE or ./cache)")
     r.add_argument("--variant", default="llvm_ad_rgb", help="Mitsuba variant (scalar_rgb: slow fallback)")
-    r.add_argument("--threads", type=int, help="Dr.Jit worker threads (default: all cores)")
+    r.add_argument("--threads", type=int, help="Dr.Jit worker threads, 1 or more (default: all cores)")
+    r.add_argument("--force", action="store_true", help="replace a sequence of another spec in --out (on success)")
+    r.add_argument("--dry-run", action="store_true", help="validate and print what would be written; write nothing")
     r.add_argument("--depth", action="store_true", help="also write exact depth per pixel")
     r.add_argument("--mask", action="store_true", help="also write material masks")
     r.add_argument("--no-progress", action="store_true")
 
     run = sub.add_parser("run", help="render (cached), run the pipeline, write estimates, print the error table")
-    run.add_argument("scenario", help="library name or path to a YAML spec")
+    run.add_argument("scenario", nargs="?", help="library name or path to a YAML spec (not with --resume)")
     run.add_argument("--variant", default="default", help="pipeline variant (algorithms/variants/NAME.yaml or a path)")
     run.add_argument("--frames", type=int, help="number of frames, spread over the whole duration")
     run.add_argument("--spp", type=int, help="samples per pixel")
@@ -43,19 +44,28 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--cache", type=Path, help="cache root (default $PROXBENCH_CACHE or ./cache)")
     run.add_argument("--runs", type=Path, default=None, help="runs root (default $PROXBENCH_RUNS or ./runs)")
     run.add_argument("--run-id", help="name of the run directory (default: scenario-variant-time)")
+    run.add_argument("--resume", type=Path, metavar="RUN", help="continue a killed run from its last checkpoint")
+    run.add_argument("--dry-run", action="store_true", help="validate the scenario and variant; write nothing")
     run.add_argument("--no-progress", action="store_true")
 
     rs = sub.add_parser("rescore", help="score a run again from its files (no render, no pipeline)")
     rs.add_argument("runs", nargs="+", type=Path, help="run directories")
+    v = sub.add_parser("verify", help="check every file of a sequence or a run against its manifest (sha256)")
+    v.add_argument("paths", nargs="+", type=Path, help="sequence or run directories")
     from harness.results_cli import add_parsers
 
     add_parsers(sub)
     return p
 
 
+def _printable(line: str) -> str:
+    """One terminal line: control characters (a key holding a newline, say) shown escaped."""
+    return "".join(c if c.isprintable() else ascii(c)[1:-1] for c in str(line))
+
+
 def _fail(lines: list[str], code: int) -> int:
     for line in lines:
-        print(f"error: {line}", file=sys.stderr)
+        print(f"error: {_printable(line)}", file=sys.stderr)
     return code
 
 
@@ -85,12 +95,16 @@ def cmd_render(args: argparse.Namespace) -> int:
 
     if args.frames is not None and args.frames < 1:
         raise SpecError([f"frames: must be at least 1 (got {args.frames})"])
+    render_job.check_backend(args.variant, args.threads)
     sc = render_job.prepare(
         args.scenario, render_job.cli_overrides(args.frames, args.spp, args.resolution, args.depth, args.mask)
     )
     cache = args.cache or render_job.default_cache_root()
+    print(render_job.plan_line(sc, args.out or cache), file=sys.stderr)
+    if args.dry_run:
+        return 0
     t0 = time.perf_counter()
-    res = render_job.render(sc, cache, args.out, args.variant, args.threads, not args.no_progress)
+    res = render_job.render(sc, cache, args.out, args.variant, args.threads, not args.no_progress, args.force)
     dt = time.perf_counter() - t0
     how = "re-used from the cache" if res.reused else f"rendered in {dt:.1f} s"
     print(f"sequence: {res.path.resolve()}  ({res.n_frames} frames, {how})")
@@ -105,45 +119,73 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_rescore(args: argparse.Namespace) -> int:
+    from harness.core.rundir import is_partial, read_run_info, status_text
     from harness.run_job import format_summary
     from harness.runner import score_run
 
     for run in args.runs:
-        if not (run / "estimates.parquet").is_file():
-            raise FileNotFoundError(f"{run} is not a run directory (no estimates.parquet)")
+        info = read_run_info(run)
         t0 = time.perf_counter()
         frames, table = score_run(run)
-        print(f"{run}: re-scored {len(frames)} frames in {time.perf_counter() - t0:.2f} s")
+        print(f"{run}: re-scored {len(frames)} frames in {time.perf_counter() - t0:.2f} s ({status_text(info)})")
+        if is_partial(info):
+            print(f"warning: {run} is a PARTIAL run ({status_text(info)}): `proxbench run --resume {run}` "
+                  "finishes it; compare will not rank it against a complete run", file=sys.stderr)  # fmt: skip
         print(format_summary(frames, table))
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    from scenarios.library import SpecError
+def cmd_verify(args: argparse.Namespace) -> int:
+    """Exit 0 when every file of every path matches its manifest, 1 when one does not."""
+    from harness.core.fileio import DamagedFileError
+    from harness.core.rundir import RUN_JSON, status_text, verify_run
+    from renderers.sequence import verify_sequence
 
+    bad = 0
+    for path in args.paths:
+        try:
+            if (path / RUN_JSON).is_file():
+                info = verify_run(path, full=True)
+                print(f"ok: {path} (run, {len(info.get('files', {}))} files, {status_text(info)})")
+            else:
+                m = verify_sequence(path, full=True)
+                print(f"ok: {path} (sequence, {len(m.get('files', {}))} files)")
+        except DamagedFileError as e:
+            bad += 1
+            print(f"DAMAGED: {e.path}: {e.why}")
+    return 1 if bad else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
     args = _parser().parse_args(argv)
     try:
-        if args.command == "scenarios":
-            return cmd_scenarios(args)
-        if args.command == "run":
-            return cmd_run(args)
-        if args.command == "rescore":
-            return cmd_rescore(args)
-        from harness.results_cli import COMMANDS
+        return _dispatch(args)
+    except BaseException as e:
+        if debug or isinstance(e, SystemExit):
+            raise
+        from harness.errors import classify
 
-        if args.command in COMMANDS:
-            return COMMANDS[args.command](args)
-        return cmd_render(args)
-    except SpecError as e:
-        return _fail(e.problems, EXIT_BAD_INPUT)
-    except (FileExistsError, FileNotFoundError) as e:
-        return _fail([str(e)], EXIT_BAD_INPUT)
-    except Exception as e:  # environment problems get their advice, not a traceback
-        from renderers.mitsuba.llvm import LLVMNotFoundError
+        code, lines = classify(e)
+        return _fail(lines, code)
 
-        if isinstance(e, LLVMNotFoundError):
-            return _fail(str(e).splitlines(), EXIT_ENVIRONMENT)
-        raise
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "scenarios":
+        return cmd_scenarios(args)
+    if args.command == "run":
+        return cmd_run(args)
+    if args.command == "rescore":
+        return cmd_rescore(args)
+    if args.command == "verify":
+        return cmd_verify(args)
+    from harness.results_cli import COMMANDS
+
+    if args.command in COMMANDS:
+        return COMMANDS[args.command](args)
+    return cmd_render(args)
 
 
 if __name__ == "__main__":

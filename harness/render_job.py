@@ -15,6 +15,24 @@ from scenarios.scenario import Scenario, ScenarioError, build_scenario
 from scenarios.spec import ScenarioSpec
 
 DEFAULT_VARIANT = "llvm_ad_rgb"
+BACKENDS = ("llvm_ad_rgb", "scalar_rgb", "cuda_ad_rgb")
+
+
+def check_backend(variant: str, threads: int | None) -> None:
+    """The Mitsuba variant and thread count, checked before anything is imported or written."""
+    if variant not in BACKENDS:
+        raise SpecError([f"variant: unknown Mitsuba variant '{variant}' (known: {', '.join(BACKENDS)})"])
+    if threads is not None and not 1 <= threads <= 1024:
+        raise SpecError([f"threads: must be between 1 and 1024 (got {threads})"])
+
+
+def plan_line(sc: Scenario, where: Path) -> str:
+    """What a render will write, printed before it starts."""
+    from scenarios.spec import estimated_bytes
+
+    s = sc.spec
+    return (f"render: {s.name}, {sc.n_frames} frames at {s.rig.width_px}x{s.rig.height_px}, {s.render.spp} spp; "
+            f"up to {estimated_bytes(s) / 1e6:.0f} MB under {where}")  # fmt: skip
 
 
 def default_cache_root() -> Path:
@@ -57,12 +75,22 @@ def build_model(spec: ScenarioSpec):
         raise SpecError([f"target.params.{line}" for line in format_errors(e)]) from None
 
 
+def validate_spec(data: dict) -> ScenarioSpec:
+    """A spec from its JSON form (a sequence's manifest), validated."""
+    from scenarios.library import validate
+
+    return validate(data)
+
+
 def prepare(scenario: str, overrides: dict[str, Any] | None = None) -> Scenario:
     """Validated scenario with its truth; raises SpecError (one line per problem)."""
     spec = load_spec(scenario, overrides)
     model = build_model(spec)
+    import numpy as np
+
     try:
-        return build_scenario(spec, model)
+        with np.errstate(all="ignore"):  # absurd sizes overflow: caught as non-finite geometry, not warned
+            return build_scenario(spec, model)
     except ScenarioError as e:
         raise SpecError([str(e)]) from None
 
@@ -81,6 +109,7 @@ def render(
     variant: str = DEFAULT_VARIANT,
     threads: int | None = None,
     progress: bool = True,
+    force: bool = False,
 ) -> RenderResult:
     from renderers.mitsuba.renderer import RENDERER_VERSION, MitsubaStereoRenderer
     from renderers.sequence import render_sequence
@@ -93,5 +122,6 @@ def render(
         variant,
         progress=progress,
         out_dir=out_dir,
+        force=force,
     )
     return RenderResult(path, reused, sc.n_frames)

@@ -7,10 +7,12 @@ import platform
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
-import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from scenarios.library import SpecError
+from harness.core.fileio import SAFE_NAME, SAFE_NAME_MAX, atomic_write_bytes, check_safe_name
+from scenarios.library import SpecError, format_errors, read_yaml
 
 SUITES_DIR = Path(__file__).resolve().parents[1] / "scenarios" / "suites"
 
@@ -31,7 +33,8 @@ def add_parsers(sub) -> None:
     g.add_argument("--cache", type=Path, help="cache root (default $PROXBENCH_CACHE or ./cache)")
     r = sub.add_parser("report", help="one self-contained HTML page (and Markdown) for runs")
     r.add_argument("runs", nargs="+", help="run directories or globs")
-    r.add_argument("-o", "--out", type=Path, default=Path("report.html"))
+    r.add_argument("-o", "--out", type=Path, default=Path("report.html"),
+                   help="HTML page (X or X.html), X.md beside it; never replaces a file that is no report")  # fmt: skip
 
 
 def machine_id() -> str:
@@ -69,23 +72,63 @@ def cmd_compare(args) -> int:
     return 0
 
 
+class Bound(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+    min: float | None = None
+    max: float | None = None
+
+
+class SuiteEntry(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+    scenario: str
+    variant: str = "default"
+    overrides: dict[str, Any] = Field(default_factory=dict)
+    floors: dict[str, Bound] = Field(default_factory=dict)
+
+
+class SuiteSpec(BaseModel):
+    """A gate suite: named entries (each a folder under the runs root), scenario x variant each."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    name: str = Field(pattern=SAFE_NAME, max_length=SAFE_NAME_MAX)
+    entries: dict[str, SuiteEntry] = Field(min_length=1)
+
+    @field_validator("entries")
+    @classmethod
+    def _keys(cls, v: dict) -> dict:
+        for key in v:
+            check_safe_name(key, "entry key")
+        return v
+
+
 def load_suite(name: str) -> dict:
-    p = Path(name) if Path(name).suffix else SUITES_DIR / f"{name}.yaml"
+    """The suite as a plain dict, validated (unknown keys, entry keys that are not folder names)."""
+    p = Path(name) if Path(name).suffix or "/" in name else SUITES_DIR / f"{name}.yaml"
     if not p.is_file():
         known = ", ".join(sorted(q.stem for q in SUITES_DIR.glob("*.yaml")))
         raise SpecError([f"suite: unknown suite '{name}' (known: {known})"])
-    return yaml.safe_load(p.read_text())
+    data = read_yaml(p, "suite")
+    try:
+        suite = SuiteSpec.model_validate(data)
+    except ValidationError as e:
+        raise SpecError([f"suite.{line}" for line in format_errors(e)]) from None
+    return suite.model_dump(mode="json", exclude_none=True)
 
 
 def run_suite(suite: dict, runs_root: Path, cache: Path) -> dict[str, Path]:
-    """Render (cached) and run every entry; each run directory is replaced if it exists."""
+    """Render (cached) and run every entry. Each entry runs into a hidden staging folder that
+    replaces ``runs_root/<key>`` only once it is complete; an existing folder there is replaced only
+    when it is a proxbench run holding nothing but its own files (checked for all entries first)."""
     import shutil
 
     from harness import render_job
     from harness.calibration import CalibrationWorkload
+    from harness.core.rundir import check_replaceable, replace_dir
     from harness.run_job import build_pipeline, load_variant_or_fail
     from harness.runner import run_sequence, score_run, write_model
 
+    for key in suite["entries"]:
+        check_replaceable(runs_root / key)
     out = {}
     for key, e in suite["entries"].items():
         t0 = time.perf_counter()
@@ -93,15 +136,17 @@ def run_suite(suite: dict, runs_root: Path, cache: Path) -> dict[str, Path]:
         sc = render_job.prepare(e["scenario"], e.get("overrides", {}))
         pipeline = build_pipeline(variant, sc.model, sc.rig, cache)
         seq = render_job.render(sc, cache, None, progress=False)
-        root = runs_root / key
+        root = runs_root / f".{key}.staging"
         if root.exists():
-            shutil.rmtree(root)
+            shutil.rmtree(root)  # a killed gate's staging folder: hidden, ours by name
         config = {"scenario": sc.spec.name, "variant": variant.model_dump(mode="json"), "suite_entry": key}
         run_sequence(seq.path, lambda _seq, p=pipeline: p, root, config, progress=False,
                      calibration=CalibrationWorkload())  # fmt: skip
         write_model(root, sc.model)
         score_run(root)
-        out[key] = root
+        check_replaceable(runs_root / key)
+        replace_dir(root, runs_root / key)
+        out[key] = runs_root / key
         print(f"  {key}: {e['scenario']} / {variant.name}, {seq.n_frames} frames, {time.perf_counter() - t0:.0f} s",
               file=sys.stderr)  # fmt: skip
     return out
@@ -109,23 +154,28 @@ def run_suite(suite: dict, runs_root: Path, cache: Path) -> dict[str, Path]:
 
 def cmd_gate(args) -> int:
     from harness import render_job
+    from harness.core.rundir import check_replaceable, recover_dir
+    from harness.run_job import default_runs_root
     from results.gate import evaluate, fmt_value, latency_lines, load_baseline, make_baseline
     from results.store import load_scorecard
 
     suite = load_suite(args.suite)
-    runs_root = args.runs or Path("runs") / f"gate-{suite['name']}"
+    if not args.update_baseline:
+        load_baseline(args.baseline)  # a missing or damaged baseline fails before anything runs
+    runs_root = args.runs or default_runs_root() / f"gate-{suite['name']}"
+    for key in suite["entries"]:
+        recover_dir(runs_root / key)
+        check_replaceable(runs_root / key)  # nothing of a user's is replaced: checked before any work
     cache = args.cache or render_job.default_cache_root()
     print(f"gate: suite {suite['name']} ({len(suite['entries'])} runs) -> {runs_root}", file=sys.stderr)
     cards = {k: load_scorecard(p) for k, p in run_suite(suite, runs_root, cache).items()}
     if args.update_baseline:
-        args.baseline.parent.mkdir(parents=True, exist_ok=True)
-        args.baseline.write_text(json.dumps(make_baseline(cards, machine_id(), suite["name"]), indent=1) + "\n")
+        text = json.dumps(make_baseline(cards, machine_id(), suite["name"]), indent=1) + "\n"
+        atomic_write_bytes(args.baseline, text.encode())
         print(f"baseline written: {args.baseline}")
         return 0
-    if not args.baseline.is_file():
-        raise FileNotFoundError(f"no baseline {args.baseline} (make one with --update-baseline)")
-    floors = {k: e["floors"] for k, e in suite["entries"].items() if e.get("floors")}
     baseline = load_baseline(args.baseline)
+    floors = {k: e["floors"] for k, e in suite["entries"].items() if e.get("floors")}
     table, code = evaluate(cards, baseline, machine_id(), floors)
     bad = table[table["verdict"].isin(["worse", "newly failing"])]
     nc = table[table["verdict"] == "not comparable"]
@@ -146,12 +196,14 @@ def cmd_gate(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from results.report import write_report
+    from results.report import report_paths, write_report
     from results.store import find_runs
 
+    html, md = report_paths(args.out)
     runs = find_runs(args.runs)
     if not runs:
         raise FileNotFoundError(f"no scored runs in {' '.join(args.runs)}")
+    print(f"writing {html} and {md} ({len(runs)} runs)", file=sys.stderr)
     html, md = write_report(runs, args.out)
     print(f"report: {html.resolve()}\nsummary: {md.resolve()}")
     return 0

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import contextlib
 import json
+import pickle
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -20,35 +20,30 @@ import pandas as pd
 import yaml
 
 from harness.calibration import WORKLOAD_VERSION, CalibrationWorkload, single_threaded
+from harness.core import checkpoint
+from harness.core.errors import UsageError
 from harness.core.estimates import PoseEstimate, Status
+from harness.core.fileio import DamagedFileError, atomic_write_bytes, read_parquet, table_hash
 from harness.core.provenance import environment, file_sha256, git_commit, package_versions
+from harness.core.rundir import (
+    CHECKPOINT,
+    CONFIG,
+    FINISHED,
+    FRAMES_SCORED,
+    MODEL,
+    POSE_BANDS,
+    SCORECARD,
+    TIMINGS,
+    RunPaths,
+    read_run_info,
+    verify_run,
+    write_run_info,
+)
 from renderers.sequence import progress_bar
-from renderers.sequence_io import SequenceReader, atomic_write_bytes, atomic_write_json, write_parquet
+from renderers.sequence_io import SequenceReader, write_parquet
 
-RUN_SCHEMA_VERSION = 1
-CHECKPOINT_EVERY = 20
+CHECKPOINT_S = 3.0  # at most this much pipeline work is lost to a crash or a kill
 CALIBRATION_STAGE = "calibration"
-
-
-@dataclass(frozen=True)
-class RunPaths:
-    root: Path
-
-    @property
-    def estimates(self) -> Path:
-        return self.root / "estimates.parquet"
-
-    @property
-    def timings(self) -> Path:
-        return self.root / "timings.parquet"
-
-    @property
-    def modes(self) -> Path:
-        return self.root / "modes.parquet"
-
-    @property
-    def run_json(self) -> Path:
-        return self.root / "run.json"
 
 
 def estimate_rows(ests: list[PoseEstimate]) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -76,19 +71,51 @@ def run_sequence(
     progress: bool = True,
     frames: list[int] | None = None,
     calibration: CalibrationWorkload | None = None,
+    resume: bool = False,
 ) -> RunPaths:
-    """Run the pipeline over the sequence; writes ``run_root`` (which must not exist yet).
+    """Run the pipeline over the sequence into ``run_root`` (which must not exist yet, unless
+    ``resume``: then the run continues from its last checkpoint, and its results are those of a run
+    that was never stopped).
 
     With ``calibration``, one chunk of that fixed workload is timed right after every frame and
     stored as the ``calibration`` stage of ``timings.parquet``, so that latency can be judged as a
     ratio that survives a slower or loaded machine (``metrics.rate.calibrated_latency``)."""
     seq = SequenceReader(sequence_root)
-    run_root.mkdir(parents=True, exist_ok=False)
-    paths = RunPaths(run_root)
-    atomic_write_bytes(run_root / "config.yaml", yaml.safe_dump(config, sort_keys=False).encode())
+    paths = RunPaths(Path(run_root))
+    pipeline = make_pipeline(seq)
+    idx = list(range(len(seq))) if frames is None else list(frames)
+    if resume:
+        info = read_run_info(paths.root)
+        ests, pipeline = _load_checkpoint(paths, pipeline, info, idx)
+    else:
+        info, ests = _start_run(paths, seq, sequence_root, config, idx, calibration), []
+    bar = progress_bar(len(idx), progress, "pipeline")
+    bar.update(len(ests))
+    timing_mode = single_threaded() if calibration is not None else contextlib.nullcontext()
+    try:
+        with timing_mode:
+            _frame_loop(seq, pipeline, idx, paths, ests, bar, calibration, info)
+        info["status"] = FINISHED
+    except BaseException as exc:
+        info["status"] = "interrupted" if isinstance(exc, KeyboardInterrupt) else "crashed"
+        info["error"] = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+        info["traceback"] = traceback.format_exc()
+        raise
+    finally:
+        bar.close()
+        info["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        _checkpoint(paths, ests, pipeline, info)
+    return paths
+
+
+def _start_run(paths: RunPaths, seq: SequenceReader, sequence_root: Path, config: dict, idx, calibration) -> dict:
+    paths.root.mkdir(parents=True, exist_ok=False)
+    atomic_write_bytes(paths / CONFIG, yaml.safe_dump(config, sort_keys=False).encode())
     info = {
-        "schema_version": RUN_SCHEMA_VERSION,
         "status": "running",
+        "frames_total": len(idx),
+        "frames_done": 0,
+        "frame_list": None if idx == list(range(len(seq))) else idx,
         "sequence": str(Path(sequence_root).resolve()),
         "sequence_hash": seq.manifest.get("sequence_hash"),
         "inputs": {"manifest.json": file_sha256(Path(sequence_root) / "manifest.json")},
@@ -98,39 +125,20 @@ def run_sequence(
         "environment": environment(),
         "started_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
-    atomic_write_json(paths.run_json, info)
-    pipeline = make_pipeline(seq)
-    ests: list[PoseEstimate] = []
-    idx = list(range(len(seq))) if frames is None else frames
-    bar = progress_bar(len(idx), progress, "pipeline")
-    timing_mode = contextlib.nullcontext()
     if calibration is not None:
-        timing_mode = single_threaded()
         info["calibration"] = {"workload_version": WORKLOAD_VERSION, "seed": calibration.seed,
                                "repeats": calibration.repeats, "opencv_threads": 1}  # fmt: skip
-    try:
-        with timing_mode:
-            _frame_loop(seq, pipeline, idx, paths, ests, bar, calibration)
-        info["status"] = "finished"
-    except BaseException as exc:
-        info["status"] = "crashed"
-        info["error"] = "".join(traceback.format_exception_only(type(exc), exc)).strip()
-        info["traceback"] = traceback.format_exc()
-        raise
-    finally:
-        bar.close()
-        _write(paths, ests)
-        info["frames_done"] = len(ests)
-        info["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-        atomic_write_json(paths.run_json, info)
-    return paths
+    write_run_info(paths.root, info)
+    return info
 
 
-def _frame_loop(seq, pipeline, idx, paths: RunPaths, ests: list[PoseEstimate], bar, calibration) -> None:
-    """Step the pipeline frame by frame (timed), a calibration chunk after each when asked."""
+def _frame_loop(seq, pipeline, idx, paths: RunPaths, ests: list[PoseEstimate], bar, calibration, info) -> None:
+    """Step the pipeline frame by frame (timed), a calibration chunk after each when asked; a
+    checkpoint (estimates, timings, the pipeline's state, run.json) every ``CHECKPOINT_S``."""
     if calibration is not None:
         calibration.warm_up()
-    for k, i in enumerate(idx):
+    last = time.perf_counter()
+    for i in idx[len(ests) :]:
         frame = seq.frame(i)  # images only: the pipeline never sees the truth
         t0 = time.perf_counter()
         est = pipeline.step(frame)
@@ -139,8 +147,35 @@ def _frame_loop(seq, pipeline, idx, paths: RunPaths, ests: list[PoseEstimate], b
             est.extras["calibration_ms"] = calibration.run_ms()
         ests.append(est)
         bar.update(1)
-        if (k + 1) % CHECKPOINT_EVERY == 0:
-            _write(paths, ests)
+        if time.perf_counter() - last >= CHECKPOINT_S and len(ests) < len(idx):
+            _checkpoint(paths, ests, pipeline, info)
+            last = time.perf_counter()
+
+
+def _checkpoint(paths: RunPaths, ests: list[PoseEstimate], pipeline, info: dict) -> None:
+    """The pipeline's state and the estimates so far first, the tables next, run.json (which
+    records every file's size and hash) last: a kill at any point leaves a run that resumes."""
+    state = {"frames_done": len(ests), "estimates": ests, "pipeline": checkpoint.dumps(pipeline)}
+    atomic_write_bytes(paths / CHECKPOINT, pickle.dumps(state, protocol=5))
+    _write(paths, ests)
+    info["frames_done"] = len(ests)
+    write_run_info(paths.root, info)
+
+
+def _load_checkpoint(paths: RunPaths, fresh, info: dict, idx: list[int]):
+    """(estimates so far, pipeline in its checkpointed state) of a run being resumed."""
+    if info.get("status") == FINISHED:
+        raise UsageError(f"{paths.root} is finished; nothing to resume")
+    if info.get("frames_total") != len(idx):
+        raise UsageError(f"{paths.root}: the run has {info.get('frames_total')} frames, its sequence {len(idx)}")
+    try:
+        state = pickle.loads((paths / CHECKPOINT).read_bytes())  # a run folder of your own: pickles run code
+        pipeline = checkpoint.loads(state["pipeline"], fresh)
+    except FileNotFoundError:
+        return [], fresh  # killed before its first checkpoint: start from the first frame
+    except (pickle.UnpicklingError, EOFError, KeyError, TypeError, AttributeError) as e:
+        raise DamagedFileError(paths / CHECKPOINT, f"cannot be loaded ({e})") from None
+    return list(state["estimates"]), pipeline
 
 
 def _write(paths: RunPaths, ests: list[PoseEstimate]) -> None:
@@ -151,7 +186,7 @@ def _write(paths: RunPaths, ests: list[PoseEstimate]) -> None:
 
 
 def load_estimates(run_root: Path) -> pd.DataFrame:
-    return pd.read_parquet(Path(run_root) / "estimates.parquet")
+    return read_parquet(Path(run_root) / "estimates.parquet")
 
 
 def estimate_poses(est: pd.DataFrame) -> np.ndarray:
@@ -163,17 +198,17 @@ def estimate_poses(est: pd.DataFrame) -> np.ndarray:
 
 def score_run(run_root: Path, bands=None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Loop 2: per-frame errors joined with truth, the band table and the Scorecard, all read from
-    files and written into the run (frames_scored.parquet, pose_bands.csv, scorecard.json)."""
+    files (each checked against its record first) and written into the run (frames_scored.parquet,
+    pose_bands.csv, scorecard.json). A partial run is scored over its frames and says so."""
     from metrics.pose import ALL_BANDS_M, band_table, frame_errors
     from metrics.score import build_scorecard
 
     run_root = Path(run_root)
-    info = json.loads((run_root / "run.json").read_text())
-    seq_root = Path(info["sequence"])
-    truth = pd.read_parquet(seq_root / "truth.parquet")
+    info = verify_run(run_root, full=True)
+    seq = SequenceReader(Path(info["sequence"]))
     est = load_estimates(run_root)
-    truth = truth.set_index("frame").loc[est["frame"].to_numpy()]
-    T_true = np.stack([np.asarray(T, float).reshape(4, 4) for T in truth["T_left_target"]])
+    truth = seq.truth_df.set_index("frame").loc[est["frame"].to_numpy()]
+    T_true = np.stack([np.asarray(T, float).reshape(4, 4) for T in truth["T_left_target"]]).reshape(-1, 4, 4)
     T_est = estimate_poses(est)
     frames = est[["frame", "t_s", "status", "mode"]].copy()
     frames["range_m"] = truth["range_m"].to_numpy()
@@ -181,13 +216,15 @@ def score_run(run_root: Path, bands=None) -> tuple[pd.DataFrame, pd.DataFrame]:
     errs = frame_errors(T_est, T_true, frames["range_m"].to_numpy())
     frames = pd.concat([frames.reset_index(drop=True), errs], axis=1)
     table = band_table(frames, bands or ALL_BANDS_M)
-    sources = {"estimates.parquet": run_root, "timings.parquet": run_root, "truth.parquet": seq_root}
-    inputs = {name: file_sha256(folder / name) for name, folder in sources.items()}
-    timings = pd.read_parquet(run_root / "timings.parquet")
-    card = build_scorecard(run_root.name, frames, T_est, T_true, timings, _model_points(seq_root), inputs)
-    write_parquet(run_root / "frames_scored.parquet", frames)
-    atomic_write_bytes(run_root / "pose_bands.csv", table.to_csv(index=False).encode())
-    atomic_write_bytes(run_root / "scorecard.json", card.to_json().encode())
+    timings = read_parquet(run_root / TIMINGS)
+    inputs = {"estimates.parquet": table_hash(est), "timings.parquet": table_hash(timings),
+              "truth.parquet": seq.manifest["tables"]["truth.parquet"]}  # fmt: skip
+    card = build_scorecard(run_root.name, frames, T_est, T_true, timings, _model_points(seq.root), inputs)
+    card.run = {k: info.get(k) for k in ("status", "frames_done", "frames_total")}
+    write_parquet(run_root / FRAMES_SCORED, frames)
+    atomic_write_bytes(run_root / POSE_BANDS, table.to_csv(index=False).encode())
+    atomic_write_bytes(run_root / SCORECARD, card.to_json().encode())
+    write_run_info(run_root, info)
     return frames, table
 
 
@@ -215,7 +252,8 @@ def write_model(run_root: Path, model) -> None:
 
     buf = _io.BytesIO()
     np.savez_compressed(buf, vertices_m=model.vertices_m, edges=feature_edges(model.vertices_m, model.faces))
-    atomic_write_bytes(Path(run_root) / "model.npz", buf.getvalue())
+    atomic_write_bytes(Path(run_root) / MODEL, buf.getvalue())
+    write_run_info(Path(run_root), read_run_info(Path(run_root)))
 
 
 def _model_points(seq_root: Path) -> np.ndarray | None:

@@ -29,6 +29,7 @@ class Scorecard:
     metric_version: int = METRIC_VERSION
     inputs: dict = field(default_factory=dict)  # hashes of what was scored
     measurements: dict[str, Measurement] = field(default_factory=dict)
+    run: dict = field(default_factory=dict)  # the run's status, frames_done, frames_total when scored
 
     def add(self, name: str, value, unit: str, better: str, n: int = 0, status: str | None = None) -> None:
         v = None if value is None or (isinstance(value, float) and not np.isfinite(value)) else float(value)
@@ -38,17 +39,29 @@ class Scorecard:
     def na(self, name: str, unit: str, better: str) -> None:
         self.measurements[name] = Measurement(None, unit, better, "not_applicable", 0)
 
+    @property
+    def complete(self) -> bool:
+        """True unless the run was scored before it finished (no record: an older, complete run)."""
+        r = self.run
+        return not r or (r.get("status") == "finished" and r.get("frames_done") == r.get("frames_total"))
+
+    def completeness(self) -> str:
+        r = self.run
+        if self.complete:
+            return "finished"
+        return f"{r.get('status')}, {r.get('frames_done')} of {r.get('frames_total')} frames"
+
     def value(self, name: str) -> float | None:
         return self.measurements[name].value
 
     def to_json(self) -> str:
-        d = {"run_id": self.run_id, "metric_version": self.metric_version, "inputs": self.inputs,
+        d = {"run_id": self.run_id, "metric_version": self.metric_version, "inputs": self.inputs, "run": self.run,
              "measurements": {k: asdict(m) for k, m in sorted(self.measurements.items())}}  # fmt: skip
         return json.dumps(d, indent=1, sort_keys=False)
 
     @classmethod
     def from_json(cls, text: str) -> Scorecard:
         d = json.loads(text)
-        sc = cls(d["run_id"], d["metric_version"], d.get("inputs", {}))
+        sc = cls(d["run_id"], d["metric_version"], d.get("inputs", {}), run=d.get("run") or {})
         sc.measurements = {k: Measurement(**m) for k, m in d["measurements"].items()}
         return sc

@@ -21,7 +21,19 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from harness.core.provenance import content_hash, environment, file_sha256
+from harness.core.errors import MachineError, UsageError
+from harness.core.fileio import (
+    DamagedFileError,
+    check_bytes,
+    check_hashes,
+    check_sizes,
+    foreign_files,
+    parquet_hash,
+    record_files,
+    sha256_bytes,
+)
+from harness.core.provenance import content_hash, environment
+from harness.core.rundir import recover_dir, replace_dir
 from harness.core.types import TargetModel
 from renderers import sensor as sm
 from renderers.base import Renderer
@@ -37,6 +49,7 @@ from renderers.sequence_io import (
     write_png16,
 )
 from scenarios.scenario import Scenario
+from scenarios.spec import estimated_bytes
 
 SENSOR_MODEL_VERSION = "sensor-1"
 
@@ -49,6 +62,10 @@ def model_hash(model: TargetModel) -> str:
     return h.hexdigest()[:16]
 
 
+RADIANCE_IRRELEVANT = ("name", "description")  # top-level spec fields that do not change a pixel
+RENDER_IRRELEVANT = ("depth", "mask")  # render options that add files, not radiance
+
+
 @dataclass(frozen=True)
 class SequenceKeys:
     radiance_hash: str
@@ -58,50 +75,115 @@ class SequenceKeys:
 
 
 def sequence_keys(sc: Scenario, renderer_version: str, variant: str) -> SequenceKeys:
+    """Content keys: the radiance key holds only what changes radiance (not the sensor, the name,
+    the description, or whether depth and masks are written); the sequence key adds the sensor
+    and the optional outputs."""
     spec = sc.spec.model_dump(mode="json")
     mh = model_hash(sc.model)
-    radiance_key = {k: v for k, v in spec.items() if k != "sensor"}
+    radiance_key = {k: v for k, v in spec.items() if k not in ("sensor", *RADIANCE_IRRELEVANT)}
+    radiance_key["render"] = {k: v for k, v in spec["render"].items() if k not in RENDER_IRRELEVANT}
     rhash = content_hash({"spec": radiance_key, "renderer": renderer_version, "variant": variant, "model": mh})
-    shash = content_hash(
-        {"radiance": rhash, "sensor": spec["sensor"], "sensor_model": SENSOR_MODEL_VERSION, "schema": SCHEMA_VERSION}
-    )
+    outputs = {k: spec["render"][k] for k in RENDER_IRRELEVANT}
+    shash = content_hash({"radiance": rhash, "sensor": spec["sensor"], "outputs": outputs,
+                          "sensor_model": SENSOR_MODEL_VERSION, "schema": SCHEMA_VERSION})  # fmt: skip
     return SequenceKeys(rhash, shash, spec, mh)
 
 
-def save_radiance(path: Path, radiance: np.ndarray) -> None:
-    """Uncompressed float32 .npy (about 1 ms; zlib would cost 40-50 ms a 1024x768 image)."""
+def save_radiance(path: Path, radiance: np.ndarray) -> dict:
+    """Uncompressed float32 .npy (about 1 ms; zlib would cost 40-50 ms a 1024x768 image).
+    Returns the file's record (size, sha256)."""
     import io
 
     buf = io.BytesIO()
     np.save(buf, radiance.astype(np.float32))
-    atomic_write_bytes(path, buf.getvalue())
+    data = buf.getvalue()
+    atomic_write_bytes(path, data)
+    return {"bytes": len(data), "sha256": sha256_bytes(data)}
 
 
-def load_radiance(path: Path) -> np.ndarray | None:
+def load_radiance(path: Path, shape: tuple[int, int] | None = None, record: dict | None = None) -> np.ndarray | None:
+    """The radiance in ``path``, or None when it is missing, truncated, of another shape or does not
+    match its record: such a frame is rendered again, never trusted."""
+    import io
+
     try:
-        return np.load(path)
-    except (OSError, ValueError, EOFError):
-        return None  # missing or truncated: render again
+        data = Path(path).read_bytes()
+        check_bytes(path, data, record)
+        rad = np.load(io.BytesIO(data), allow_pickle=False)
+    except (OSError, ValueError, EOFError, DamagedFileError):
+        return None
+    if shape is not None and rad.shape[:2] != shape:
+        return None
+    return rad
 
 
-def _is_sequence(root: Path) -> bool:
+def _read_manifest(root: Path) -> dict | None:
     try:
-        return json.loads((root / "manifest.json").read_text()).get("kind") == "sequence"
-    except (OSError, ValueError, AttributeError):
-        return False
+        m = json.loads((root / "manifest.json").read_text())
+    except (OSError, ValueError, UnicodeDecodeError):
+        return None
+    return m if isinstance(m, dict) else None
 
 
 def manifest_matches(root: Path, keys: SequenceKeys) -> bool:
-    try:
-        m = json.loads((root / "manifest.json").read_text())
-    except (OSError, ValueError):
-        return False
+    m = _read_manifest(root) or {}
     return (
         m.get("schema_version") == SCHEMA_VERSION
         and m.get("sequence_hash") == keys.sequence_hash
-        and m.get("spec") == keys.spec
         and m.get("model", {}).get("hash") == keys.model_hash
     )
+
+
+def _check_out_dir(final: Path, keys: SequenceKeys, force: bool) -> None:
+    """Refuse to replace a folder that is not a proxbench sequence, holds a user's files, or (unless
+    ``force``) holds a sequence of another spec. An empty folder is fine."""
+    if not final.is_dir():
+        raise UsageError(f"out: {final} exists and is not a folder")
+    if not any(final.iterdir()):
+        return
+    m = _read_manifest(final)
+    if m is None or m.get("kind") != "sequence":
+        raise UsageError(f"out: {final} exists and is not a proxbench sequence; use another folder")
+    extra = foreign_files(final, m.get("files") or {}, own=("manifest.json",))
+    if extra:
+        names = ", ".join(extra[:5]) + (" ..." if len(extra) > 5 else "")
+        raise UsageError(f"out: {final} holds files proxbench did not write ({names}); move them or use another folder")
+    if not manifest_matches(final, keys) and not force:
+        raise UsageError(f"out: {final} holds a sequence of another spec; use --force or another folder")
+
+
+def verify_sequence(root: Path, full: bool = True) -> dict:
+    """Check a sequence's files against its manifest (sizes; sha256 too when ``full``); returns the
+    manifest. DamagedFileError names the first bad file."""
+    m = _read_manifest(root)
+    if m is None or m.get("kind") != "sequence":
+        raise DamagedFileError(Path(root) / "manifest.json", "missing or not a sequence manifest")
+    (check_hashes if full else check_sizes)(Path(root), m.get("files") or {})
+    return m
+
+
+def _reusable(final: Path, keys: SequenceKeys) -> bool:
+    """A finished sequence of these keys whose files all check out (a damaged one is re-rendered)."""
+    if not final.exists() or not manifest_matches(final, keys):
+        return False
+    try:
+        verify_sequence(final)
+    except DamagedFileError as e:
+        print(f"warning: {e}; rendering the sequence again (radiance first)", file=sys.stderr)
+        return False
+    return True
+
+
+def check_disk_space(folder: Path, need_bytes: float) -> None:
+    """MachineError when the file system holding ``folder`` has less free space than needed."""
+    probe = Path(folder)
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    free = shutil.disk_usage(probe).free
+    if free < need_bytes:
+        raise MachineError(
+            f"disk: this render needs about {need_bytes / 1e6:.0f} MB and {probe} has {free / 1e6:.0f} MB free"
+        )
 
 
 def render_sequence(
@@ -112,30 +194,51 @@ def render_sequence(
     variant: str,
     progress: bool = True,
     out_dir: Path | None = None,
+    force: bool = False,
 ) -> tuple[Path, bool]:
-    """Render (or re-use) the sequence of a scenario. Returns (directory, reused)."""
+    """Render (or re-use) the sequence of a scenario. Returns (directory, reused).
+
+    One render per radiance key at a time (a file lock): a second process waits, then re-uses."""
+    from filelock import FileLock
+
     keys = sequence_keys(sc, renderer_version, variant)
-    final = Path(out_dir) if out_dir else cache_root / "sequences" / keys.sequence_hash
-    if final.exists():
-        if manifest_matches(final, keys):
+    final = Path(out_dir) if out_dir else Path(cache_root) / "sequences" / keys.sequence_hash
+    recover_dir(final)
+    if out_dir is not None and final.exists():
+        _check_out_dir(final, keys, force)
+    if _reusable(final, keys):
+        return final, True
+    lock_dir = Path(cache_root) / "locks"
+    lock_dir.mkdir(parents=True, exist_ok=True)
+    with FileLock(str(lock_dir / f"{keys.radiance_hash}.lock")):
+        if _reusable(final, keys):  # another process rendered it while we waited
             return final, True
-        if not _is_sequence(final):  # never delete a folder that proxbench did not write
-            raise FileExistsError(f"out: {final} exists and is not a proxbench sequence")
-        print(f"warning: {final} does not match this spec; rendering it again", file=sys.stderr)
-        shutil.rmtree(final)
+        check_disk_space(Path(cache_root), estimated_bytes(sc.spec))
+        work = final.with_name(final.name + ".partial")
+        if work.exists():
+            shutil.rmtree(work)  # a killed render's images: redone from the radiance cache
+        _render_into(sc, keys, Path(cache_root), work, make_renderer, renderer_version, variant, progress)
+        replace_dir(work, final)
+    return final, False
+
+
+def _render_into(sc, keys, cache_root, work, make_renderer, renderer_version, variant, progress) -> None:
     rad_final = cache_root / "radiance" / keys.radiance_hash
-    rad_dir = rad_final if rad_final.exists() else cache_root / "radiance" / (keys.radiance_hash + ".partial")
-    work = final.with_name(final.name + ".partial")
+    rad_manifest = _read_manifest(rad_final) if rad_final.exists() else None
+    rad_dir = rad_final if rad_manifest else cache_root / "radiance" / (keys.radiance_hash + ".partial")
+    rad_records = dict((rad_manifest or {}).get("files") or {})
     for eye in EYES:
         (work / eye).mkdir(parents=True, exist_ok=True)
         (rad_dir / eye).mkdir(parents=True, exist_ok=True)
     spec = sc.spec
+    shape = (spec.rig.height_px, spec.rig.width_px)
     renderer = None
     rows = []
     bar = progress_bar(sc.n_frames, progress, f"render {spec.name}")
     t_render = 0.0
     for i in range(sc.n_frames):
-        rad = {eye: load_radiance(rad_dir / eye / frame_name(i, "npy")) for eye in EYES}
+        names = {eye: f"{eye}/{frame_name(i, 'npy')}" for eye in EYES}
+        rad = {eye: load_radiance(rad_dir / names[eye], shape, rad_records.get(names[eye])) for eye in EYES}
         seeds = {eye: sm.render_seed(spec.seed, i, k) for k, eye in enumerate(EYES)}
         if any(r is None for r in rad.values()):
             renderer = renderer or make_renderer()
@@ -143,8 +246,10 @@ def render_sequence(
             renderer.set_frame(i)
             for eye in EYES:
                 if rad[eye] is None:
+                    if names[eye] in rad_records:
+                        print(f"warning: {rad_dir / names[eye]} is damaged; rendering it again", file=sys.stderr)
                     rad[eye] = renderer.render(eye, seeds[eye])
-                    save_radiance(rad_dir / eye / frame_name(i, "npy"), rad[eye])
+                    rad_records[names[eye]] = save_radiance(rad_dir / names[eye], rad[eye])
             t_render += time.perf_counter() - t0
         exposure = sm.auto_exposure_ms(rad["left"], spec.sensor)
         row = {"frame": i, "t_s": float(sc.t_s[i]), "exposure_ms": exposure}
@@ -159,18 +264,15 @@ def render_sequence(
         rows.append(row)
         bar.update(1)
     bar.close()
-    if rad_dir != rad_final:
+    if rad_dir != rad_final or rad_records != (rad_manifest or {}).get("files"):
         atomic_write_json(
             rad_dir / "manifest.json",
-            {"radiance_hash": keys.radiance_hash, "spec": keys.spec, "renderer": renderer_version, "variant": variant},
-        )
-        rad_dir.rename(rad_final)
+            {"radiance_hash": keys.radiance_hash, "spec": keys.spec, "renderer": renderer_version,
+             "variant": variant, "files": rad_records},
+        )  # fmt: skip
+        if rad_dir != rad_final:
+            rad_dir.rename(rad_final)
     _finish(sc, keys, work, rows, renderer_version, variant, t_render)
-    if final.exists():  # another process finished first: keep theirs
-        shutil.rmtree(work)
-    else:
-        work.rename(final)
-    return final, False
 
 
 def _write_aovs(renderer: Renderer, work: Path, i: int, depth: bool, mask: bool) -> None:
@@ -241,7 +343,8 @@ def _finish(
         "image": {"bit_depth": spec.sensor.bit_depth, "png_shift": 16 - spec.sensor.bit_depth, "convention": "opencv"},
         "mask_labels": ["sky", *materials],
         "render_time_s": round(t_render_s, 3),
-        "files": {n: file_sha256(work / n) for n in ("truth.parquet", "frames.parquet", "rig.json")},
+        "tables": {n: parquet_hash(work / n) for n in ("truth.parquet", "frames.parquet")},
+        "files": record_files(work, exclude=("manifest.json",)),
         "environment": environment(),
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }

@@ -12,8 +12,6 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -22,38 +20,22 @@ import numpy as np
 import pandas as pd
 
 from harness.core.camera import StereoRig
+from harness.core.fileio import (  # noqa: F401 (the writers are re-exported)
+    DamagedFileError,
+    atomic_write_bytes,
+    atomic_write_json,
+    atomic_write_parquet,
+    check_bytes,
+    check_sizes,
+)
 from harness.core.types import FrameTruth, StereoFrame
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 EYES = ("left", "right")
 
 
 def frame_name(i: int, ext: str) -> str:
     return f"{i:06d}.{ext}"
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write to a temporary file in the same folder, then rename over ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def atomic_write_json(path: Path, obj: object) -> None:
-    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True, default=_jsonable) + "\n").encode())
-
-
-def _jsonable(o: object) -> object:
-    if hasattr(o, "tolist"):
-        return o.tolist()
-    raise TypeError(type(o).__name__)
 
 
 def write_png16(path: Path, dn: np.ndarray, bit_depth: int) -> None:
@@ -71,15 +53,7 @@ def read_png16(path: Path, bit_depth: int) -> np.ndarray:
 
 
 def write_parquet(path: Path, df: pd.DataFrame) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        df.to_parquet(tmp, index=False)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write_parquet(path, df)
 
 
 def truth_table(truths: list[FrameTruth]) -> pd.DataFrame:
@@ -123,22 +97,58 @@ def truth_from_row(row: pd.Series) -> FrameTruth:
 
 
 class SequenceReader:
-    """Reads a finished sequence directory; yields (StereoFrame, FrameTruth) per frame."""
+    """Reads a finished sequence directory; yields (StereoFrame, FrameTruth) per frame.
+
+    Integrity on open: the manifest lists every file with its size and sha256; all sizes are
+    checked, and rig.json, truth.parquet and frames.parquet are hashed. Each image is hashed as it
+    is read (the bytes are read once anyway) and must decode to the rig's size. A mismatch raises
+    ``DamagedFileError`` naming the file."""
 
     def __init__(self, root: str | Path):
         self.root = Path(root)
         mpath = self.root / "manifest.json"
         if not mpath.is_file():
             raise FileNotFoundError(f"{self.root} is not a finished sequence (no manifest.json)")
-        self.manifest = json.loads(mpath.read_text())
+        try:
+            self.manifest = json.loads(mpath.read_text())
+        except (ValueError, UnicodeDecodeError):
+            raise DamagedFileError(mpath, "not valid JSON") from None
+        if not isinstance(self.manifest, dict) or self.manifest.get("kind") != "sequence":
+            raise DamagedFileError(mpath, "not a sequence manifest")
         if self.manifest.get("schema_version") != SCHEMA_VERSION:
             raise ValueError(
                 f"{self.root}: schema version {self.manifest.get('schema_version')}, this reader knows {SCHEMA_VERSION}"
             )
-        self.rig = StereoRig.from_dict(json.loads((self.root / "rig.json").read_text()))
-        self.truth_df = pd.read_parquet(self.root / "truth.parquet")
-        self.frames_df = pd.read_parquet(self.root / "frames.parquet")
+        self.files: dict = self.manifest.get("files") or {}
+        check_sizes(self.root, self.files)
+        self.rig = StereoRig.from_dict(json.loads(self._read("rig.json")))
+        self.truth_df = self._table("truth.parquet")
+        self.frames_df = self._table("frames.parquet")
         self.bit_depth = int(self.manifest["image"]["bit_depth"])
+
+    def _read(self, rel: str) -> bytes:
+        path = self.root / rel
+        try:
+            data = path.read_bytes()
+        except OSError:
+            raise DamagedFileError(path, "missing or unreadable") from None
+        if rel not in self.files:
+            raise DamagedFileError(path, "not listed in the manifest")
+        check_bytes(path, data, self.files[rel])
+        return data
+
+    def _table(self, rel: str) -> pd.DataFrame:
+        import io
+
+        return pd.read_parquet(io.BytesIO(self._read(rel)))
+
+    def _image(self, rel: str) -> np.ndarray:
+        buf = np.frombuffer(self._read(rel), np.uint8)
+        img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+        shape = (self.rig.left.height_px, self.rig.left.width_px)
+        if img is None or img.dtype != np.uint16 or img.shape != shape:
+            raise DamagedFileError(self.root / rel, f"not a 16-bit {shape[1]}x{shape[0]} image")
+        return (img >> (16 - self.bit_depth)).astype(np.uint16)
 
     def __len__(self) -> int:
         return len(self.truth_df)
@@ -148,8 +158,8 @@ class SequenceReader:
         return StereoFrame(
             index=i,
             t_s=float(row["t_s"]),
-            left=read_png16(self.root / "left" / frame_name(i, "png"), self.bit_depth),
-            right=read_png16(self.root / "right" / frame_name(i, "png"), self.bit_depth),
+            left=self._image(f"left/{frame_name(i, 'png')}"),
+            right=self._image(f"right/{frame_name(i, 'png')}"),
             exposure_ms=float(row["exposure_ms"]),
             bit_depth=self.bit_depth,
         )
@@ -158,10 +168,13 @@ class SequenceReader:
         return truth_from_row(self.truth_df.iloc[i])
 
     def depth(self, i: int, eye: str = "left") -> np.ndarray:
-        return np.load(self.root / "depth" / eye / frame_name(i, "npy"))
+        import io
+
+        return np.load(io.BytesIO(self._read(f"depth/{eye}/{frame_name(i, 'npy')}")), allow_pickle=False)
 
     def mask(self, i: int, eye: str = "left") -> np.ndarray:
-        return cv2.imread(str(self.root / "mask" / eye / frame_name(i, "png")), cv2.IMREAD_UNCHANGED)
+        buf = np.frombuffer(self._read(f"mask/{eye}/{frame_name(i, 'png')}"), np.uint8)
+        return cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
 
     def __iter__(self) -> Iterator[tuple[StereoFrame, FrameTruth]]:
         for i in range(len(self)):

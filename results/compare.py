@@ -1,8 +1,9 @@
 """Compare two scorecards metric by metric, and gate a candidate against a baseline.
 
 Verdicts: ``worse`` / ``better`` (beyond the tolerance), ``within noise``, ``newly failing`` (a value
-before, a failure now), ``not comparable`` (another metric version, other inputs, or a rate from
-another machine), ``not applicable``. Tolerance rules: |b - a| <= max(abs, rel * |a|).
+before, a failure now), ``not comparable`` (another metric version, other inputs, a partial
+run against another run, or a rate from another machine), ``not applicable``. Tolerance rules:
+|b - a| <= max(abs, rel * |a|).
 """
 
 from __future__ import annotations
@@ -82,6 +83,8 @@ def compare(a: Scorecard, b: Scorecard, same_machine: bool = True, rules=DEFAULT
         reason = f"metric version {a.metric_version} vs {b.metric_version}"
     elif a.inputs.get("truth.parquet") != b.inputs.get("truth.parquet"):
         reason = "different input (truth) hashes"
+    elif not (a.complete and b.complete) and a.run != b.run:
+        reason = f"a partial run is not ranked against another (A: {a.completeness()}; B: {b.completeness()})"
     rows = []
     for name in sorted(set(a.measurements) | set(b.measurements)):
         ma, mb = a.measurements.get(name), b.measurements.get(name)

@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from harness.core.errors import UsageError
+from harness.core.fileio import DamagedFileError
 from metrics.scorecard import Scorecard
 from results.compare import DEFAULT_RULES, compare, matches, regressions
 
@@ -89,7 +91,20 @@ def evaluate(
 
 
 def load_baseline(path: Path) -> dict:
-    return json.loads(Path(path).read_text())
+    """The baseline file, checked: a missing or damaged baseline is an error, never an empty pass."""
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"baseline: no file {path} (make one with --update-baseline)")
+    try:
+        b = json.loads(path.read_text())
+        entries = b["entries"]
+        for ref in entries.values():
+            Scorecard.from_json(json.dumps(ref))
+    except (ValueError, KeyError, TypeError, AttributeError, UnicodeDecodeError):
+        raise DamagedFileError(path, "not a proxbench baseline (JSON with scorecards under 'entries')") from None
+    if not isinstance(entries, dict):
+        raise DamagedFileError(path, "'entries' is not a mapping")
+    return b
 
 
 LATENCY_FIGURES = ("latency.p50_ms[total]", "latency.p50_ms[calibration]", "latency_ratio.mean[total]")

@@ -16,6 +16,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from harness.core.errors import UsageError
+from harness.core.fileio import atomic_write_bytes
+from harness.core.rundir import read_run_info
 from metrics.envelopes import within_requirement
 from metrics.pose import ALL_BANDS_M, band_label
 from results.store import load_runs, load_scorecards, run_meta
@@ -36,6 +39,7 @@ def _figures(frames: pd.DataFrame, cards: pd.DataFrame, runs: list[Path]) -> lis
     import matplotlib
 
     matplotlib.use("Agg")
+    matplotlib.rcParams["text.parse_math"] = False  # a run or scenario name is text, never TeX
     import matplotlib.pyplot as plt
 
     figs = []
@@ -146,7 +150,7 @@ def _thumbnails(run: Path, n: int = 6) -> str | None:
     import matplotlib.pyplot as plt
 
     model_file = run / "model.npz"
-    info = json.loads((run / "run.json").read_text())
+    info = read_run_info(run)
     seq = Path(info["sequence"])
     if not model_file.is_file() or not (seq / "rig.json").is_file():
         return None
@@ -196,19 +200,27 @@ def summary_markdown(cards: pd.DataFrame) -> str:
 
 
 def write_report(runs: list[Path], out: Path) -> tuple[Path, Path]:
+    """Write the report to ``report_paths(out)`` (checked before any work)."""
+    out, md_path = report_paths(out)
     frames, cards = load_runs(runs), load_scorecards(runs)
     figs = _figures(frames, cards, runs)
     md = summary_markdown(cards)
     metas = [run_meta(r) for r in runs]
     rows = "".join(f"<tr><td>{html.escape(m['run_id'])}</td><td>{html.escape(str(m['scenario']))}</td>"
-                   f"<td>{html.escape(str(m['variant']))}</td><td>{html.escape(str(m['git_commit']))[:10]}</td></tr>"
+                   f"<td>{html.escape(str(m['variant']))}</td><td>{html.escape(str(m['git_commit']))[:10]}</td>"
+                   f"<td>{'<b>PARTIAL</b> ' if m['partial'] else ''}{html.escape(m['run_status'])}</td></tr>"
                    for m in metas)  # fmt: skip
+    partial = [m for m in metas if m["partial"]]
+    if partial:
+        md = "".join(f"**partial run** {m['run_id']}: {m['run_status']}; its figures cover those frames only\n\n"
+                     for m in partial) + md  # fmt: skip
     body = "".join(f'<h2>{html.escape(t)}</h2><img class="fig" alt="{html.escape(t)}" src="data:image/png;base64,{b}">'
                    for t, b in figs)  # fmt: skip
-    page = f"""<!doctype html><html><head><meta charset="utf-8"><title>proxbench report</title>
+    page = f"""<!doctype html>{REPORT_MARK}<html><head><meta charset="utf-8"><title>proxbench report</title>
 <style>body{{font-family:sans-serif;margin:2em;max-width:1200px}} img.fig{{max-width:100%}}
 table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:2px 8px}}</style></head><body>
-<h1>proxbench report</h1><table><tr><th>run</th><th>scenario</th><th>variant</th><th>commit</th></tr>{rows}</table>
+<h1>proxbench report</h1><table><tr><th>run</th><th>scenario</th><th>variant</th><th>commit</th><th>status</th></tr>
+{rows}</table>
 <pre>{html.escape(md)}</pre>{body}
 <script>
 window.addEventListener('load', () => {{
@@ -217,8 +229,35 @@ window.addEventListener('load', () => {{
   document.body.setAttribute('data-figures', ok + '/' + imgs.length);
 }});
 </script></body></html>"""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(page)
-    md_path = out.with_suffix(".md")
-    md_path.write_text("# proxbench summary\n\n" + md)
+    atomic_write_bytes(out, page.encode())
+    atomic_write_bytes(md_path, (MD_MARK + "\n\n" + md).encode())
     return out, md_path
+
+
+REPORT_MARK = "<!-- proxbench report -->"
+MD_MARK = "# proxbench summary"
+
+
+def report_paths(out: Path) -> tuple[Path, Path]:
+    """(HTML, Markdown) for ``-o``: ``X`` or ``X.html`` gives ``X.html`` and ``X.md``. Any other
+    suffix, or an existing file that is not a proxbench report, is refused (UsageError): a report
+    never overwrites a user's file."""
+    out = Path(out)
+    if out.suffix == "":
+        out = out.with_name(out.name + ".html")
+    if out.suffix.lower() != ".html":
+        raise UsageError(f"report: -o {out} must name the HTML page (.html); the Markdown summary goes beside it")
+    md = out.with_suffix(".md")
+    for p, mark in ((out, REPORT_MARK), (md, MD_MARK)):
+        if p.is_dir() or (p.exists() and not _starts_with(p, mark)):
+            raise UsageError(f"report: {p} exists and is not a proxbench report; choose another -o")
+    return out, md
+
+
+def _starts_with(p: Path, mark: str) -> bool:
+    try:
+        with open(p, "rb") as f:
+            head = f.read(200).decode("utf-8", "replace")
+    except OSError:
+        return False
+    return head.startswith(mark) or head.startswith("<!doctype html>" + mark)

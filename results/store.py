@@ -4,14 +4,14 @@ dataset across runs, and a DuckDB catalog over it for SQL."""
 from __future__ import annotations
 
 import glob
-import json
 from pathlib import Path
 
 import pandas as pd
 
+from harness.core.errors import UsageError
+from harness.core.fileio import DamagedFileError, read_parquet
+from harness.core.rundir import SCORECARD, is_partial, status_text, verify_run
 from metrics.scorecard import Scorecard
-
-RUN_SCHEMA_VERSION = 1
 
 
 def find_runs(patterns: list[str | Path]) -> list[Path]:
@@ -36,17 +36,26 @@ def run_meta(run: Path) -> dict:
     """Scenario, variant and provenance of a run (config.yaml and run.json)."""
     import yaml
 
-    cfg = yaml.safe_load((run / "config.yaml").read_text()) or {}
-    info = json.loads((run / "run.json").read_text())
-    if info.get("schema_version") != RUN_SCHEMA_VERSION:
-        raise ValueError(f"{run}: run schema {info.get('schema_version')}, this reader knows {RUN_SCHEMA_VERSION}")
+    info = verify_run(run)  # every file the run lists, at its recorded size
+    try:
+        cfg = yaml.safe_load((run / "config.yaml").read_text()) or {}
+    except (OSError, yaml.YAMLError):
+        raise DamagedFileError(run / "config.yaml", "missing or not YAML") from None
     return {"run_id": run.name, "scenario": cfg.get("scenario"), "variant": (cfg.get("variant") or {}).get("name"),
-            "git_commit": info.get("git_commit"), "status": info.get("status"),
-            "sequence_hash": info.get("sequence_hash")}  # fmt: skip
+            "git_commit": info.get("git_commit"), "run_status": status_text(info), "partial": is_partial(info),
+            "frames_done": info.get("frames_done"), "sequence_hash": info.get("sequence_hash")}  # fmt: skip
 
 
 def load_scorecard(run: Path) -> Scorecard:
-    return Scorecard.from_json((Path(run) / "scorecard.json").read_text())
+    """The run's scorecard, after its files are checked against run.json (sizes)."""
+    verify_run(Path(run))
+    p = Path(run) / SCORECARD
+    try:
+        return Scorecard.from_json(p.read_text())
+    except FileNotFoundError:
+        raise DamagedFileError(p, "missing: the run was never scored (`proxbench rescore`)") from None
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError):
+        raise DamagedFileError(p, "not a scorecard") from None
 
 
 def load_scorecards(runs: list[Path]) -> pd.DataFrame:
@@ -65,8 +74,8 @@ def load_runs(runs: list[Path] | list[str]) -> pd.DataFrame:
     runs = find_runs(runs) if runs and not isinstance(runs[0], Path) else runs
     parts = []
     for run in runs:
-        f = pd.read_parquet(run / "frames_scored.parquet")
         meta = run_meta(run)
+        f = read_parquet(run / "frames_scored.parquet")
         parts.append(f.assign(**{k: meta[k] for k in ("run_id", "scenario", "variant")}))
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
 
@@ -80,11 +89,34 @@ def write_dataset(runs: list[Path], out_dir: Path) -> tuple[Path, Path]:
     return fp, sp
 
 
+class QueryError(UsageError):
+    """SQL that the store refuses or DuckDB cannot run."""
+
+
 def query(sql: str, runs: list[Path]) -> pd.DataFrame:
-    """Run SQL over the views ``frames`` and ``scorecards`` of these runs (DuckDB, in memory)."""
+    """Run one SELECT over the views ``frames`` and ``scorecards`` of these runs (DuckDB, in memory).
+
+    Read-only over the store: anything but a single SELECT is refused, and after the views are
+    registered DuckDB's external access is switched off and locked, so ``COPY``, ``ATTACH``,
+    ``read_csv``, ``glob`` and friends cannot touch a file."""
     import duckdb
 
-    con = duckdb.connect()
+    try:
+        statements = duckdb.extract_statements(sql)
+    except duckdb.Error as e:
+        raise QueryError(f"query: {' '.join(str(e).split())}") from None
+    kinds = [st.type.name for st in statements]
+    if kinds != ["SELECT"]:
+        got = ", ".join(kinds) or "nothing"
+        raise QueryError(f"query: one SELECT statement only, read-only over the runs (got {got})")
+    con = duckdb.connect(":memory:")
     con.register("frames", load_runs(runs))
     con.register("scorecards", load_scorecards(runs))
-    return con.execute(sql).df()
+    con.execute("SET enable_external_access = false")
+    con.execute("SET lock_configuration = true")
+    try:
+        return con.execute(sql).df()
+    except duckdb.PermissionException:
+        raise QueryError("query: reads only the views frames and scorecards (no files, no other databases)") from None
+    except duckdb.Error as e:
+        raise QueryError(f"query: {' '.join(str(e).split())[:300]}") from None

@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
 from pydantic import ValidationError
 
+from harness.core.fileio import YamlError, load_yaml_file
 from scenarios.spec import ScenarioSpec
 
 LIBRARY_DIR = Path(__file__).parent / "library"
@@ -28,7 +28,7 @@ def library_names() -> list[str]:
 
 def resolve_path(name_or_path: str) -> Path:
     p = Path(name_or_path)
-    if p.suffix in (".yaml", ".yml") or p.exists():
+    if p.suffix in (".yaml", ".yml") or p.exists() or "/" in name_or_path:
         if not p.is_file():
             raise SpecError([f"scenario: no such file {p}"])
         return p
@@ -38,13 +38,16 @@ def resolve_path(name_or_path: str) -> Path:
     return lib
 
 
-def read_yaml(path: Path) -> dict[str, Any]:
+def read_yaml(path: Path, what: str = "scenario") -> dict[str, Any]:
+    """A YAML mapping from a file (UTF-8, no duplicate keys); SpecError naming ``what`` otherwise."""
     try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        raise SpecError([f"scenario: {path} is not valid YAML ({str(e).splitlines()[0]})"]) from None
+        data = load_yaml_file(path)
+    except YamlError as e:
+        raise SpecError([f"{what}: {e}"]) from None
+    except OSError as e:
+        raise SpecError([f"{what}: cannot read {path} ({e.strerror or e})"]) from None
     if not isinstance(data, dict):
-        raise SpecError([f"scenario: {path} must hold a mapping of fields"])
+        raise SpecError([f"{what}: {path} must hold a mapping of fields (got {type(data).__name__})"])
     return data
 
 

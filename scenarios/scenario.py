@@ -156,6 +156,11 @@ def build_scenario(spec: ScenarioSpec, model: TargetModel) -> Scenario:
     sun = np.stack([tr.rot_z(-n * t) @ s0 for t in t_s])
     earth = np.repeat(-tr.E_X[None], len(t_s), axis=0)
     rig = rig_from_spec(spec)
+    with np.errstate(all="ignore"):
+        finite = all(np.all(np.isfinite(a)) for a in (T_world_target, T_world_left, sun, rig.T_left_right))
+    if not finite:
+        raise ScenarioError("scenario", "these values give non-finite geometry (a position, attitude or direction "
+                            "overflows); use physically sized values")  # fmt: skip
     sc = Scenario(
         spec, model, rig, t_s, T_world_target, T_world_left, aim, sun, earth, sun_fraction(spec.lighting, t_s)
     )

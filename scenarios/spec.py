@@ -12,11 +12,13 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from harness.core.fileio import SAFE_NAME, SAFE_NAME_MAX
+
 Vec3 = tuple[float, float, float]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class TargetSpec(_Strict):
@@ -24,7 +26,7 @@ class TargetSpec(_Strict):
 
     mockup: str = "radarsat"
     params: dict[str, float] = Field(default_factory=dict)
-    texture_seed: int = Field(0, ge=0, description="seed of the procedural foil crinkle")
+    texture_seed: int = Field(0, ge=0, lt=2**63, description="seed of the procedural foil crinkle")
 
 
 class ApproachTrajectory(_Strict):
@@ -202,6 +204,23 @@ class OrbitSpec(_Strict):
     altitude_km: float = Field(500.0, gt=100, lt=40000)
 
 
+NAME_PATTERN = SAFE_NAME
+NAME_MAX = SAFE_NAME_MAX
+MAX_FRAMES = 100_000
+MAX_SEQUENCE_BYTES = 500e9
+MAX_SAMPLES = 1e13  # about a day at this machine's 2-core rate (~1e8 samples/s)
+
+
+def estimated_bytes(spec: ScenarioSpec) -> float:
+    """Disk a sequence and its radiance cache take, before rendering: per eye and frame float32
+    radiance, a 16-bit PNG (about 0.7 of raw at compression level 1) and the optional depth
+    (float32) and mask (about 0.1 byte a pixel)."""
+    n = spec.frames if spec.frames is not None else spec.duration_s * spec.frame_rate_hz + 1
+    px = spec.rig.width_px * spec.rig.height_px
+    per_eye = px * (4 + 2 * 0.7 + 4 * spec.render.depth + 0.1 * spec.render.mask)
+    return float(n) * 2 * per_eye
+
+
 class ScenarioSpec(_Strict):
     """A complete, validated scenario.
 
@@ -209,9 +228,9 @@ class ScenarioSpec(_Strict):
     spreads exactly that many frames evenly over [0, duration_s] (the frame rate follows).
     """
 
-    name: str = Field(min_length=1)
-    description: str = ""
-    seed: int = Field(0, ge=0)
+    name: str = Field(min_length=1, max_length=NAME_MAX, pattern=NAME_PATTERN, description="becomes a folder name")
+    description: str = Field("", max_length=2000)
+    seed: int = Field(0, ge=0, lt=2**63)
     frame_rate_hz: float = Field(2.0, gt=0, le=1000)
     duration_s: float = Field(gt=0)
     frames: int | None = Field(None, ge=1, le=100000)
@@ -223,6 +242,23 @@ class ScenarioSpec(_Strict):
     rig: RigSpec = RigSpec()
     sensor: SensorSpec = SensorSpec()
     render: RenderSpec = RenderSpec()
+
+    @model_validator(mode="after")
+    def _size_limits(self) -> ScenarioSpec:
+        n = self.frames if self.frames is not None else self.duration_s * self.frame_rate_hz + 1
+        if n > MAX_FRAMES:
+            raise ValueError(f"duration_s x frame_rate_hz gives {n:.4g} frames, more than {MAX_FRAMES} (set 'frames')")
+        samples = 2 * n * self.rig.width_px * self.rig.height_px * self.render.spp
+        if samples > MAX_SAMPLES:
+            raise ValueError(f"frames x resolution x spp x 2 eyes gives {samples:.3g} samples, more than "
+                             f"{MAX_SAMPLES:.0e} (days of rendering); lower one of them")  # fmt: skip
+        size = estimated_bytes(self)
+        if size > MAX_SEQUENCE_BYTES:
+            raise ValueError(
+                f"this sequence would take about {size / 1e9:.0f} GB on disk, more than "
+                f"{MAX_SEQUENCE_BYTES / 1e9:.0f} GB (fewer frames or a smaller resolution)"
+            )
+        return self
 
     @property
     def n_frames(self) -> int:

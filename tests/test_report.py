@@ -1,7 +1,6 @@
 """The HTML report opened in headless Chromium (Debian's ``chromium``): no console errors, every
 figure decoded; and the Markdown summary for CI logs."""
 
-import json
 import re
 import shutil
 import subprocess
@@ -11,6 +10,7 @@ import pandas as pd
 import pytest
 
 from harness.core import se3
+from harness.core.rundir import write_run_info
 from harness.runner import write_model
 from metrics.score import build_scorecard
 from renderers.assets import build_target_model
@@ -27,8 +27,9 @@ def fake_run(root, rng, name):
     run = root / name
     run.mkdir(parents=True)
     (run / "config.yaml").write_text(f"scenario: synthetic\nvariant: {{name: {name}}}\n")
-    (run / "run.json").write_text(json.dumps({"schema_version": 1, "status": "finished", "sequence": str(root / "seq"),
-                                              "git_commit": "abc"}))  # fmt: skip
+    n = len(frames)
+    write_run_info(run, {"status": "finished", "frames_done": n, "frames_total": n, "sequence": str(root / "seq"),
+                         "git_commit": "abc"})  # fmt: skip
     from metrics.pose import frame_errors
 
     scored = pd.concat([frames, frame_errors(T_est, T_true, frames["range_m"].to_numpy())], axis=1)
@@ -68,3 +69,10 @@ def test_the_console_check_can_fail(tmp_path):
     page.write_text('<html><body><script>console.error("broken figure")</script></body></html>')
     _, console = open_in_chromium(page)
     assert console
+
+
+def test_report_of_a_run_named_like_tex_math(tmp_path, rng):
+    """Issue 10: a scenario or run name with `$\\x$` crashed the whole report (matplotlib math)."""
+    runs = [fake_run(tmp_path, rng, "a$\\x$b")]
+    html, md = write_report(runs, tmp_path / "r")
+    assert html.name == "r.html" and "a$\\x$b" in md.read_text()

@@ -22,7 +22,7 @@ def test_run_writes_estimates_first_and_scores_every_frame(tmp_path, capsys):
                  "frames_scored.parquet", "pose_bands.csv"):  # fmt: skip
         assert (run / name).is_file(), name
     info = json.loads((run / "run.json").read_text())
-    assert info["status"] == "finished" and info["schema_version"] == 1 and info["frames_done"] == 6
+    assert info["status"] == "finished" and info["schema_version"] == 2 and info["frames_done"] == 6
     assert info["git_commit"] is None or len(info["git_commit"]) >= 7
     est = pd.read_parquet(run / "estimates.parquet")
     assert list(est["frame"]) == list(range(6))  # every frame has a row: none dropped

@@ -45,7 +45,7 @@ MATERIALS = ("mli_gold", "mli_silver", "beta_cloth", "solar_cell", "aluminium", 
 
 
 class _Params(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     scale: float = Field(1.0, gt=0.05, le=10)
 
 

@@ -98,7 +98,9 @@ def load_mitsuba(variant: str = "llvm_ad_rgb", threads: int | None = None):
     import mitsuba as mi
 
     if variant not in mi.variants():
-        raise ValueError(f"unknown Mitsuba variant '{variant}' (known: {', '.join(mi.variants())})")
+        from harness.core.errors import UsageError
+
+        raise UsageError(f"variant: unknown Mitsuba variant '{variant}' (known: {', '.join(mi.variants())})")
     mi.set_variant(variant)
     if threads is not None:
         dr.set_thread_count(threads)

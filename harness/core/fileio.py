@@ -1,0 +1,245 @@
+"""Files proxbench writes: atomic writes, file records (size + sha256), content hashes of tables,
+a YAML loader that rejects duplicate keys, and strict (finite-only) JSON.
+
+Standard library and numpy at import; pandas only inside the functions that take a DataFrame.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+_UMASK: int | None = None
+
+
+class DamagedFileError(ValueError):
+    """A file proxbench wrote that no longer matches its record (size, sha256, or unreadable)."""
+
+    def __init__(self, path: Path | str, why: str):
+        self.path = Path(path)
+        self.why = why
+        super().__init__(f"{path}: {why}")
+
+
+def _file_mode() -> int:
+    """0666 minus the process umask (what ``open()`` would give; mkstemp alone gives 0600)."""
+    global _UMASK
+    if _UMASK is None:
+        _UMASK = os.umask(0)
+        os.umask(_UMASK)
+    return 0o666 & ~_UMASK
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write to a temporary file in the same folder, then rename over ``path`` (mode from umask)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.chmod(tmp, _file_mode())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def strict_json(obj: object) -> str:
+    """Indented, sorted JSON; NaN or infinity anywhere raises ValueError (they are not JSON)."""
+    return json.dumps(obj, indent=2, sort_keys=True, allow_nan=False, default=_jsonable) + "\n"
+
+
+def atomic_write_json(path: Path, obj: object) -> None:
+    atomic_write_bytes(path, strict_json(obj).encode())
+
+
+def _jsonable(o: object) -> object:
+    if hasattr(o, "tolist"):
+        return o.tolist()
+    raise TypeError(type(o).__name__)
+
+
+def atomic_write_parquet(path: Path, df: Any) -> None:
+    """A DataFrame to Parquet via a temporary file and a rename."""
+    import io
+
+    buf = io.BytesIO()
+    df.to_parquet(buf, index=False)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def file_record(path: Path) -> dict[str, Any]:
+    """``{"bytes": size, "sha256": hex}`` of one file."""
+    return {"bytes": Path(path).stat().st_size, "sha256": file_sha256(path)}
+
+
+def record_files(root: Path, exclude: tuple[str, ...] = ()) -> dict[str, dict[str, Any]]:
+    """Records of every file under ``root`` (relative POSIX paths), hidden temporaries excluded."""
+    root = Path(root)
+    out = {}
+    for p in sorted(root.rglob("*")):
+        rel = p.relative_to(root).as_posix()
+        if p.is_file() and not p.name.startswith(".") and rel not in exclude:
+            out[rel] = file_record(p)
+    return out
+
+
+def check_sizes(root: Path, records: dict[str, dict[str, Any]]) -> None:
+    """Every recorded file exists with its recorded size (cheap: one stat each)."""
+    for rel, rec in records.items():
+        p = Path(root) / rel
+        try:
+            size = p.stat().st_size
+        except OSError:
+            raise DamagedFileError(p, "missing") from None
+        if size != rec["bytes"]:
+            raise DamagedFileError(p, f"{size} bytes, the manifest records {rec['bytes']}")
+
+
+def check_hashes(root: Path, records: dict[str, dict[str, Any]]) -> None:
+    """Every recorded file has its recorded size and sha256."""
+    check_sizes(root, records)
+    for rel, rec in records.items():
+        if file_sha256(Path(root) / rel) != rec["sha256"]:
+            raise DamagedFileError(Path(root) / rel, "sha256 differs from the manifest")
+
+
+def check_bytes(path: Path, data: bytes, rec: dict[str, Any] | None) -> None:
+    """Bytes just read from ``path`` against its record (no-op when there is none)."""
+    if rec is None:
+        return
+    if len(data) != rec["bytes"] or sha256_bytes(data) != rec["sha256"]:
+        raise DamagedFileError(path, "contents differ from the manifest (size or sha256)")
+
+
+def foreign_files(root: Path, records: dict[str, Any], own: tuple[str, ...] = ()) -> list[str]:
+    """Files under ``root`` that proxbench did not record (a user's), hidden temporaries aside."""
+    known = set(records) | set(own)
+    out = []
+    for p in sorted(Path(root).rglob("*")):
+        rel = p.relative_to(root).as_posix()
+        if p.is_file() and rel not in known and not p.name.startswith("."):
+            out.append(rel)
+    return out
+
+
+def table_hash(df: Any) -> str:
+    """sha256 of a table's values in a canonical form (column names, then each column's values as
+    JSON), so that rewriting the same table with another Parquet writer keeps its hash."""
+    import numpy as np
+
+    h = hashlib.sha256()
+    for col in df.columns:
+        h.update(json.dumps(str(col)).encode())
+        vals = [v.tolist() if isinstance(v, np.ndarray) else v for v in df[col].tolist()]
+        h.update(json.dumps(vals, default=_jsonable, separators=(",", ":")).encode())
+    return h.hexdigest()
+
+
+def parquet_hash(path: Path) -> str:
+    import pandas as pd
+
+    return table_hash(pd.read_parquet(path))
+
+
+class _UniqueKeyLoader:
+    """Built lazily: a yaml SafeLoader whose mappings reject a repeated key."""
+
+    cls = None
+
+    @classmethod
+    def get(cls):
+        if cls.cls is None:
+            import yaml
+
+            class Loader(yaml.SafeLoader):
+                pass
+
+            def construct_mapping(loader, node, deep=False):
+                seen = set()
+                for key_node, _ in node.value:
+                    key = loader.construct_object(key_node, deep=deep)
+                    try:
+                        dup = key in seen
+                    except TypeError:
+                        dup = False
+                    if dup:
+                        raise yaml.constructor.ConstructorError(
+                            None, None, f"duplicate key '{key}'", key_node.start_mark
+                        )
+                    seen.add(key) if not isinstance(key, list | dict) else None
+                return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+            Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, construct_mapping)
+            cls.cls = Loader
+        return cls.cls
+
+
+class YamlError(ValueError):
+    """A YAML file that cannot be read: not text, a syntax error, or a duplicate key (one line)."""
+
+
+def load_yaml_file(path: Path) -> Any:
+    """Parse a YAML file strictly: UTF-8 text, no duplicate keys. Raises YamlError with one line."""
+    import yaml
+
+    try:
+        text = Path(path).read_bytes().decode("utf-8")
+    except UnicodeDecodeError:
+        raise YamlError(f"{path} is not UTF-8 text") from None
+    if "\x00" in text:
+        raise YamlError(f"{path} is not text (it holds NUL bytes)")
+    try:
+        return yaml.load(text, Loader=_UniqueKeyLoader.get())
+    except yaml.YAMLError as e:
+        first = str(e).replace("\n", " ")
+        raise YamlError(f"{path} is not valid YAML ({' '.join(first.split())[:200]})") from None
+    except RecursionError:
+        raise YamlError(f"{path} is nested too deeply") from None
+
+
+SAFE_NAME = r"^[A-Za-z0-9][A-Za-z0-9._+-]*$"
+SAFE_NAME_MAX = 100
+
+
+def check_safe_name(name: str, what: str) -> str:
+    """A name that becomes one path component: letters, digits, ``. _ + -``, not starting with a
+    dot (so no ``/``, no ``..``, nothing hidden). Raises ValueError naming ``what``."""
+    import re
+
+    if not isinstance(name, str) or len(name) > SAFE_NAME_MAX or not re.match(SAFE_NAME, name):
+        raise ValueError(
+            f"{what}: {name!r} cannot be a folder name (letters, digits and . _ + - only, "
+            f"not starting with a dot, at most {SAFE_NAME_MAX} characters)"
+        )
+    return name
+
+
+def read_parquet(path: Path) -> Any:
+    """A Parquet table; DamagedFileError (naming the file) when it is missing or unreadable."""
+    import pandas as pd
+
+    try:
+        return pd.read_parquet(path)
+    except FileNotFoundError:
+        raise DamagedFileError(path, "missing") from None
+    except Exception as e:  # pyarrow raises several kinds (ArrowInvalid, OSError, ...) for a bad file
+        raise DamagedFileError(path, f"not a readable Parquet table ({type(e).__name__})") from None
