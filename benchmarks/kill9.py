@@ -38,6 +38,7 @@ from renderers.sequence import verify_sequence  # noqa: E402
 
 CLI = [sys.executable, "-m", "harness.cli"]
 SMALL = ["--frames", "6", "--resolution", "160x120", "--spp", "2"]
+RUN_SIZE = ["--frames", "30", "--resolution", "320x240", "--spp", "2"]  # a pipeline of several seconds
 USER_TEXT = "a user's notes: must survive every kill\n"
 
 
@@ -130,14 +131,14 @@ def _estimates(run: Path) -> pd.DataFrame:
 
 def _same(a: pd.DataFrame, b: pd.DataFrame) -> bool:
     cols = ["frame", "status", "mode", "source", "reason"]
-    return (a[cols].equals(b[cols]) and np.array_equal(a["confidence"].to_numpy(), b["confidence"].to_numpy(),
-            equal_nan=True) and np.array_equal(np.stack(a["T_cam_target"]), np.stack(b["T_cam_target"]),
-                                               equal_nan=True))  # fmt: skip
+    conf = [np.asarray(x["confidence"].to_numpy(), float) for x in (a, b)]
+    T = [np.stack(x["T_cam_target"]).astype(float) for x in (a, b)]
+    return a[cols].equals(b[cols]) and np.array_equal(*conf, equal_nan=True) and np.array_equal(*T, equal_nan=True)
 
 
 def run_trials(work: Path, n: int, rng: np.random.Generator) -> list[str]:
     cache, runs = work / "cache", work / "runs"
-    base = ["run", "medium_approach", *SMALL, "--cache", cache, "--runs", runs, "--no-progress"]
+    base = ["run", "medium_approach", *RUN_SIZE, "--cache", cache, "--runs", runs, "--no-progress"]
     timed([*base, "--run-id", "warm"])
     t_ref = timed([*base, "--run-id", "ref"])
     ref = _estimates(runs / "ref")
@@ -171,7 +172,7 @@ def run_trials(work: Path, n: int, rng: np.random.Generator) -> list[str]:
 
 def gate_trials(work: Path, n: int, rng: np.random.Generator) -> list[str]:
     suite = work / "suite.yaml"
-    over = "overrides: {frames: 6, rig: {width_px: 160, height_px: 120}, render: {spp: 2}}"
+    over = "overrides: {frames: 12, rig: {width_px: 320, height_px: 240}, render: {spp: 2}}"
     suite.write_text(f"name: k9\nentries:\n  a: {{scenario: medium_approach, {over}}}\n"
                      f"  b: {{scenario: short_capture, {over}}}\n")  # fmt: skip
     cache, runs, base = work / "cache", work / "gruns", work / "baseline.json"

@@ -44,6 +44,7 @@ from renderers.sequence_io import (
     atomic_write_bytes,
     atomic_write_json,
     frame_name,
+    manifest_digest,
     truth_table,
     write_parquet,
     write_png16,
@@ -125,12 +126,20 @@ def _read_manifest(root: Path) -> dict | None:
     return m if isinstance(m, dict) else None
 
 
+def _pixel_spec(spec: dict) -> dict:
+    return {k: v for k, v in (spec or {}).items() if k not in RADIANCE_IRRELEVANT}
+
+
 def manifest_matches(root: Path, keys: SequenceKeys) -> bool:
+    """The folder holds a sequence of these keys: its hash, model and spec (name and description
+    aside: they change no pixel), under an intact manifest."""
     m = _read_manifest(root) or {}
     return (
         m.get("schema_version") == SCHEMA_VERSION
         and m.get("sequence_hash") == keys.sequence_hash
         and m.get("model", {}).get("hash") == keys.model_hash
+        and _pixel_spec(m.get("spec")) == _pixel_spec(keys.spec)
+        and m.get("manifest_sha256") == manifest_digest(m)
     )
 
 
@@ -158,6 +167,8 @@ def verify_sequence(root: Path, full: bool = True) -> dict:
     m = _read_manifest(root)
     if m is None or m.get("kind") != "sequence":
         raise DamagedFileError(Path(root) / "manifest.json", "missing or not a sequence manifest")
+    if m.get("manifest_sha256") != manifest_digest(m):
+        raise DamagedFileError(Path(root) / "manifest.json", "edited: its own sha256 does not match")
     (check_hashes if full else check_sizes)(Path(root), m.get("files") or {})
     return m
 
@@ -348,6 +359,7 @@ def _finish(
         "environment": environment(),
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
+    manifest["manifest_sha256"] = manifest_digest(manifest)
     atomic_write_json(work / "manifest.json", manifest)
 
 

@@ -34,6 +34,15 @@ SCHEMA_VERSION = 2
 EYES = ("left", "right")
 
 
+def manifest_digest(manifest: dict) -> str:
+    """sha256 of a manifest's canonical JSON without its own ``manifest_sha256`` field (so that an
+    edited manifest is caught like any other damaged file)."""
+    import hashlib
+
+    body = {k: v for k, v in manifest.items() if k != "manifest_sha256"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
 def frame_name(i: int, ext: str) -> str:
     return f"{i:06d}.{ext}"
 
@@ -115,6 +124,8 @@ class SequenceReader:
             raise DamagedFileError(mpath, "not valid JSON") from None
         if not isinstance(self.manifest, dict) or self.manifest.get("kind") != "sequence":
             raise DamagedFileError(mpath, "not a sequence manifest")
+        if self.manifest.get("manifest_sha256") != manifest_digest(self.manifest):
+            raise DamagedFileError(mpath, "edited: its own sha256 does not match")
         if self.manifest.get("schema_version") != SCHEMA_VERSION:
             raise ValueError(
                 f"{self.root}: schema version {self.manifest.get('schema_version')}, this reader knows {SCHEMA_VERSION}"
