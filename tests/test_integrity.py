@@ -418,3 +418,14 @@ def test_radiance_key_holds_only_what_changes_radiance():
                          "llvm_ad_rgb").sequence_hash != k0.sequence_hash  # fmt: skip
     k = sequence_keys(render_job.prepare("medium_approach", base | {"render": {"spp": 3}}), "r", "llvm_ad_rgb")
     assert k.radiance_hash != k0.radiance_hash
+
+
+def test_a_run_of_the_previous_schema_may_be_replaced_but_not_its_users_files(tmp_path):
+    run = tmp_path / "old"
+    run.mkdir()
+    (run / "run.json").write_text(json.dumps({"schema_version": 1, "status": "finished", "sequence": "/s"}))
+    (run / "estimates.parquet").write_bytes(b"x")
+    check_replaceable(run)
+    (run / "thesis.txt").write_text("mine")
+    with pytest.raises(Exception, match="thesis.txt"):
+        check_replaceable(run)

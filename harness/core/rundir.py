@@ -39,6 +39,7 @@ FRAMES_SCORED = "frames_scored.parquet"
 POSE_BANDS = "pose_bands.csv"
 SCORECARD = "scorecard.json"
 FINISHED = "finished"
+LEGACY_FILES = (RUN_JSON, CONFIG, ESTIMATES, TIMINGS, MODES, MODEL, FRAMES_SCORED, POSE_BANDS, SCORECARD)
 
 
 @dataclass(frozen=True)
@@ -129,11 +130,13 @@ def check_replaceable(root: Path) -> None:
     try:
         info = json.loads((root / RUN_JSON).read_text())
         ours = isinstance(info, dict) and info.get("kind") == RUN_KIND
+        legacy = isinstance(info, dict) and info.get("schema_version") == 1 and "sequence" in info
     except (OSError, ValueError, UnicodeDecodeError):
-        ours = False
-    if not ours:
+        ours = legacy = False
+    if not (ours or legacy):
         raise UsageError(f"{root} exists and is not a proxbench run; proxbench will not replace it (another --runs?)")
-    extra = foreign_files(root, info.get("files") or {}, own=(RUN_JSON,))
+    own = LEGACY_FILES if legacy else (RUN_JSON,)  # schema 1 listed no files: its fixed names are its own
+    extra = foreign_files(root, info.get("files") or {}, own=own)
     if extra:
         names = ", ".join(extra[:5]) + (" ..." if len(extra) > 5 else "")
         raise UsageError(f"{root} holds files proxbench did not write ({names}); move them or use another --runs")
