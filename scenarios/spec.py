@@ -10,9 +10,9 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from harness.core.fileio import SAFE_NAME, SAFE_NAME_MAX
+from harness.core.fileio import SAFE_NAME, SAFE_NAME_MAX, check_safe_name
 
 Vec3 = tuple[float, float, float]
 
@@ -204,7 +204,7 @@ class OrbitSpec(_Strict):
     altitude_km: float = Field(500.0, gt=100, lt=40000)
 
 
-NAME_PATTERN = SAFE_NAME
+NAME_PATTERN = SAFE_NAME  # checked by check_safe_name
 NAME_MAX = SAFE_NAME_MAX
 MAX_FRAMES = 100_000
 MAX_SEQUENCE_BYTES = 500e9
@@ -228,7 +228,7 @@ class ScenarioSpec(_Strict):
     spreads exactly that many frames evenly over [0, duration_s] (the frame rate follows).
     """
 
-    name: str = Field(min_length=1, max_length=NAME_MAX, pattern=NAME_PATTERN, description="becomes a folder name")
+    name: str = Field(min_length=1, description="becomes part of a folder name: letters, digits, . _ + -")
     description: str = Field("", max_length=2000)
     seed: int = Field(0, ge=0, lt=2**63)
     frame_rate_hz: float = Field(2.0, gt=0, le=1000)
@@ -242,6 +242,11 @@ class ScenarioSpec(_Strict):
     rig: RigSpec = RigSpec()
     sensor: SensorSpec = SensorSpec()
     render: RenderSpec = RenderSpec()
+
+    @field_validator("name")
+    @classmethod
+    def _safe_name(cls, v: str) -> str:
+        return check_safe_name(v, "scenario name")
 
     @model_validator(mode="after")
     def _size_limits(self) -> ScenarioSpec:

@@ -427,5 +427,5 @@ def test_a_run_of_the_previous_schema_may_be_replaced_but_not_its_users_files(tm
     (run / "estimates.parquet").write_bytes(b"x")
     check_replaceable(run)
     (run / "thesis.txt").write_text("mine")
-    with pytest.raises(Exception, match="thesis.txt"):
+    with pytest.raises(Exception, match=r"thesis\.txt"):
         check_replaceable(run)

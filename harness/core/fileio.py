@@ -210,8 +210,12 @@ def load_yaml_file(path: Path) -> Any:
     try:
         return yaml.load(text, Loader=_UniqueKeyLoader.get())
     except yaml.YAMLError as e:
-        first = str(e).replace("\n", " ")
-        raise YamlError(f"{path} is not valid YAML ({' '.join(first.split())[:200]})") from None
+        problem, mark = getattr(e, "problem", None), getattr(e, "problem_mark", None)
+        if problem:
+            why = problem + (f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else "")
+        else:
+            why = " ".join(str(e).split())
+        raise YamlError(f"{path} is not valid YAML ({why[:200]})") from None
     except RecursionError:
         raise YamlError(f"{path} is nested too deeply") from None
 
