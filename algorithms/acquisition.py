@@ -120,8 +120,14 @@ def load_or_build_templates(model: TargetModel, cfg: VoxelAcquisitionConfig, cac
         return Templates(z["c"], z["R"], float(z["voxel"]), int(z["n"]), z["angles"], z["spectra"])
 
     def arrays(t: Templates) -> dict:
-        return {"c": t.c_model, "R": t.R_canon_target, "voxel": t.voxel_m, "n": t.n, "angles": t.angles_rad,
-                "spectra": t.spectra}  # fmt: skip
+        return {
+            "c": t.c_model,
+            "R": t.R_canon_target,
+            "voxel": t.voxel_m,
+            "n": t.n,
+            "angles": t.angles_rad,
+            "spectra": t.spectra,
+        }
 
     return cached_npz(cache_dir / f"{key}.npz", load, lambda: build_templates(model, cfg), arrays)
 
@@ -132,8 +138,15 @@ class VoxelAcquisition:
 
     Config = VoxelAcquisitionConfig
 
-    def __init__(self, config: VoxelAcquisitionConfig, model: TargetModel, icp: GridICP | None = None,
-                 cache_dir=None, intrinsics: CameraIntrinsics | None = None, **_):  # fmt: skip
+    def __init__(
+        self,
+        config: VoxelAcquisitionConfig,
+        model: TargetModel,
+        icp: GridICP | None = None,
+        cache_dir=None,
+        intrinsics: CameraIntrinsics | None = None,
+        **_,
+    ):
         self.cfg = config
         self.model = model
         if config.verify == "silhouette" and intrinsics is None:
@@ -141,9 +154,14 @@ class VoxelAcquisition:
         self.scorer = SilhouetteScorer(model, intrinsics) if config.verify == "silhouette" else None
         self.templates = load_or_build_templates(model, config, cache_dir)
         voxel = self.templates.voxel_m
-        icp_cfg = GridICPConfig(error="point_to_plane", max_iterations=config.icp_iterations,
-                                max_gate_m=2.0 * voxel, min_inlier_fraction=0.0, max_points=config.icp_points,
-                                exact_iterations=config.icp_exact_iterations)  # fmt: skip
+        icp_cfg = GridICPConfig(
+            error="point_to_plane",
+            max_iterations=config.icp_iterations,
+            max_gate_m=2.0 * voxel,
+            min_inlier_fraction=0.0,
+            max_points=config.icp_points,
+            exact_iterations=config.icp_exact_iterations,
+        )
         self.icp = GridICP(icp_cfg, model, grid=icp.grid if icp is not None else None, cache_dir=cache_dir)
 
     def acquire(self, cloud: SparseCloud | np.ndarray, image: np.ndarray | None = None) -> PoseResult:
@@ -181,8 +199,9 @@ class VoxelAcquisition:
             status, reason = Status.REJECTED, f"ICP inlier fraction {best.inlier_fraction:.2f} too low"
         elif conf < self.cfg.min_confidence:
             status, reason = Status.REJECTED, f"confidence {conf:.2f} below {self.cfg.min_confidence}"
-        return PoseResult(status, reason, conf, t.ms, best.T_cam_target, best.rms_m, best.inlier_fraction,
-                          best.iterations)  # fmt: skip
+        return PoseResult(
+            status, reason, conf, t.ms, best.T_cam_target, best.rms_m, best.inlier_fraction, best.iterations
+        )
 
     def _hypotheses(self, p: np.ndarray, c_data: np.ndarray, R_data: np.ndarray) -> list[tuple[np.ndarray, float]]:
         """Pose hypotheses from the correlation peaks: the same number for each sign of the major

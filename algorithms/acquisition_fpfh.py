@@ -31,8 +31,11 @@ class FPFHAcquisition:
         self.cfg = config
         self.voxel = model.bounding_radius_m / config.voxels_per_radius
         self.model_pcd, self.model_f = self._features(model.surface_points_m)
-        self.icp = GridICP(GridICPConfig(error="point_to_plane", max_gate_m=3 * self.voxel, min_inlier_fraction=0.0),
-                           model, grid=icp.grid if icp is not None else None)  # fmt: skip
+        self.icp = GridICP(
+            GridICPConfig(error="point_to_plane", max_gate_m=3 * self.voxel, min_inlier_fraction=0.0),
+            model,
+            grid=icp.grid if icp is not None else None,
+        )
 
     def _features(self, pts: np.ndarray):
         o3d = self.o3d
@@ -55,12 +58,20 @@ class FPFHAcquisition:
         with t("ransac"):
             o3d.utility.random.seed(self.cfg.seed)
             r = reg.registration_ransac_based_on_feature_matching(
-                self.model_pcd, data_pcd, self.model_f, data_f, True, 1.5 * self.voxel,
-                reg.TransformationEstimationPointToPoint(False), 3,
-                [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9),
-                 reg.CorrespondenceCheckerBasedOnDistance(1.5 * self.voxel)],
+                self.model_pcd,
+                data_pcd,
+                self.model_f,
+                data_f,
+                True,
+                1.5 * self.voxel,
+                reg.TransformationEstimationPointToPoint(False),
+                3,
+                [
+                    reg.CorrespondenceCheckerBasedOnEdgeLength(0.9),
+                    reg.CorrespondenceCheckerBasedOnDistance(1.5 * self.voxel),
+                ],
                 reg.RANSACConvergenceCriteria(self.cfg.ransac_iterations, 0.999),
-            )  # fmt: skip
+            )
         with t("refine"):
             res = self.icp.track(p, np.asarray(r.transformation))
         if res.T_cam_target is None:
@@ -68,5 +79,6 @@ class FPFHAcquisition:
         ok = res.inlier_fraction >= self.cfg.min_inlier_fraction
         status = Status.OK if ok else Status.REJECTED
         reason = "" if ok else f"ICP inlier fraction {res.inlier_fraction:.2f} too low"
-        return PoseResult(status, reason, res.inlier_fraction, t.ms, res.T_cam_target, res.rms_m,
-                          res.inlier_fraction, res.iterations)  # fmt: skip
+        return PoseResult(
+            status, reason, res.inlier_fraction, t.ms, res.T_cam_target, res.rms_m, res.inlier_fraction, res.iterations
+        )

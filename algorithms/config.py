@@ -86,8 +86,14 @@ def check_components(variant: VariantSpec) -> None:
     ValidationError), without building anything."""
     from algorithms import base
 
-    regs = {"stereo": base.STEREO, "motion": base.MOTION, "acquisition": base.ACQUISITION,
-            "tracking": base.TRACKING, "predictor": base.PREDICTORS, "targets": base.TARGETS}  # fmt: skip
+    regs = {
+        "stereo": base.STEREO,
+        "motion": base.MOTION,
+        "acquisition": base.ACQUISITION,
+        "tracking": base.TRACKING,
+        "predictor": base.PREDICTORS,
+        "targets": base.TARGETS,
+    }
     for stage in STAGE_REGISTRIES:
         choice = getattr(variant, stage)
         base.check_config(regs[stage], choice.name, choice.config)

@@ -60,9 +60,15 @@ class Rectifier:
             T_right_left = np.linalg.inv(rig.T_left_right)
             size = (L.width_px, L.height_px)
             R1, R2, P1, P2, *_ = cv2.stereoRectify(
-                L.K, np.array(L.dist), rig.right.K, np.array(rig.right.dist), size,
-                T_right_left[:3, :3], T_right_left[:3, 3], alpha=0,
-            )  # fmt: skip
+                L.K,
+                np.array(L.dist),
+                rig.right.K,
+                np.array(rig.right.dist),
+                size,
+                T_right_left[:3, :3],
+                T_right_left[:3, 3],
+                alpha=0,
+            )
             self.K_rect = P1[:3, :3].copy()
             self.R_left_rect = R1.T
             self.maps = (

@@ -23,10 +23,16 @@ class MediumRange:
         self.cfg = variant.medium
         self.stereo = build(STEREO, variant.stereo.name, variant.stereo.config, rig=rig)
         self.motion = build(MOTION, variant.motion.name, variant.motion.config)
-        self.tracker = build(TRACKING, variant.tracking.name, variant.tracking.config, model=model,
-                             cache_dir=cache_dir)  # fmt: skip
-        self.acquirer = build(ACQUISITION, variant.acquisition.name, variant.acquisition.config, model=model,
-                              icp=self.tracker, cache_dir=cache_dir, intrinsics=rig.left)  # fmt: skip
+        self.tracker = build(TRACKING, variant.tracking.name, variant.tracking.config, model=model, cache_dir=cache_dir)
+        self.acquirer = build(
+            ACQUISITION,
+            variant.acquisition.name,
+            variant.acquisition.config,
+            model=model,
+            icp=self.tracker,
+            cache_dir=cache_dir,
+            intrinsics=rig.left,
+        )
         self.predictor = build(PREDICTORS, variant.predictor.name, variant.predictor.config)
         self.mode = "motion"
         self.lost = 0
@@ -120,8 +126,9 @@ class MediumRange:
             return self._estimate(frame, Status.LOST, ms, reason=f"tracking: {why}; re-acquiring")
         return self._estimate(frame, Status.REJECTED, ms, reason=f"tracking: {why}")
 
-    def _estimate(self, frame, status, ms, T=None, conf=0.0, source="", res: PoseResult | None = None,
-                  reason="", extras=None) -> PoseEstimate:  # fmt: skip
+    def _estimate(
+        self, frame, status, ms, T=None, conf=0.0, source="", res: PoseResult | None = None, reason="", extras=None
+    ) -> PoseEstimate:
         ex = dict(extras or {})
         if res is not None:
             ex |= {"icp_rms_m": res.rms_m, "icp_inliers": res.inlier_fraction, "icp_iterations": res.iterations}

@@ -235,8 +235,18 @@ def build_grid(model: TargetModel, cell_m: float, padding_m: float, k_faces: int
     seed_of = np.full(int(np.prod(shape)), -1, dtype=np.int64)
     seed_of[seed_cells] = np.arange(len(seed_cells))
     fn = face_normals(model)
-    return ClosestPointGrid(lo, float(cell_m), shape, seed_of[nearest].astype(np.int32), rep_sample, faces,
-                            pts, fn[face], face.astype(np.int32), model.triangles_m)  # fmt: skip
+    return ClosestPointGrid(
+        lo,
+        float(cell_m),
+        shape,
+        seed_of[nearest].astype(np.int32),
+        rep_sample,
+        faces,
+        pts,
+        fn[face],
+        face.astype(np.int32),
+        model.triangles_m,
+    )
 
 
 def default_cache_dir() -> Path:

@@ -82,8 +82,13 @@ class RigidMotion:
         right8 = to_uint8(frame.right, robust_max(frame.right))
         if self.prev is None:
             self._start(frame, cloud, right8)
-            return MotionResult(Status.NO_ESTIMATE, "first frame: no motion yet", stage_ms=t.ms, n_frames=1,
-                                points_cam_m=self.points.copy())  # fmt: skip
+            return MotionResult(
+                Status.NO_ESTIMATE,
+                "first frame: no motion yet",
+                stage_ms=t.ms,
+                n_frames=1,
+                points_cam_m=self.points.copy(),
+            )
         prev_frame, prev_cloud, prev8 = self.prev
         with t("match"):  # 1. right-image features across the pairs, with 3D in both
             i_prev, i_cur = self._match(prev8, right8, prev_cloud, cloud)
@@ -92,8 +97,9 @@ class RigidMotion:
             i_prev, i_cur = i_prev[keep], i_cur[keep]
         if len(i_prev) < MIN_MATCHES:
             self._start(frame, cloud, right8)
-            return MotionResult(Status.NO_ESTIMATE, f"only {len(i_prev)} rigid matches", stage_ms=t.ms,
-                                n_matches=len(i_prev))  # fmt: skip
+            return MotionResult(
+                Status.NO_ESTIMATE, f"only {len(i_prev)} rigid matches", stage_ms=t.ms, n_matches=len(i_prev)
+            )
         with t("robust_fit"):  # 3. rigid motion with true scale, RANSAC or LMedS
             A, B = prev_cloud.points_cam_m[i_prev], cloud.points_cam_m[i_cur]
             T, inl = self._robust(A, B)
@@ -109,8 +115,20 @@ class RigidMotion:
         w = np.degrees(se3.so3_log(T[:3, :3])) / dt if dt > 0 else np.full(3, np.nan)
         safe = bool(np.linalg.norm(v) <= self.cfg.max_speed_mps and np.linalg.norm(w) <= self.cfg.max_rate_dps)
         conf = float(np.count_nonzero(inl) / len(inl))
-        return MotionResult(Status.OK, "", conf, t.ms, T, v, w, safe, len(inl), int(np.count_nonzero(inl)),
-                            self.n_frames, self.points.copy())  # fmt: skip
+        return MotionResult(
+            Status.OK,
+            "",
+            conf,
+            t.ms,
+            T,
+            v,
+            w,
+            safe,
+            len(inl),
+            int(np.count_nonzero(inl)),
+            self.n_frames,
+            self.points.copy(),
+        )
 
     def _start(self, frame: StereoFrame, cloud: SparseCloud, right8: np.ndarray) -> None:
         self.prev = (frame, cloud, right8)

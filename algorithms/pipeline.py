@@ -29,8 +29,9 @@ class Pipeline:
         self.variant = variant
         self.model = mark_static(model, f"model-{mesh_hash(model)}")  # rebuilt, not stored, in checkpoints
         self.medium = MediumRange(variant, rig, model, cache_dir)
-        self.short = build(TARGETS, variant.targets.name, variant.targets.config, model=model, intrinsics=rig.left,
-                           rig=rig)  # fmt: skip
+        self.short = build(
+            TARGETS, variant.targets.name, variant.targets.config, model=model, intrinsics=rig.left, rig=rig
+        )
         self.supervisor = Supervisor(variant.supervisor)
         self.agreed = 0
         self.disagreed = 0
@@ -76,8 +77,14 @@ class Pipeline:
         # reconfiguration for the next frame
         rng = self.interface_range_m(est.T_cam_target) if est.T_cam_target is not None else self._rough_range()
         mr_ok = mr is not None and mr.status is Status.OK
-        sig = Signals(rng, mr_ok and self.medium.tracking, mr is not None and mr.status is Status.LOST,
-                      mr is not None and self.medium.motion_unsafe, sr is not None and sr.ok, self.agreed)  # fmt: skip
+        sig = Signals(
+            rng,
+            mr_ok and self.medium.tracking,
+            mr is not None and mr.status is Status.LOST,
+            mr is not None and self.medium.motion_unsafe,
+            sr is not None and sr.ok,
+            self.agreed,
+        )
         new = sup.update(sig)
         if new != mode and not sup.runs_medium:
             self.medium.reset()
@@ -129,9 +136,21 @@ class Pipeline:
                 ex = dict(mr.extras) if mr is not None else {}
                 if sr is not None:
                     ex |= {"dots": float(sr.iterations), "reproj_px": sr.rms_m}
-                return PoseEstimate(frame.index, frame.t_s, Status.OK, mode, r.T_cam_target, r.confidence, "",
-                                    source, ms, None, ex)  # fmt: skip
+                return PoseEstimate(
+                    frame.index, frame.t_s, Status.OK, mode, r.T_cam_target, r.confidence, "", source, ms, None, ex
+                )
         reasons = [f"{n}: {r.reason}" for n, r in (("medium", mr), ("short", sr)) if r is not None and r.reason]
         status = next((r.status for r in (mr, sr) if r is not None and r.status is not Status.OK), Status.NO_ESTIMATE)
-        return PoseEstimate(frame.index, frame.t_s, status, mode, None, 0.0, "; ".join(reasons) or "no module ran",
-                            "", ms, None, dict(mr.extras) if mr is not None else {})  # fmt: skip
+        return PoseEstimate(
+            frame.index,
+            frame.t_s,
+            status,
+            mode,
+            None,
+            0.0,
+            "; ".join(reasons) or "no module ran",
+            "",
+            ms,
+            None,
+            dict(mr.extras) if mr is not None else {},
+        )

@@ -267,9 +267,15 @@ class SGBMStereo:
         ndisp = int(np.ceil((f * B / config.range_min_m - dmin) / 16.0)) * 16
         bs = config.block_size
         self.sgbm = cv2.StereoSGBM_create(
-            minDisparity=dmin, numDisparities=max(16, ndisp), blockSize=bs, P1=8 * bs * bs, P2=32 * bs * bs,
-            uniquenessRatio=config.uniqueness_ratio, disp12MaxDiff=1, mode=cv2.STEREO_SGBM_MODE_SGBM,
-        )  # fmt: skip
+            minDisparity=dmin,
+            numDisparities=max(16, ndisp),
+            blockSize=bs,
+            P1=8 * bs * bs,
+            P2=32 * bs * bs,
+            uniquenessRatio=config.uniqueness_ratio,
+            disp12MaxDiff=1,
+            mode=cv2.STEREO_SGBM_MODE_SGBM,
+        )
         self.dmin = dmin
 
     def reset(self) -> None:

@@ -12,9 +12,15 @@ import cv2
 import numpy as np
 
 
-def blobs(img8: np.ndarray, offset: tuple[int, int] = (0, 0), min_area: int = 4, max_area: int = 40000,
-          min_fill: float = 0.75, max_aspect: float = 4.0, level: float | None = None,
-          ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def blobs(
+    img8: np.ndarray,
+    offset: tuple[int, int] = (0, 0),
+    min_area: int = 4,
+    max_area: int = 40000,
+    min_fill: float = 0.75,
+    max_aspect: float = 4.0,
+    level: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Bright elliptical blobs of an 8-bit image (Otsu threshold): centroids (K, 2), radii (K,).
 
     A blob is kept when its area is close to that of the ellipse with its second moments
@@ -91,8 +97,12 @@ def _circular(lab: np.ndarray, stat: np.ndarray, k: int, min_circularity: float 
     return P > 0 and 4 * np.pi * cv2.contourArea(c) / P**2 >= min_circularity
 
 
-def identify(uv: np.ndarray, layout_xy: np.ndarray, tol_rel: float = 0.08, min_hits: int = 5,
-             ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def identify(
+    uv: np.ndarray,
+    layout_xy: np.ndarray,
+    tol_rel: float = 0.08,
+    min_hits: int = 5,
+) -> tuple[np.ndarray, np.ndarray]:
     """Match detected blobs to the layout's dots with no prior.
 
     Hypotheses map 4 vertices of the blobs' convex hull onto 4 vertices of the layout's hull, both
@@ -127,8 +137,9 @@ def identify(uv: np.ndarray, layout_xy: np.ndarray, tol_rel: float = 0.08, min_h
     return best_pairs if best >= min_hits else empty
 
 
-def identify_in_clutter(uv: np.ndarray, rad: np.ndarray, layout_xy: np.ndarray, dot_radius_m: float,
-                        max_groups: int = 40) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def identify_in_clutter(
+    uv: np.ndarray, rad: np.ndarray, layout_xy: np.ndarray, dot_radius_m: float, max_groups: int = 40
+) -> tuple[np.ndarray, np.ndarray]:
     """``identify`` among many blobs: candidate groups are a blob and its nearest neighbours of
     similar radius, no farther apart than the layout's extent in dot radii allows."""
     n_dots = len(layout_xy)

@@ -67,8 +67,14 @@ class DotTracker:
 
     Config = DotTrackerConfig
 
-    def __init__(self, config: DotTrackerConfig, model: TargetModel, intrinsics: CameraIntrinsics,
-                 rig: StereoRig | None = None, **_):  # fmt: skip
+    def __init__(
+        self,
+        config: DotTrackerConfig,
+        model: TargetModel,
+        intrinsics: CameraIntrinsics,
+        rig: StereoRig | None = None,
+        **_,
+    ):
         self.cfg = config
         self.rig = rig if config.stereo else None
         self.K = intrinsics.K
@@ -80,17 +86,26 @@ class DotTracker:
         self.radius_m = float(vt.dot_radii_m[0])
         self.predictor = ConstantVelocityPredictor(ConstantVelocityConfig(smoothing=0.3))
         self.lost = 0
-        self._circle = np.stack([np.cos(a) * self.radius_m * np.array([1, 0, 0]) +
-                                 np.sin(a) * self.radius_m * np.array([0, 1, 0])
-                                 for a in np.linspace(0, 2 * np.pi, 24, endpoint=False)])  # fmt: skip
+        self._circle = np.stack(
+            [
+                np.cos(a) * self.radius_m * np.array([1, 0, 0]) + np.sin(a) * self.radius_m * np.array([0, 1, 0])
+                for a in np.linspace(0, 2 * np.pi, 24, endpoint=False)
+            ]
+        )
 
     def reset(self) -> None:
         self.predictor.reset()
         self.lost = 0
 
     # ---- the frame --------------------------------------------------------------------------
-    def step(self, image: np.ndarray, bit_depth: int, t_s: float, right: np.ndarray | None = None,
-             hint: np.ndarray | None = None) -> PoseResult:  # fmt: skip
+    def step(
+        self,
+        image: np.ndarray,
+        bit_depth: int,
+        t_s: float,
+        right: np.ndarray | None = None,
+        hint: np.ndarray | None = None,
+    ) -> PoseResult:
         """One frame. ``hint``: a rough T_cam_target from elsewhere (medium range) that limits the
         full-image search to where the target should be."""
         t = StageTimer()
@@ -126,19 +141,28 @@ class DotTracker:
         conf = float(inl.mean()) * float(np.exp(-err / (2 * self.cfg.inlier_px)))
         return PoseResult(Status.OK, "", conf, t.ms, T, err, float(inl.mean()), int(inl.sum()))
 
-    def _stereo(self, T_cam_target: np.ndarray, ids: np.ndarray, uv_l: np.ndarray, right: np.ndarray,
-                bit_depth: int) -> np.ndarray:  # fmt: skip
+    def _stereo(
+        self, T_cam_target: np.ndarray, ids: np.ndarray, uv_l: np.ndarray, right: np.ndarray, bit_depth: int
+    ) -> np.ndarray:
         T_right_left = se3.invert(self.rig.T_left_right)
         T_rt = T_right_left @ T_cam_target
         uv_pred, r_px = _project(self.rig.right, T_rt @ self.T_target_vt, self.dots_vt, self.radius_m)
-        ids_r, uv_r = _window_blobs(_LogImage(right, bit_depth, self.cfg.log_knee_dn),
-                                    uv_pred, r_px, self.cfg)  # fmt: skip
+        ids_r, uv_r = _window_blobs(_LogImage(right, bit_depth, self.cfg.log_knee_dn), uv_pred, r_px, self.cfg)
         if len(ids_r) < 4:
             return T_cam_target
         uv_r = _refine(right, uv_r, r_px[ids_r])
         uv_r = uv_r - self._bias_in(self.rig.right, T_rt, ids_r) if self.cfg.bias_correction else uv_r
-        T_vt, rms = joint_refine(T_cam_target @ self.T_target_vt, self.dots_vt, ids, uv_l, ids_r, uv_r,
-                                 self.intr, self.rig.right, T_right_left)  # fmt: skip
+        T_vt, rms = joint_refine(
+            T_cam_target @ self.T_target_vt,
+            self.dots_vt,
+            ids,
+            uv_l,
+            ids_r,
+            uv_r,
+            self.intr,
+            self.rig.right,
+            T_right_left,
+        )
         return T_vt @ se3.invert(self.T_target_vt) if rms < 2 * self.cfg.inlier_px else T_cam_target
 
     def _filter(self, T_meas: np.ndarray, T_pred: np.ndarray | None) -> np.ndarray:

@@ -44,8 +44,9 @@ class GridICP:
 
     Config = GridICPConfig
 
-    def __init__(self, config: GridICPConfig, model: TargetModel, grid: ClosestPointGrid | None = None,
-                 cache_dir=None, **_):  # fmt: skip
+    def __init__(
+        self, config: GridICPConfig, model: TargetModel, grid: ClosestPointGrid | None = None, cache_dir=None, **_
+    ):
         self.cfg = config
         self.model = model
         cell = model.bounding_radius_m / config.cells_per_radius
@@ -60,8 +61,13 @@ class GridICP:
         if len(p_cam) > self.cfg.max_points:
             p_cam = p_cam[np.linspace(0, len(p_cam) - 1, self.cfg.max_points).astype(int)]
         with t("icp"):
-            T_target_cam, it = self._iterate(p_cam, se3.invert(T_cam_target_init), self.grid.lookup,
-                                             self.cfg.max_iterations, self.cfg.grid_tol_factor)  # fmt: skip
+            T_target_cam, it = self._iterate(
+                p_cam,
+                se3.invert(T_cam_target_init),
+                self.grid.lookup,
+                self.cfg.max_iterations,
+                self.cfg.grid_tol_factor,
+            )
         with t("exact"):
             closest = self._exact_closest()
             if self.cfg.exact_iterations:
@@ -115,8 +121,16 @@ class GridICP:
         rms = float(np.sqrt(np.mean(r[keep] ** 2))) if keep.any() else float("inf")
         T = se3.invert(T_target_cam)
         if frac < self.cfg.min_inlier_fraction:
-            return PoseResult(Status.REJECTED, f"inlier fraction {frac:.2f} below {self.cfg.min_inlier_fraction}",
-                              frac, t.ms, T, rms, frac, iterations)  # fmt: skip
+            return PoseResult(
+                Status.REJECTED,
+                f"inlier fraction {frac:.2f} below {self.cfg.min_inlier_fraction}",
+                frac,
+                t.ms,
+                T,
+                rms,
+                frac,
+                iterations,
+            )
         return PoseResult(Status.OK, "", frac, t.ms, T, rms, frac, iterations)
 
 

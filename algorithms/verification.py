@@ -44,8 +44,14 @@ class LitMask:
 class SilhouetteScorer:
     """The model's silhouette at a pose against an image's lit pixels."""
 
-    def __init__(self, model: TargetModel, intrinsics: CameraIntrinsics, target_px: float = 120.0,
-                 max_width_px: int = 320, close_fraction: float = 0.075):  # fmt: skip
+    def __init__(
+        self,
+        model: TargetModel,
+        intrinsics: CameraIntrinsics,
+        target_px: float = 120.0,
+        max_width_px: int = 320,
+        close_fraction: float = 0.075,
+    ):
         self.model = model
         self.intr = intrinsics
         self.target_px = target_px
@@ -68,8 +74,13 @@ class SilhouetteScorer:
         size = (max(1, round(self.intr.width_px * s)), max(1, round(self.intr.height_px * s)))
         sx, sy = size[0] / self.intr.width_px, size[1] / self.intr.height_px
         # pixel centres map as (u + 0.5) * s - 0.5 under resizing
-        K = np.array([[self.intr.fx_px * sx, 0, (self.intr.cx_px + 0.5) * sx - 0.5],
-                      [0, self.intr.fy_px * sy, (self.intr.cy_px + 0.5) * sy - 0.5], [0, 0, 1.0]])  # fmt: skip
+        K = np.array(
+            [
+                [self.intr.fx_px * sx, 0, (self.intr.cx_px + 0.5) * sx - 0.5],
+                [0, self.intr.fy_px * sy, (self.intr.cy_px + 0.5) * sy - 0.5],
+                [0, 0, 1.0],
+            ]
+        )
         small = cv2.resize(image.astype(np.float32), size, interpolation=cv2.INTER_AREA)
         bg = float(np.median(small))
         dark = small[small <= bg]

@@ -59,8 +59,16 @@ def slow_suite(suite: dict, tmp: Path) -> Path:
 
 
 def gate_once(suite_arg: str, baseline: Path, runs: Path, cache: str | None) -> tuple[int, str, dict]:
-    cmd = [str(ROOT / ".venv/bin/proxbench"), "gate", "--suite", suite_arg, "--baseline", str(baseline),
-           "--runs", str(runs)]  # fmt: skip
+    cmd = [
+        str(ROOT / ".venv/bin/proxbench"),
+        "gate",
+        "--suite",
+        suite_arg,
+        "--baseline",
+        str(baseline),
+        "--runs",
+        str(runs),
+    ]
     if cache:
         cmd += ["--cache", cache]
     p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
@@ -93,9 +101,11 @@ def summarise(rows: list[tuple[str, int, dict]], base: dict) -> None:
         print(f"{key:<8} {b:>8.2f} " + " ".join(f"{c:>16}" for c in cells))
     ok = {k: sum(c == 0 for kk, c, _ in rows if kk == k) for k in KINDS}
     n = {k: sum(kk == k for kk, _, _ in rows) for k in KINDS}
-    print(f"\nunchanged gate passed {ok['idle'] + ok['loaded']} of {n['idle'] + n['loaded']} "
-          f"(idle {ok['idle']}/{n['idle']}, loaded {ok['loaded']}/{n['loaded']}); "
-          f"slowed 2x failed {n['slow'] - ok['slow']} of {n['slow']}")  # fmt: skip
+    print(
+        f"\nunchanged gate passed {ok['idle'] + ok['loaded']} of {n['idle'] + n['loaded']} "
+        f"(idle {ok['idle']}/{n['idle']}, loaded {ok['loaded']}/{n['loaded']}); "
+        f"slowed 2x failed {n['slow'] - ok['slow']} of {n['slow']}"
+    )
 
 
 def main() -> int:
@@ -117,8 +127,9 @@ def main() -> int:
         for i, kind in enumerate(plan):
             load = start_load(os.cpu_count() or 2) if kind == "loaded" else []
             try:
-                code, verdict, figs = gate_once(slow if kind == "slow" else args.suite, args.baseline,
-                                                tmp / f"runs{i}", args.cache)  # fmt: skip
+                code, verdict, figs = gate_once(
+                    slow if kind == "slow" else args.suite, args.baseline, tmp / f"runs{i}", args.cache
+                )
             finally:
                 stop_load(load)
             rows.append((kind, code, figs))

@@ -49,8 +49,9 @@ def sh(args: list, timeout: float = 600) -> subprocess.CompletedProcess:
 def kill_at(args: list, delay_s: float) -> tuple[int | None, float]:
     """Start the command, SIGKILL its process group after ``delay_s``; (exit code or None, seconds)."""
     t0 = time.perf_counter()
-    p = subprocess.Popen([*CLI, *map(str, args)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                         start_new_session=True)  # fmt: skip
+    p = subprocess.Popen(
+        [*CLI, *map(str, args)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
     try:
         return p.wait(timeout=delay_s), time.perf_counter() - t0
     except subprocess.TimeoutExpired:
@@ -81,8 +82,9 @@ def same_images(a: dict[str, bytes], b: dict[str, bytes]) -> tuple[bool, float]:
     diff = 0.0
     for k in a:
         if a[k] != b[k]:
-            x, y = (cv2.imdecode(np.frombuffer(v, np.uint8), cv2.IMREAD_UNCHANGED).astype(int) >> 4
-                    for v in (a[k], b[k]))  # fmt: skip
+            x, y = (
+                cv2.imdecode(np.frombuffer(v, np.uint8), cv2.IMREAD_UNCHANGED).astype(int) >> 4 for v in (a[k], b[k])
+            )
             diff = max(diff, float(np.abs(x - y).max()))
     return all(a[k] == b[k] for k in a), diff
 
@@ -116,9 +118,11 @@ def render_trials(work: Path, n: int, rng: np.random.Generator) -> list[str]:
         ident, dn = same_images(images(t / "D"), ref_images)
         ok = ok and rerun.returncode == 0 and dn <= 1 and (t / "notes.txt").read_text() == USER_TEXT
         ok = ok and not list(t.glob("D.partial")) and verify_sequence(t / "D")["seed"] == 5
-        lines.append(f"render {k:2d}: killed at {dt:5.2f} s ({'finished' if code is not None else 'killed'}), "
-                     f"--out holds the {state} sequence; rerun: byte-identical {ident}, max diff {dn:g} DN"
-                     f" -> {'ok' if ok else 'FAIL'}")  # fmt: skip
+        lines.append(
+            f"render {k:2d}: killed at {dt:5.2f} s ({'finished' if code is not None else 'killed'}), "
+            f"--out holds the {state} sequence; rerun: byte-identical {ident}, max diff {dn:g} DN"
+            f" -> {'ok' if ok else 'FAIL'}"
+        )
         print(lines[-1], flush=True)
         shutil.rmtree(t)
     return lines
@@ -173,8 +177,9 @@ def run_trials(work: Path, n: int, rng: np.random.Generator) -> list[str]:
 def gate_trials(work: Path, n: int, rng: np.random.Generator) -> list[str]:
     suite = work / "suite.yaml"
     over = "overrides: {frames: 12, rig: {width_px: 320, height_px: 240}, render: {spp: 2}}"
-    suite.write_text(f"name: k9\nentries:\n  a: {{scenario: medium_approach, {over}}}\n"
-                     f"  b: {{scenario: short_capture, {over}}}\n")  # fmt: skip
+    suite.write_text(
+        f"name: k9\nentries:\n  a: {{scenario: medium_approach, {over}}}\n  b: {{scenario: short_capture, {over}}}\n"
+    )
     cache, runs, base = work / "cache", work / "gruns", work / "baseline.json"
     common = ["gate", "--suite", suite, "--baseline", base, "--runs", runs, "--cache", cache]
     timed([*common, "--update-baseline"])
@@ -196,8 +201,10 @@ def gate_trials(work: Path, n: int, rng: np.random.Generator) -> list[str]:
                 ok = False
         r = sh(common)
         ok = ok and r.returncode == 0 and (runs / "notes.txt").read_text() == USER_TEXT
-        lines.append(f"gate   {k:2d}: killed at {dt:5.2f} s: {', '.join(states)}; rerun exit {r.returncode}"
-                     f" -> {'ok' if ok else 'FAIL'}")  # fmt: skip
+        lines.append(
+            f"gate   {k:2d}: killed at {dt:5.2f} s: {', '.join(states)}; rerun exit {r.returncode}"
+            f" -> {'ok' if ok else 'FAIL'}"
+        )
         print(lines[-1], flush=True)
     return lines
 

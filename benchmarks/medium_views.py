@@ -30,10 +30,13 @@ def summarise(root: Path) -> dict:
     ok = f["status"].to_numpy() == "ok"
     first = int(np.argmax(ok)) if ok.any() else len(ok)
     acq = t[t["stage"].str.startswith("medium.acquisition.")].groupby("frame")["ms"].sum()
-    row = {"avail_after_first": float(ok[first:].mean()) if first < len(ok) else float("nan"),
-           "first_pose_m": float(f["range_m"].iloc[first]) if first < len(ok) else float("nan"),
-           "flipped": m["flipped_frames"]["value"], "acq_attempts": len(acq),
-           "acq_median_s": float(acq.median() / 1e3) if len(acq) else float("nan")}  # fmt: skip
+    row = {
+        "avail_after_first": float(ok[first:].mean()) if first < len(ok) else float("nan"),
+        "first_pose_m": float(f["range_m"].iloc[first]) if first < len(ok) else float("nan"),
+        "flipped": m["flipped_frames"]["value"],
+        "acq_attempts": len(acq),
+        "acq_median_s": float(acq.median() / 1e3) if len(acq) else float("nan"),
+    }
     for hi, lo in MEDIUM_BANDS_M:
         b = band_label(lo, hi)
         get = lambda k, b=b: m.get(f"{k}[{b}]", {}).get("value")  # noqa: E731
@@ -55,13 +58,17 @@ def main() -> int:
     roots = run_suite(suite, args.runs, args.cache or render_job.default_cache_root())
     fmt = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
     bands = [band_label(lo, hi) for hi, lo in MEDIUM_BANDS_M]
-    print(f"\n{'scene':<28} {'avail':>5} {'1st m':>5} {'flip':>4} {'acq n':>5} {'acq s':>5}  "
-          + "  ".join(f"{b + ' rot/t%/req':>22}" for b in bands))  # fmt: skip
+    print(
+        f"\n{'scene':<28} {'avail':>5} {'1st m':>5} {'flip':>4} {'acq n':>5} {'acq s':>5}  "
+        + "  ".join(f"{b + ' rot/t%/req':>22}" for b in bands)
+    )
     for key, root in roots.items():
         r = summarise(root)
         cells = "  ".join(f"{' / '.join(fmt(v) for v in r[b]):>22}" for b in bands)
-        print(f"{key:<28} {r['avail_after_first']:>5.2f} {r['first_pose_m']:>5.1f} {r['flipped']:>4.0f} "
-              f"{r['acq_attempts']:>5d} {r['acq_median_s']:>5.2f}  {cells}")  # fmt: skip
+        print(
+            f"{key:<28} {r['avail_after_first']:>5.2f} {r['first_pose_m']:>5.1f} {r['flipped']:>4.0f} "
+            f"{r['acq_attempts']:>5d} {r['acq_median_s']:>5.2f}  {cells}"
+        )
     return 0
 
 

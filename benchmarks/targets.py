@@ -49,11 +49,15 @@ def main() -> None:
     for label, rig in (("left camera only", None), ("with the right camera's refinement", seq.rig)):
         full, win, dots = measure(DotTracker(DotTrackerConfig(), sc.model, seq.rig.left, rig=rig), frames)
         print(f"{label}:")
-        print(f"  full-image acquisition: median {1e3 * np.median(full):.1f} ms = {1 / np.median(full):.0f} Hz "
-              f"(p95 {1e3 * np.percentile(full, 95):.1f} ms)")  # fmt: skip
-        print(f"  windowed tracking:      median {1e3 * np.median(win):.2f} ms = {1 / np.median(win):.0f} Hz "
-              f"(p95 {1e3 * np.percentile(win, 95):.2f} ms), median {np.median(dots):.0f} dots; "
-              f"{0.1 / np.median(win):.0f}x the seed's 10 Hz")  # fmt: skip
+        print(
+            f"  full-image acquisition: median {1e3 * np.median(full):.1f} ms = {1 / np.median(full):.0f} Hz "
+            f"(p95 {1e3 * np.percentile(full, 95):.1f} ms)"
+        )
+        print(
+            f"  windowed tracking:      median {1e3 * np.median(win):.2f} ms = {1 / np.median(win):.0f} Hz "
+            f"(p95 {1e3 * np.percentile(win, 95):.2f} ms), median {np.median(dots):.0f} dots; "
+            f"{0.1 / np.median(win):.0f}x the seed's 10 Hz"
+        )
 
 
 def measure(tr, frames):
@@ -68,7 +72,11 @@ def measure(tr, frames):
 
         def windowed(f=f, state=state):
             tr.predictor.t_s, tr.predictor.T, tr.predictor.v_mps, tr.predictor.omega_rps = (
-                state[0], state[1].copy(), state[2].copy(), state[3].copy())  # fmt: skip
+                state[0],
+                state[1].copy(),
+                state[2].copy(),
+                state[3].copy(),
+            )
             return tr.step(f.left, f.bit_depth, f.t_s + 0.05, f.right)
 
         win.append(best_of(windowed))

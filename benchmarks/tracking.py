@@ -61,9 +61,18 @@ def small_gicp_method(dense, normals):
     def run(p, T0):
         src = small_gicp.PointCloud(p)
         # target = model frame, source = camera frame: T_target_source = T_target_cam
-        r = small_gicp.align(target, src, tree, se3.invert(T0), registration_type="PLANE_ICP",
-                             max_correspondence_distance=0.5, num_threads=1, max_iterations=50,
-                             rotation_epsilon=1e-6, translation_epsilon=1e-7)  # fmt: skip
+        r = small_gicp.align(
+            target,
+            src,
+            tree,
+            se3.invert(T0),
+            registration_type="PLANE_ICP",
+            max_correspondence_distance=0.5,
+            num_threads=1,
+            max_iterations=50,
+            rotation_epsilon=1e-6,
+            translation_epsilon=1e-7,
+        )
         return se3.invert(r.T_target_source)
 
     return run
@@ -98,8 +107,12 @@ def measure(fn, data):
         et.append(np.linalg.norm(Te[:3, 3] - T[:3, 3]))
         er.append(se3.rotation_angle_deg(Te[:3, :3].T @ T[:3, :3]))
     et, er = np.array(et), np.array(er)
-    return {"hz": 1.0 / np.median(dt), "t_mm": 1e3 * np.median(et), "r_deg": np.median(er),
-            "ok": np.mean((et < 1e-3) & (er < 0.05))}  # fmt: skip
+    return {
+        "hz": 1.0 / np.median(dt),
+        "t_mm": 1e3 * np.median(et),
+        "r_deg": np.median(er),
+        "ok": np.mean((et < 1e-3) & (er < 0.05)),
+    }
 
 
 def main() -> None:
@@ -113,27 +126,37 @@ def main() -> None:
     tri = model.triangles_m[face]
     nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-15)
-    methods = {"grid_icp (point_to_plane)": ours(model, grid, "point_to_plane"),
-               "grid_icp (seed point_to_point)": ours(model, grid, "point_to_point")}  # fmt: skip
-    for name, mod, make in (("small_gicp PLANE_ICP", "small_gicp", small_gicp_method),
-                            ("open3d point-to-plane", "open3d", open3d_method)):  # fmt: skip
+    methods = {
+        "grid_icp (point_to_plane)": ours(model, grid, "point_to_plane"),
+        "grid_icp (seed point_to_point)": ours(model, grid, "point_to_point"),
+    }
+    for name, mod, make in (
+        ("small_gicp PLANE_ICP", "small_gicp", small_gicp_method),
+        ("open3d point-to-plane", "open3d", open3d_method),
+    ):
         if importlib.util.find_spec(mod) is None:
             print(f"# {name}: not installed (pip install {mod.replace('_', '-')}), skipped")
         else:
             methods[name] = make(dense, nrm)
-    print(f"# {args.cases} cases per size (best of {REPEATS} runs each, median over cases), 2 mm noise, start <= "
-          "10 cm / 5 deg, one thread; dense peer model "
-          f"{len(dense)} points")  # fmt: skip
-    print(f"{'points':>6}  {'method':<32} {'Hz':>8} {'median t mm':>12} {'median deg':>11} {'<1mm&<0.05deg':>14} "
-          f"{'speed vs small_gicp':>20}")  # fmt: skip
+    print(
+        f"# {args.cases} cases per size (best of {REPEATS} runs each, median over cases), 2 mm noise, start <= "
+        "10 cm / 5 deg, one thread; dense peer model "
+        f"{len(dense)} points"
+    )
+    print(
+        f"{'points':>6}  {'method':<32} {'Hz':>8} {'median t mm':>12} {'median deg':>11} {'<1mm&<0.05deg':>14} "
+        f"{'speed vs small_gicp':>20}"
+    )
     for n in (1000, 4000):
         data = cases(model, n, args.cases)
         res = {name: measure(fn, data) for name, fn in methods.items()}
         ref = res.get("small_gicp PLANE_ICP")
         for name, r in res.items():
             ratio = f"{r['hz'] / ref['hz']:.2f}x" if ref else "n/a"
-            print(f"{n:>6}  {name:<32} {r['hz']:>8.0f} {r['t_mm']:>12.3f} {r['r_deg']:>11.4f} {100 * r['ok']:>13.0f}% "
-                  f"{ratio:>20}")  # fmt: skip
+            print(
+                f"{n:>6}  {name:<32} {r['hz']:>8.0f} {r['t_mm']:>12.3f} {r['r_deg']:>11.4f} {100 * r['ok']:>13.0f}% "
+                f"{ratio:>20}"
+            )
 
 
 if __name__ == "__main__":

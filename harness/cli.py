@@ -129,8 +129,11 @@ def cmd_rescore(args: argparse.Namespace) -> int:
         frames, table = score_run(run)
         print(f"{run}: re-scored {len(frames)} frames in {time.perf_counter() - t0:.2f} s ({status_text(info)})")
         if is_partial(info):
-            print(f"warning: {run} is a PARTIAL run ({status_text(info)}): `proxbench run --resume {run}` "
-                  "finishes it; compare will not rank it against a complete run", file=sys.stderr)  # fmt: skip
+            print(
+                f"warning: {run} is a PARTIAL run ({status_text(info)}): `proxbench run --resume {run}` "
+                "finishes it; compare will not rank it against a complete run",
+                file=sys.stderr,
+            )
         print(format_summary(frames, table))
     return 0
 

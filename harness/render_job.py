@@ -31,8 +31,10 @@ def plan_line(sc: Scenario, where: Path) -> str:
     from scenarios.spec import estimated_bytes
 
     s = sc.spec
-    return (f"render: {s.name}, {sc.n_frames} frames at {s.rig.width_px}x{s.rig.height_px}, {s.render.spp} spp; "
-            f"up to {estimated_bytes(s) / 1e6:.0f} MB under {where}")  # fmt: skip
+    return (
+        f"render: {s.name}, {sc.n_frames} frames at {s.rig.width_px}x{s.rig.height_px}, {s.render.spp} spp; "
+        f"up to {estimated_bytes(s) / 1e6:.0f} MB under {where}"
+    )
 
 
 def default_cache_root() -> Path:

@@ -33,8 +33,13 @@ def add_parsers(sub) -> None:
     g.add_argument("--cache", type=Path, help="cache root (default $PROXBENCH_CACHE or ./cache)")
     r = sub.add_parser("report", help="one self-contained HTML page (and Markdown) for runs")
     r.add_argument("runs", nargs="+", help="run directories or globs")
-    r.add_argument("-o", "--out", type=Path, default=Path("report.html"),
-                   help="HTML page (X or X.html), X.md beside it; never replaces a file that is no report")  # fmt: skip
+    r.add_argument(
+        "-o",
+        "--out",
+        type=Path,
+        default=Path("report.html"),
+        help="HTML page (X or X.html), X.md beside it; never replaces a file that is no report",
+    )
 
 
 def machine_id() -> str:
@@ -140,15 +145,18 @@ def run_suite(suite: dict, runs_root: Path, cache: Path) -> dict[str, Path]:
         if root.exists():
             shutil.rmtree(root)  # a killed gate's staging folder: hidden, ours by name
         config = {"scenario": sc.spec.name, "variant": variant.model_dump(mode="json"), "suite_entry": key}
-        run_sequence(seq.path, lambda _seq, p=pipeline: p, root, config, progress=False,
-                     calibration=CalibrationWorkload())  # fmt: skip
+        run_sequence(
+            seq.path, lambda _seq, p=pipeline: p, root, config, progress=False, calibration=CalibrationWorkload()
+        )
         write_model(root, sc.model)
         score_run(root)
         check_replaceable(runs_root / key)
         replace_dir(root, runs_root / key)
         out[key] = runs_root / key
-        print(f"  {key}: {e['scenario']} / {variant.name}, {seq.n_frames} frames, {time.perf_counter() - t0:.0f} s",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"  {key}: {e['scenario']} / {variant.name}, {seq.n_frames} frames, {time.perf_counter() - t0:.0f} s",
+            file=sys.stderr,
+        )
     return out
 
 

@@ -118,8 +118,10 @@ def run_and_report(args: argparse.Namespace) -> int:
         raise SpecError([str(e)]) from None
     if args.dry_run:
         print(render_job.plan_line(sc, cache), file=sys.stderr)
-        print(f"run: {variant.name} into {(args.runs or default_runs_root()) / run_id} (dry run: nothing written)",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"run: {variant.name} into {(args.runs or default_runs_root()) / run_id} (dry run: nothing written)",
+            file=sys.stderr,
+        )
         return 0
     root = writable_dir(args.runs or default_runs_root(), "runs") / run_id
     if root.exists():

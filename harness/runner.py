@@ -51,8 +51,16 @@ def estimate_rows(ests: list[PoseEstimate]) -> tuple[pd.DataFrame, pd.DataFrame]
     rows, times = [], []
     for e in ests:
         T = np.full(16, np.nan) if e.T_cam_target is None else np.asarray(e.T_cam_target, float).ravel()
-        row = {"frame": e.index, "t_s": e.t_s, "status": e.status.value, "mode": e.mode, "source": e.source,
-               "confidence": e.confidence, "reason": e.reason, "T_cam_target": T.tolist()}  # fmt: skip
+        row = {
+            "frame": e.index,
+            "t_s": e.t_s,
+            "status": e.status.value,
+            "mode": e.mode,
+            "source": e.source,
+            "confidence": e.confidence,
+            "reason": e.reason,
+            "T_cam_target": T.tolist(),
+        }
         row |= {f"x_{k}": float(v) for k, v in e.extras.items()}
         rows.append(row)
         times += [{"frame": e.index, "stage": k, "ms": float(v)} for k, v in e.stage_ms.items()]
@@ -126,8 +134,12 @@ def _start_run(paths: RunPaths, seq: SequenceReader, sequence_root: Path, config
         "started_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     if calibration is not None:
-        info["calibration"] = {"workload_version": WORKLOAD_VERSION, "seed": calibration.seed,
-                               "repeats": calibration.repeats, "opencv_threads": 1}  # fmt: skip
+        info["calibration"] = {
+            "workload_version": WORKLOAD_VERSION,
+            "seed": calibration.seed,
+            "repeats": calibration.repeats,
+            "opencv_threads": 1,
+        }
     write_run_info(paths.root, info)
     return info
 
@@ -217,8 +229,11 @@ def score_run(run_root: Path, bands=None) -> tuple[pd.DataFrame, pd.DataFrame]:
     frames = pd.concat([frames.reset_index(drop=True), errs], axis=1)
     table = band_table(frames, bands or ALL_BANDS_M)
     timings = read_parquet(run_root / TIMINGS)
-    inputs = {"estimates.parquet": table_hash(est), "timings.parquet": table_hash(timings),
-              "truth.parquet": seq.manifest["tables"]["truth.parquet"]}  # fmt: skip
+    inputs = {
+        "estimates.parquet": table_hash(est),
+        "timings.parquet": table_hash(timings),
+        "truth.parquet": seq.manifest["tables"]["truth.parquet"],
+    }
     card = build_scorecard(run_root.name, frames, T_est, T_true, timings, _model_points(seq.root), inputs)
     card.run = {k: info.get(k) for k in ("status", "frames_done", "frames_total")}
     write_parquet(run_root / FRAMES_SCORED, frames)

@@ -7,8 +7,9 @@ import numpy as np
 import pandas as pd
 
 
-def bootstrap_ci(values: np.ndarray, stat=np.median, n_boot: int = 2000, level: float = 0.95,
-                 rng: np.random.Generator | None = None) -> tuple[float, float, float]:  # fmt: skip
+def bootstrap_ci(
+    values: np.ndarray, stat=np.median, n_boot: int = 2000, level: float = 0.95, rng: np.random.Generator | None = None
+) -> tuple[float, float, float]:
     """(statistic, low, high) of ``stat`` over the finite values, by resampling with replacement."""
     v = np.asarray(values, float)
     v = v[np.isfinite(v)]
@@ -33,7 +34,16 @@ def aggregate(scorecards: pd.DataFrame, by: tuple[str, ...] = ("scenario", "vari
         v = g.loc[g["status"] == "ok", "value"].astype(float).to_numpy()
         _, lo, hi = bootstrap_ci(v, rng=rng)
         p = np.percentile(v, [5, 50, 95]) if len(v) else [np.nan] * 3
-        rows.append(dict(zip([*by, "metric"], key, strict=True)) | {
-            "runs": len(g), "failed": int((g["status"] == "failed").sum()), "p5": p[0], "p50": p[1], "p95": p[2],
-            "median_ci_low": lo, "median_ci_high": hi})  # fmt: skip
+        rows.append(
+            dict(zip([*by, "metric"], key, strict=True))
+            | {
+                "runs": len(g),
+                "failed": int((g["status"] == "failed").sum()),
+                "p5": p[0],
+                "p50": p[1],
+                "p95": p[2],
+                "median_ci_low": lo,
+                "median_ci_high": hi,
+            }
+        )
     return pd.DataFrame(rows)

@@ -44,6 +44,13 @@ def band_requirements(range_m, t_err_m, r_err_deg, bands=ALL_BANDS_M) -> list[di
         sel = labels == band_label(b[1], b[0])
         n = int(sel.sum())
         frac = float(ok[sel].mean()) if n else float("nan")
-        out.append({"band": band_label(b[1], b[0]), "kind": requirement(b)[0], "frames": n, "fraction": frac,
-                    "pass": (frac >= PASS_FRACTION) if n else None})  # fmt: skip
+        out.append(
+            {
+                "band": band_label(b[1], b[0]),
+                "kind": requirement(b)[0],
+                "frames": n,
+                "fraction": frac,
+                "pass": (frac >= PASS_FRACTION) if n else None,
+            }
+        )
     return out

@@ -88,8 +88,15 @@ def _scores(sc, T_est, T_true, ok, points):
     e, t = T_est[ok], T_true[ok]
     n = int(ok.sum())
     if n == 0:
-        for name, unit in (("speed2019.mean", "1"), ("speed2021.mean", "1"), ("ape_t.rmse", "m"), ("ape_r.rmse", "deg"),
-                           ("rpe_t.rmse", "m"), ("add.mean", "m"), ("adi.mean", "m")):  # fmt: skip
+        for name, unit in (
+            ("speed2019.mean", "1"),
+            ("speed2021.mean", "1"),
+            ("ape_t.rmse", "m"),
+            ("ape_r.rmse", "deg"),
+            ("rpe_t.rmse", "m"),
+            ("add.mean", "m"),
+            ("adi.mean", "m"),
+        ):
             sc.add(name, None, unit, "lower", 0)
         return
     sc.add("speed2019.mean", float(np.mean(speed.speed_score_2019(e, t))), "1", "lower", n)

@@ -55,8 +55,13 @@ class Scorecard:
         return self.measurements[name].value
 
     def to_json(self) -> str:
-        d = {"run_id": self.run_id, "metric_version": self.metric_version, "inputs": self.inputs, "run": self.run,
-             "measurements": {k: asdict(m) for k, m in sorted(self.measurements.items())}}  # fmt: skip
+        d = {
+            "run_id": self.run_id,
+            "metric_version": self.metric_version,
+            "inputs": self.inputs,
+            "run": self.run,
+            "measurements": {k: asdict(m) for k, m in sorted(self.measurements.items())},
+        }
         return json.dumps(d, indent=1, sort_keys=False)
 
     @classmethod

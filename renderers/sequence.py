@@ -85,8 +85,15 @@ def sequence_keys(sc: Scenario, renderer_version: str, variant: str) -> Sequence
     radiance_key["render"] = {k: v for k, v in spec["render"].items() if k not in RENDER_IRRELEVANT}
     rhash = content_hash({"spec": radiance_key, "renderer": renderer_version, "variant": variant, "model": mh})
     outputs = {k: spec["render"][k] for k in RENDER_IRRELEVANT}
-    shash = content_hash({"radiance": rhash, "sensor": spec["sensor"], "outputs": outputs,
-                          "sensor_model": SENSOR_MODEL_VERSION, "schema": SCHEMA_VERSION})  # fmt: skip
+    shash = content_hash(
+        {
+            "radiance": rhash,
+            "sensor": spec["sensor"],
+            "outputs": outputs,
+            "sensor_model": SENSOR_MODEL_VERSION,
+            "schema": SCHEMA_VERSION,
+        }
+    )
     return SequenceKeys(rhash, shash, spec, mh)
 
 
@@ -278,9 +285,14 @@ def _render_into(sc, keys, cache_root, work, make_renderer, renderer_version, va
     if rad_dir != rad_final or rad_records != (rad_manifest or {}).get("files"):
         atomic_write_json(
             rad_dir / "manifest.json",
-            {"radiance_hash": keys.radiance_hash, "spec": keys.spec, "renderer": renderer_version,
-             "variant": variant, "files": rad_records},
-        )  # fmt: skip
+            {
+                "radiance_hash": keys.radiance_hash,
+                "spec": keys.spec,
+                "renderer": renderer_version,
+                "variant": variant,
+                "files": rad_records,
+            },
+        )
         if rad_dir != rad_final:
             rad_dir.rename(rad_final)
     _finish(sc, keys, work, rows, renderer_version, variant, t_render)

@@ -21,9 +21,17 @@ from metrics.scorecard import Scorecard
 from results.compare import DEFAULT_RULES, compare, matches, regressions
 
 GATED = (
-    "availability", "count.*", "t_err_m.p50*", "r_err_deg.p50*", "requirement.fraction*",
-    "false_acquisitions", "divergences", "track_losses", "supervisor.chatter", "latency_ratio.mean[total]",
-)  # fmt: skip
+    "availability",
+    "count.*",
+    "t_err_m.p50*",
+    "r_err_deg.p50*",
+    "requirement.fraction*",
+    "false_acquisitions",
+    "divergences",
+    "track_losses",
+    "supervisor.chatter",
+    "latency_ratio.mean[total]",
+)
 
 
 def gated(name: str, patterns=GATED) -> bool:
@@ -31,9 +39,13 @@ def gated(name: str, patterns=GATED) -> bool:
 
 
 def make_baseline(cards: dict[str, Scorecard], machine: str, suite: str) -> dict:
-    return {"suite": suite, "machine": machine, "gated": list(GATED),
-            "rules": [list(r) for r in DEFAULT_RULES],
-            "entries": {k: json.loads(c.to_json()) for k, c in sorted(cards.items())}}  # fmt: skip
+    return {
+        "suite": suite,
+        "machine": machine,
+        "gated": list(GATED),
+        "rules": [list(r) for r in DEFAULT_RULES],
+        "entries": {k: json.loads(c.to_json()) for k, c in sorted(cards.items())},
+    }
 
 
 def check_floors(cards: dict[str, Scorecard], floors: dict[str, dict[str, dict[str, float]]]) -> pd.DataFrame:
@@ -56,8 +68,17 @@ def check_floors(cards: dict[str, Scorecard], floors: dict[str, dict[str, dict[s
             else:
                 ok = m.value >= b.get("min", -np.inf) and m.value <= b.get("max", np.inf)
                 verdict = "meets floor" if ok else "below floor"
-            rows.append({"entry": key, "metric": metric, "a": None, "b": m.value if m else None,
-                         "verdict": verdict, "unit": m.unit if m else "", "floor": text})  # fmt: skip
+            rows.append(
+                {
+                    "entry": key,
+                    "metric": metric,
+                    "a": None,
+                    "b": m.value if m else None,
+                    "verdict": verdict,
+                    "unit": m.unit if m else "",
+                    "floor": text,
+                }
+            )
     return pd.DataFrame(rows, columns=["entry", "metric", "a", "b", "verdict", "unit", "floor"])
 
 
@@ -120,8 +141,10 @@ def latency_lines(cards: dict[str, Scorecard], baseline: dict, table: pd.DataFra
         v = table[(table["entry"] == key) & (table["metric"] == LATENCY_FIGURES[2])]["verdict"]
         verdict = v.iloc[0] if len(v) else "not gated"
         f = [fmt_value(w) + " -> " + fmt_value(n.value if n else None) for w, n in zip(was, now, strict=True)]
-        lines.append(f"latency {key}: frame p50 {f[0]} ms, calibration p50 {f[1]} ms, "
-                     f"frame/calibration (mean) {f[2]} ({verdict})")  # fmt: skip
+        lines.append(
+            f"latency {key}: frame p50 {f[0]} ms, calibration p50 {f[1]} ms, "
+            f"frame/calibration (mean) {f[2]} ({verdict})"
+        )
     return lines
 
 

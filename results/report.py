@@ -89,8 +89,16 @@ def _figures(frames: pd.DataFrame, cards: pd.DataFrame, runs: list[Path]) -> lis
     fig, ax = plt.subplots(figsize=(11, 0.6 + 0.5 * frames["run_id"].nunique()))
     for k, (_run, g) in enumerate(frames.groupby("run_id")):
         y = [MODE_ORDER.index(m) if m in MODE_ORDER else -1 for m in g["mode"]]
-        ax.scatter(g["range_m"], np.full(len(g), k) + 0.12 * np.array(y) - 0.3, c=y, cmap="viridis", vmin=0,
-                   vmax=len(MODE_ORDER) - 1, s=8, marker="s")  # fmt: skip
+        ax.scatter(
+            g["range_m"],
+            np.full(len(g), k) + 0.12 * np.array(y) - 0.3,
+            c=y,
+            cmap="viridis",
+            vmin=0,
+            vmax=len(MODE_ORDER) - 1,
+            s=8,
+            marker="s",
+        )
     ax.set_xscale("log")
     ax.invert_xaxis()
     ax.set_yticks(range(frames["run_id"].nunique()), sorted(frames["run_id"].unique()))
@@ -108,8 +116,9 @@ def _figures(frames: pd.DataFrame, cards: pd.DataFrame, runs: list[Path]) -> lis
     for run in runs[:3]:
         img = _thumbnails(run)
         if img is not None:
-            figs.append((f"Estimated model over the left image: {run.name} (green within the envelope, red outside)",
-                         img))  # fmt: skip
+            figs.append(
+                (f"Estimated model over the left image: {run.name} (green within the envelope, red outside)", img)
+            )
     return figs
 
 
@@ -124,8 +133,13 @@ def _failure_figure(frames: pd.DataFrame, labels: list[str]):
     f = frames.assign(band=assign_band(frames["range_m"].to_numpy(), ALL_BANDS_M))
     f["flipped"] = flipped(f["has_estimate"].to_numpy(), f["r_err_deg"].to_numpy())
     f["gross"] = f["has_estimate"] & ~f["flipped"] & ~within_requirement(f["range_m"], f["t_err_m"], f["r_err_deg"])
-    kinds = [("no_estimate", "tab:gray"), ("rejected", "tab:orange"), ("lost", "tab:red"), ("flipped", "black"),
-             ("gross", "tab:purple")]  # fmt: skip
+    kinds = [
+        ("no_estimate", "tab:gray"),
+        ("rejected", "tab:orange"),
+        ("lost", "tab:red"),
+        ("flipped", "black"),
+        ("gross", "tab:purple"),
+    ]
     runs = sorted(f["run_id"].unique())
     fig, ax = plt.subplots(figsize=(11, 3.2))
     width = 0.8 / max(len(runs), 1)
@@ -135,8 +149,16 @@ def _failure_figure(frames: pd.DataFrame, labels: list[str]):
         for kind, colour in kinds:
             col = g[kind] if kind in ("gross", "flipped") else g["status"] == kind
             vals = np.array([col[g["band"] == b].sum() for b in labels], float)
-            ax.bar(np.arange(len(labels)) + k * width, vals, width, bottom=bottom, color=colour,
-                   label=kind if k == 0 else None, edgecolor="white", lw=0.3)  # fmt: skip
+            ax.bar(
+                np.arange(len(labels)) + k * width,
+                vals,
+                width,
+                bottom=bottom,
+                color=colour,
+                label=kind if k == 0 else None,
+                edgecolor="white",
+                lw=0.3,
+            )
             bottom += vals
     ax.set_xticks(np.arange(len(labels)) + 0.4 - width / 2, labels)
     ax.set_ylabel("frames (runs side by side)")
@@ -184,8 +206,16 @@ def _thumbnails(run: Path, n: int = 6) -> str | None:
 
 
 def summary_markdown(cards: pd.DataFrame) -> str:
-    keys = ["availability", "speed2019.mean", "ape_t.rmse", "flipped_frames", "false_acquisitions", "track_losses",
-            "supervisor.chatter", "rate.achieved_hz"]  # fmt: skip
+    keys = [
+        "availability",
+        "speed2019.mean",
+        "ape_t.rmse",
+        "flipped_frames",
+        "false_acquisitions",
+        "track_losses",
+        "supervisor.chatter",
+        "rate.achieved_hz",
+    ]
     lines = ["| run | scenario | variant | " + " | ".join(keys) + " |", "|" + "---|" * (3 + len(keys))]
     for run, g in cards.groupby("run_id"):
         v = dict(zip(g["metric"], g["value"], strict=True))
@@ -193,8 +223,11 @@ def summary_markdown(cards: pd.DataFrame) -> str:
         lines.append(f"| {run} | {g['scenario'].iloc[0]} | {g['variant'].iloc[0]} | " + " | ".join(cells) + " |")
     req = cards[cards["metric"].str.startswith("requirement.pass")]
     for run, g in req.groupby("run_id"):
-        bands = [f"{m.split('[')[1].rstrip(']')}: {'pass' if val == 1 else 'FAIL'}"
-                 for m, val, st in zip(g["metric"], g["value"], g["status"], strict=True) if st == "ok"]  # fmt: skip
+        bands = [
+            f"{m.split('[')[1].rstrip(']')}: {'pass' if val == 1 else 'FAIL'}"
+            for m, val, st in zip(g["metric"], g["value"], g["status"], strict=True)
+            if st == "ok"
+        ]
         lines.append(f"\n{run} requirement per band: " + ", ".join(bands))
     return "\n".join(lines) + "\n"
 
@@ -206,16 +239,25 @@ def write_report(runs: list[Path], out: Path) -> tuple[Path, Path]:
     figs = _figures(frames, cards, runs)
     md = summary_markdown(cards)
     metas = [run_meta(r) for r in runs]
-    rows = "".join(f"<tr><td>{html.escape(m['run_id'])}</td><td>{html.escape(str(m['scenario']))}</td>"
-                   f"<td>{html.escape(str(m['variant']))}</td><td>{html.escape(str(m['git_commit']))[:10]}</td>"
-                   f"<td>{'<b>PARTIAL</b> ' if m['partial'] else ''}{html.escape(m['run_status'])}</td></tr>"
-                   for m in metas)  # fmt: skip
+    rows = "".join(
+        f"<tr><td>{html.escape(m['run_id'])}</td><td>{html.escape(str(m['scenario']))}</td>"
+        f"<td>{html.escape(str(m['variant']))}</td><td>{html.escape(str(m['git_commit']))[:10]}</td>"
+        f"<td>{'<b>PARTIAL</b> ' if m['partial'] else ''}{html.escape(m['run_status'])}</td></tr>"
+        for m in metas
+    )
     partial = [m for m in metas if m["partial"]]
     if partial:
-        md = "".join(f"**partial run** {m['run_id']}: {m['run_status']}; its figures cover those frames only\n\n"
-                     for m in partial) + md  # fmt: skip
-    body = "".join(f'<h2>{html.escape(t)}</h2><img class="fig" alt="{html.escape(t)}" src="data:image/png;base64,{b}">'
-                   for t, b in figs)  # fmt: skip
+        md = (
+            "".join(
+                f"**partial run** {m['run_id']}: {m['run_status']}; its figures cover those frames only\n\n"
+                for m in partial
+            )
+            + md
+        )
+    body = "".join(
+        f'<h2>{html.escape(t)}</h2><img class="fig" alt="{html.escape(t)}" src="data:image/png;base64,{b}">'
+        for t, b in figs
+    )
     page = f"""<!doctype html>{REPORT_MARK}<html><head><meta charset="utf-8"><title>proxbench report</title>
 <style>body{{font-family:sans-serif;margin:2em;max-width:1200px}} img.fig{{max-width:100%}}
 table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:2px 8px}}</style></head><body>

@@ -41,9 +41,16 @@ def run_meta(run: Path) -> dict:
         cfg = yaml.safe_load((run / "config.yaml").read_text()) or {}
     except (OSError, yaml.YAMLError):
         raise DamagedFileError(run / "config.yaml", "missing or not YAML") from None
-    return {"run_id": run.name, "scenario": cfg.get("scenario"), "variant": (cfg.get("variant") or {}).get("name"),
-            "git_commit": info.get("git_commit"), "run_status": status_text(info), "partial": is_partial(info),
-            "frames_done": info.get("frames_done"), "sequence_hash": info.get("sequence_hash")}  # fmt: skip
+    return {
+        "run_id": run.name,
+        "scenario": cfg.get("scenario"),
+        "variant": (cfg.get("variant") or {}).get("name"),
+        "git_commit": info.get("git_commit"),
+        "run_status": status_text(info),
+        "partial": is_partial(info),
+        "frames_done": info.get("frames_done"),
+        "sequence_hash": info.get("sequence_hash"),
+    }
 
 
 def load_scorecard(run: Path) -> Scorecard:
@@ -64,8 +71,18 @@ def load_scorecards(runs: list[Path]) -> pd.DataFrame:
     for run in runs:
         meta, card = run_meta(run), load_scorecard(run)
         for name, m in card.measurements.items():
-            rows.append(meta | {"metric": name, "value": m.value, "unit": m.unit, "better": m.better,
-                                "status": m.status, "n": m.n, "metric_version": card.metric_version})  # fmt: skip
+            rows.append(
+                meta
+                | {
+                    "metric": name,
+                    "value": m.value,
+                    "unit": m.unit,
+                    "better": m.better,
+                    "status": m.status,
+                    "n": m.n,
+                    "metric_version": card.metric_version,
+                }
+            )
     return pd.DataFrame(rows)
 
 

@@ -159,8 +159,11 @@ def build_scenario(spec: ScenarioSpec, model: TargetModel) -> Scenario:
     with np.errstate(all="ignore"):
         finite = all(np.all(np.isfinite(a)) for a in (T_world_target, T_world_left, sun, rig.T_left_right))
     if not finite:
-        raise ScenarioError("scenario", "these values give non-finite geometry (a position, attitude or direction "
-                            "overflows); use physically sized values")  # fmt: skip
+        raise ScenarioError(
+            "scenario",
+            "these values give non-finite geometry (a position, attitude or direction "
+            "overflows); use physically sized values",
+        )
     sc = Scenario(
         spec, model, rig, t_s, T_world_target, T_world_left, aim, sun, earth, sun_fraction(spec.lighting, t_s)
     )

@@ -255,8 +255,10 @@ class ScenarioSpec(_Strict):
             raise ValueError(f"duration_s x frame_rate_hz gives {n:.4g} frames, more than {MAX_FRAMES} (set 'frames')")
         samples = 2 * n * self.rig.width_px * self.rig.height_px * self.render.spp
         if samples > MAX_SAMPLES:
-            raise ValueError(f"frames x resolution x spp x 2 eyes gives {samples:.3g} samples, more than "
-                             f"{MAX_SAMPLES:.0e} (days of rendering); lower one of them")  # fmt: skip
+            raise ValueError(
+                f"frames x resolution x spp x 2 eyes gives {samples:.3g} samples, more than "
+                f"{MAX_SAMPLES:.0e} (days of rendering); lower one of them"
+            )
         size = estimated_bytes(self)
         if size > MAX_SEQUENCE_BYTES:
             raise ValueError(

@@ -20,9 +20,15 @@ def _poly(intr: CameraIntrinsics, T_cam_vt: np.ndarray, centre_vt: np.ndarray, r
     return np.round(uv * (1 << SHIFT)).astype(np.int32)
 
 
-def target_image(model: TargetModel, intr: CameraIntrinsics, T_cam_target: np.ndarray, rng: np.random.Generator,
-                 hide: tuple[int, ...] = (), glints: list[tuple[float, float, float]] = (),
-                 bit_depth: int = 12) -> np.ndarray:  # fmt: skip
+def target_image(
+    model: TargetModel,
+    intr: CameraIntrinsics,
+    T_cam_target: np.ndarray,
+    rng: np.random.Generator,
+    hide: tuple[int, ...] = (),
+    glints: list[tuple[float, float, float]] = (),
+    bit_depth: int = 12,
+) -> np.ndarray:
     """uint16 image: dark plate, bright dots (``hide`` removes some), glints as bright discs at
     (u, v, radius_px), shot-like noise."""
     vt = model.visual_target

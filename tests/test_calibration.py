@@ -42,8 +42,13 @@ def test_a_slowdown_of_both_cancels(rng):
 def card(total_ms: float, calibration_ms: float, seed=0):
     frames, T_est, T_true, tim = run_tables(np.random.default_rng(seed))
     n = len(frames)
-    tim = pd.DataFrame({"frame": np.repeat(np.arange(n), 2), "stage": ["total", "calibration"] * n,
-                        "ms": np.tile([total_ms, calibration_ms], n)})  # fmt: skip
+    tim = pd.DataFrame(
+        {
+            "frame": np.repeat(np.arange(n), 2),
+            "stage": ["total", "calibration"] * n,
+            "ms": np.tile([total_ms, calibration_ms], n),
+        }
+    )
     return build_scorecard("r", frames, T_est, T_true, tim, inputs={"truth.parquet": "abc"})
 
 

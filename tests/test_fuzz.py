@@ -22,25 +22,52 @@ from hypothesis import strategies as st
 from harness.cli import main
 
 N = int(os.environ.get("PROXBENCH_FUZZ_EXAMPLES", "150"))
-SETTINGS = settings(max_examples=N, deadline=None, database=None,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])  # fmt: skip
+SETTINGS = settings(
+    max_examples=N,
+    deadline=None,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 
-SCENARIO = {"name": "fz", "duration_s": 10, "frames": 2, "rig": {"width_px": 64, "height_px": 48},
-            "trajectory": {"kind": "approach", "axis": "vbar", "range_start_m": 20, "range_end_m": 10},
-            "lighting": {"sun_phase_deg": 40, "eclipse_s": [[1, 2]]}, "sensor": {"read_noise_e": 5},
-            "target": {"mockup": "radarsat", "params": {}}, "render": {"spp": 4}}  # fmt: skip
-VARIANT = {"stereo": {"name": "edges", "config": {}}, "acquisition": {"name": "pca_voxel", "config": {"seed": 1}},
-           "medium": {"max_jump_m": 0.5, "motion_frames": 3}, "supervisor": {},
-           "fault_injection": {"pose_noise_m": 0.0}}  # fmt: skip
-SUITE = {"name": "fz", "entries": {"e": {"scenario": "medium_approach", "variant": "default",
-                                         "overrides": {"frames": 2},
-                                         "floors": {"availability": {"min": 0.5}}}}}  # fmt: skip
+SCENARIO = {
+    "name": "fz",
+    "duration_s": 10,
+    "frames": 2,
+    "rig": {"width_px": 64, "height_px": 48},
+    "trajectory": {"kind": "approach", "axis": "vbar", "range_start_m": 20, "range_end_m": 10},
+    "lighting": {"sun_phase_deg": 40, "eclipse_s": [[1, 2]]},
+    "sensor": {"read_noise_e": 5},
+    "target": {"mockup": "radarsat", "params": {}},
+    "render": {"spp": 4},
+}
+VARIANT = {
+    "stereo": {"name": "edges", "config": {}},
+    "acquisition": {"name": "pca_voxel", "config": {"seed": 1}},
+    "medium": {"max_jump_m": 0.5, "motion_frames": 3},
+    "supervisor": {},
+    "fault_injection": {"pose_noise_m": 0.0},
+}
+SUITE = {
+    "name": "fz",
+    "entries": {
+        "e": {
+            "scenario": "medium_approach",
+            "variant": "default",
+            "overrides": {"frames": 2},
+            "floors": {"availability": {"min": 0.5}},
+        }
+    },
+}
 
 BAD_SCALARS = st.one_of(
-    st.none(), st.booleans(), st.integers(min_value=-(2**70), max_value=2**70),
-    st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([1e308, -1e308, 1e-320, 2**63, -1]),
-    st.text(max_size=30), st.sampled_from(["../x", "a/b", "$\\x$", ".hidden", "\x00", "é" * 200, ""]),
-)  # fmt: skip
+    st.none(),
+    st.booleans(),
+    st.integers(min_value=-(2**70), max_value=2**70),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([1e308, -1e308, 1e-320, 2**63, -1]),
+    st.text(max_size=30),
+    st.sampled_from(["../x", "a/b", "$\\x$", ".hidden", "\x00", "é" * 200, ""]),
+)
 VALUES = st.recursive(
     BAD_SCALARS,
     lambda kids: st.lists(kids, max_size=3) | st.dictionaries(st.text(max_size=8), kids, max_size=3),
@@ -110,8 +137,9 @@ def _check(tmp: Path, argv: list[str]) -> None:
 def test_fuzz_scenario_documents(tmp_path, data):
     f = tmp_path / "spec.yaml"
     f.write_bytes(data)
-    _check(tmp_path, ["render", str(f), "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "out"),
-                      "--dry-run"])  # fmt: skip
+    _check(
+        tmp_path, ["render", str(f), "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "out"), "--dry-run"]
+    )
 
 
 @seed(11)
@@ -120,8 +148,22 @@ def test_fuzz_scenario_documents(tmp_path, data):
 def test_fuzz_variant_documents(tmp_path, data):
     f = tmp_path / "variant.yaml"
     f.write_bytes(data)
-    _check(tmp_path, ["run", "medium_approach", "--frames", "2", "--variant", str(f), "--cache",
-                      str(tmp_path / "cache"), "--runs", str(tmp_path / "runs"), "--dry-run"])  # fmt: skip
+    _check(
+        tmp_path,
+        [
+            "run",
+            "medium_approach",
+            "--frames",
+            "2",
+            "--variant",
+            str(f),
+            "--cache",
+            str(tmp_path / "cache"),
+            "--runs",
+            str(tmp_path / "runs"),
+            "--dry-run",
+        ],
+    )
 
 
 @seed(12)
@@ -136,8 +178,19 @@ def test_fuzz_suite_documents(tmp_path, data):
     b.write_text("{")
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        code = main(["gate", "--suite", str(f), "--baseline", str(b), "--runs", str(tmp_path / "runs"),
-                     "--cache", str(tmp_path / "cache")])  # fmt: skip
+        code = main(
+            [
+                "gate",
+                "--suite",
+                str(f),
+                "--baseline",
+                str(b),
+                "--runs",
+                str(tmp_path / "runs"),
+                "--cache",
+                str(tmp_path / "cache"),
+            ]
+        )
     text = err.getvalue()
     assert code == 2 and "Traceback" not in text, text
     assert all(ln.startswith("error: ") for ln in text.strip().splitlines()), text

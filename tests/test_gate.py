@@ -21,8 +21,9 @@ def card(rng_seed=0, noise_m=0.0, inputs=None):
     frames, T_est, T_true, tim = run_tables(rng)
     T_est = T_est + 0.0
     g = np.random.default_rng(99)
-    T_est = np.stack([se3.make_T(se3.so3_exp(g.normal(size=3) * 1e-4), g.normal(size=3) * (1e-3 + noise_m)) @ T
-                      for T in T_true])  # fmt: skip
+    T_est = np.stack(
+        [se3.make_T(se3.so3_exp(g.normal(size=3) * 1e-4), g.normal(size=3) * (1e-3 + noise_m)) @ T for T in T_true]
+    )
     return build_scorecard("r", frames, T_est, T_true, tim, inputs=inputs or {"truth.parquet": "abc"})
 
 

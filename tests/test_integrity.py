@@ -20,8 +20,13 @@ from metrics.scorecard import Scorecard
 from results.compare import compare
 
 ROOT = Path(__file__).resolve().parents[1]
-BASE = {"name": "ok", "duration_s": 10, "frames": 2, "rig": {"width_px": 64, "height_px": 48},
-        "trajectory": {"kind": "approach", "axis": "vbar", "range_start_m": 20, "range_end_m": 10}}  # fmt: skip
+BASE = {
+    "name": "ok",
+    "duration_s": 10,
+    "frames": 2,
+    "rig": {"width_px": 64, "height_px": 48},
+    "trajectory": {"kind": "approach", "axis": "vbar", "range_start_m": 20, "range_end_m": 10},
+}
 
 
 def _cli(capsys, *argv) -> tuple[int, str, str]:
@@ -66,8 +71,18 @@ def test_gate_never_deletes_a_folder_it_did_not_write(tmp_path, capsys):
     user = tmp_path / "runs" / "medium"
     user.mkdir(parents=True)
     (user / "thesis.txt").write_text("four years")
-    code, _, err = _cli(capsys, "gate", "--suite", _suite(tmp_path), "--baseline", _baseline(tmp_path),
-                        "--runs", tmp_path / "runs", "--cache", tmp_path / "cache")  # fmt: skip
+    code, _, err = _cli(
+        capsys,
+        "gate",
+        "--suite",
+        _suite(tmp_path),
+        "--baseline",
+        _baseline(tmp_path),
+        "--runs",
+        tmp_path / "runs",
+        "--cache",
+        tmp_path / "cache",
+    )
     assert code == 2
     _one_error(err, "is not a proxbench run")
     assert (user / "thesis.txt").read_text() == "four years"
@@ -87,8 +102,9 @@ def test_a_run_holding_a_users_file_is_not_replaced(tmp_path):
 @pytest.mark.parametrize("key", ["../../x", "a/b", ".hidden", ".."])
 def test_suite_keys_that_leave_the_runs_root_are_rejected(tmp_path, capsys, key):
     """Row: a suite entry key `../../x` reached outside the runs root."""
-    code, _, err = _cli(capsys, "gate", "--suite", _suite(tmp_path, key), "--baseline", _baseline(tmp_path),
-                        "--runs", tmp_path / "runs")  # fmt: skip
+    code, _, err = _cli(
+        capsys, "gate", "--suite", _suite(tmp_path, key), "--baseline", _baseline(tmp_path), "--runs", tmp_path / "runs"
+    )
     assert code == 2 and "cannot be a folder name" in err and "Traceback" not in err
     assert not (tmp_path / "runs").exists()
 
@@ -310,8 +326,9 @@ def test_bad_variant_files_are_one_line(tmp_path, capsys, text, expected):
     """Row: a variant YAML with a syntax error or a list at top level gave a traceback."""
     f = tmp_path / "v.yaml"
     f.write_text(text)
-    code, _, err = _cli(capsys, "run", "medium_approach", "--variant", f, "--runs", tmp_path / "runs",
-                        "--cache", tmp_path / "cache")  # fmt: skip
+    code, _, err = _cli(
+        capsys, "run", "medium_approach", "--variant", f, "--runs", tmp_path / "runs", "--cache", tmp_path / "cache"
+    )
     assert code == 2
     _one_error(err, expected)
     assert not (tmp_path / "runs").exists() and not (tmp_path / "cache").exists()
@@ -331,8 +348,9 @@ def test_bad_render_options_are_one_line(tmp_path, capsys, extra, expected):
 def test_runs_root_that_is_a_file_fails_before_rendering(tmp_path, capsys):
     """Row: a read-only output folder failed with PermissionError after rendering."""
     (tmp_path / "runs").write_text("not a folder")
-    code, _, err = _cli(capsys, "run", _spec_file(tmp_path, BASE), "--runs", tmp_path / "runs",
-                        "--cache", tmp_path / "cache")  # fmt: skip
+    code, _, err = _cli(
+        capsys, "run", _spec_file(tmp_path, BASE), "--runs", tmp_path / "runs", "--cache", tmp_path / "cache"
+    )
     assert code == 2
     _one_error(err, "is not a folder")
     assert not (tmp_path / "cache" / "sequences").exists()
@@ -344,8 +362,9 @@ def test_an_unwritable_runs_root_fails_before_rendering(tmp_path, capsys, monkey
     import harness.run_job as rj
 
     monkeypatch.setattr(rj.os, "access", lambda *a, **k: False)
-    code, _, err = _cli(capsys, "run", _spec_file(tmp_path, BASE), "--runs", tmp_path / "ro",
-                        "--cache", tmp_path / "cache")  # fmt: skip
+    code, _, err = _cli(
+        capsys, "run", _spec_file(tmp_path, BASE), "--runs", tmp_path / "ro", "--cache", tmp_path / "cache"
+    )
     assert code == 3
     _one_error(err, "is not writable")
     assert not (tmp_path / "cache").exists()
@@ -410,12 +429,15 @@ def test_radiance_key_holds_only_what_changes_radiance():
 
     base = {"frames": 2, "rig": {"width_px": 64, "height_px": 48}}
     k0 = sequence_keys(render_job.prepare("medium_approach", base), "r", "llvm_ad_rgb")
-    for over in ({"render": {"depth": True}}, {"render": {"mask": True}}, {"name": "other"},
-                 {"description": "words"}):  # fmt: skip
+    for over in ({"render": {"depth": True}}, {"render": {"mask": True}}, {"name": "other"}, {"description": "words"}):
         k = sequence_keys(render_job.prepare("medium_approach", base | over), "r", "llvm_ad_rgb")
         assert k.radiance_hash == k0.radiance_hash, over
-    assert sequence_keys(render_job.prepare("medium_approach", base | {"render": {"depth": True}}), "r",
-                         "llvm_ad_rgb").sequence_hash != k0.sequence_hash  # fmt: skip
+    assert (
+        sequence_keys(
+            render_job.prepare("medium_approach", base | {"render": {"depth": True}}), "r", "llvm_ad_rgb"
+        ).sequence_hash
+        != k0.sequence_hash
+    )
     k = sequence_keys(render_job.prepare("medium_approach", base | {"render": {"spp": 3}}), "r", "llvm_ad_rgb")
     assert k.radiance_hash != k0.radiance_hash
 

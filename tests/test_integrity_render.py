@@ -133,8 +133,9 @@ def test_out_folder_of_another_spec_is_refused_and_never_lost(cache, tmp_path, c
         raise RuntimeError("renderer broke")
 
     with pytest.raises(RuntimeError):
-        render_sequence(sc, tmp_path / "c2", broken, "mitsuba-1", "llvm_ad_rgb", progress=False, out_dir=out,
-                        force=True)  # fmt: skip
+        render_sequence(
+            sc, tmp_path / "c2", broken, "mitsuba-1", "llvm_ad_rgb", progress=False, out_dir=out, force=True
+        )
     assert {p.name: p.read_bytes() for p in (out / "left").iterdir()} == before
     SequenceReader(out).frame(0)
     # a user's file in it: refused even with --force, and kept
@@ -154,8 +155,9 @@ def test_two_renders_of_one_spec_share_the_work(tmp_path):
     f = tmp_path / "s.yaml"
     f.write_text(json.dumps(json.loads(render_job.prepare("medium_approach", spec).spec.model_dump_json())))
     cmd = [sys.executable, "-m", "harness.cli", "render", str(f), "--cache", str(tmp_path / "cache"), "--no-progress"]
-    procs = [subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for _ in range(2)]  # fmt: skip
+    procs = [
+        subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)
+    ]
     outs = [p.communicate(timeout=300) for p in procs]
     assert [p.returncode for p in procs] == [0, 0], outs
     assert sum("re-used from the cache" in o for o, _ in outs) == 1
@@ -172,8 +174,21 @@ def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch,
     from algorithms.pipeline import Pipeline
 
     cache = tmp_path / "cache"
-    args = ["run", "medium_approach", "--frames", "10", "--resolution", "320x240", "--spp", "2",
-            "--cache", str(cache), "--runs", str(tmp_path / "runs"), "--no-progress"]  # fmt: skip
+    args = [
+        "run",
+        "medium_approach",
+        "--frames",
+        "10",
+        "--resolution",
+        "320x240",
+        "--spp",
+        "2",
+        "--cache",
+        str(cache),
+        "--runs",
+        str(tmp_path / "runs"),
+        "--no-progress",
+    ]
     assert main([*args, "--run-id", "whole"]) == 0
     monkeypatch.setattr(runner, "CHECKPOINT_S", 0.0)
     real_step = Pipeline.step

@@ -30,13 +30,17 @@ def test_ape_and_rpe_equal_evo(rng):
 
     T_est, T_true = trajectory_pair(rng)
     ref, est = PosePath3D(poses_se3=list(T_true)), PosePath3D(poses_se3=list(T_est))
-    for relation, ours in ((em.PoseRelation.translation_part, trajectory.ape_translation_m),
-                           (em.PoseRelation.rotation_angle_deg, trajectory.ape_rotation_deg)):  # fmt: skip
+    for relation, ours in (
+        (em.PoseRelation.translation_part, trajectory.ape_translation_m),
+        (em.PoseRelation.rotation_angle_deg, trajectory.ape_rotation_deg),
+    ):
         ape = em.APE(relation)
         ape.process_data((ref, est))
         assert np.allclose(ape.error, ours(T_est, T_true), atol=1e-9, rtol=0)
-    for relation, ours in ((em.PoseRelation.translation_part, trajectory.rpe_translation_m),
-                           (em.PoseRelation.rotation_angle_deg, trajectory.rpe_rotation_deg)):  # fmt: skip
+    for relation, ours in (
+        (em.PoseRelation.translation_part, trajectory.rpe_translation_m),
+        (em.PoseRelation.rotation_angle_deg, trajectory.rpe_rotation_deg),
+    ):
         rpe = em.RPE(relation, delta=1, delta_unit=em.Unit.frames, all_pairs=False)
         rpe.process_data((ref, est))
         assert np.allclose(rpe.error, ours(T_est, T_true), atol=1e-9, rtol=0)
@@ -85,8 +89,13 @@ def run_tables(rng, n=40, bias=None, drop=()):
         rng_m > 2.5, "mr_track", np.where(rng_m > 1.6, "overlap", np.where(rng_m > 0.25, "sr_track", "contact"))
     )
     frames = pd.DataFrame({"frame": np.arange(n), "t_s": t_s, "status": status, "mode": modes, "range_m": rng_m})
-    timings = pd.DataFrame({"frame": np.repeat(np.arange(n), 2), "stage": ["medium.stereo.edges", "total"] * n,
-                            "ms": np.tile([30.0, 60.0], n)})  # fmt: skip
+    timings = pd.DataFrame(
+        {
+            "frame": np.repeat(np.arange(n), 2),
+            "stage": ["medium.stereo.edges", "total"] * n,
+            "ms": np.tile([30.0, 60.0], n),
+        }
+    )
     return frames, T_est, T_true, timings
 
 
@@ -159,8 +168,10 @@ def test_aggregate_counts_failed_runs_and_drops_not_applicable():
     from metrics.aggregate import aggregate
 
     rows = [{"scenario": "s", "variant": "v", "metric": "m", "value": float(k), "status": "ok"} for k in range(9)]
-    rows += [{"scenario": "s", "variant": "v", "metric": "m", "value": None, "status": "failed"},
-             {"scenario": "s", "variant": "v", "metric": "m", "value": None, "status": "not_applicable"}]  # fmt: skip
+    rows += [
+        {"scenario": "s", "variant": "v", "metric": "m", "value": None, "status": "failed"},
+        {"scenario": "s", "variant": "v", "metric": "m", "value": None, "status": "not_applicable"},
+    ]
     a = aggregate(pd.DataFrame(rows)).iloc[0]
     assert a["runs"] == 10 and a["failed"] == 1 and a["p50"] == 4.0
     assert a["median_ci_low"] <= 4.0 <= a["median_ci_high"]

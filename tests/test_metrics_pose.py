@@ -52,13 +52,15 @@ def test_bands_include_both_ends_and_boundaries_go_near():
 
 
 def test_band_table_counts_frames_and_estimates():
-    frames = pd.DataFrame({
-        "range_m": [15.0, 12.0, 8.0, 3.0],
-        "has_estimate": [True, False, True, True],
-        "t_err_m": [0.1, np.nan, 0.02, 0.01],
-        "t_err_pct": [0.67, np.nan, 0.25, 0.33],
-        "r_err_deg": [1.0, np.nan, 0.5, 0.2],
-    })  # fmt: skip
+    frames = pd.DataFrame(
+        {
+            "range_m": [15.0, 12.0, 8.0, 3.0],
+            "has_estimate": [True, False, True, True],
+            "t_err_m": [0.1, np.nan, 0.02, 0.01],
+            "t_err_pct": [0.67, np.nan, 0.25, 0.33],
+            "r_err_deg": [1.0, np.nan, 0.5, 0.2],
+        }
+    )
     t = band_table(frames).set_index("band")
     assert t.loc["20-10 m", "frames"] == 2 and t.loc["20-10 m", "estimates"] == 1
     assert np.isclose(t.loc["20-10 m", "t_err_m_median"], 0.1)

@@ -28,8 +28,10 @@ def fake_run(root, rng, name):
     run.mkdir(parents=True)
     (run / "config.yaml").write_text(f"scenario: synthetic\nvariant: {{name: {name}}}\n")
     n = len(frames)
-    write_run_info(run, {"status": "finished", "frames_done": n, "frames_total": n, "sequence": str(root / "seq"),
-                         "git_commit": "abc"})  # fmt: skip
+    write_run_info(
+        run,
+        {"status": "finished", "frames_done": n, "frames_total": n, "sequence": str(root / "seq"), "git_commit": "abc"},
+    )
     from metrics.pose import frame_errors
 
     scored = pd.concat([frames, frame_errors(T_est, T_true, frames["range_m"].to_numpy())], axis=1)
@@ -43,9 +45,22 @@ def fake_run(root, rng, name):
 
 
 def open_in_chromium(path):
-    r = subprocess.run([CHROMIUM, "--headless=new", "--no-sandbox", "--disable-gpu", "--enable-logging=stderr",
-                        "--v=0", "--virtual-time-budget=5000", "--dump-dom", path.resolve().as_uri()],
-                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    r = subprocess.run(
+        [
+            CHROMIUM,
+            "--headless=new",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--enable-logging=stderr",
+            "--v=0",
+            "--virtual-time-budget=5000",
+            "--dump-dom",
+            path.resolve().as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     return r.stdout, [ln for ln in r.stderr.splitlines() if ":CONSOLE" in ln]
 
 

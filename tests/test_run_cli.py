@@ -11,15 +11,36 @@ from harness.cli import main
 @pytest.mark.render
 @pytest.mark.slow
 def test_run_writes_estimates_first_and_scores_every_frame(tmp_path, capsys):
-    args = ["run", "medium_approach", "--frames", "6", "--resolution", "320x240", "--spp", "2",
-            "--cache", str(tmp_path / "cache"), "--runs", str(tmp_path / "runs"),
-            "--run-id", "r1", "--no-progress"]  # fmt: skip
+    args = [
+        "run",
+        "medium_approach",
+        "--frames",
+        "6",
+        "--resolution",
+        "320x240",
+        "--spp",
+        "2",
+        "--cache",
+        str(tmp_path / "cache"),
+        "--runs",
+        str(tmp_path / "runs"),
+        "--run-id",
+        "r1",
+        "--no-progress",
+    ]
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "error by range band" in out and "mode timeline" in out
     run = tmp_path / "runs" / "r1"
-    for name in ("config.yaml", "run.json", "estimates.parquet", "timings.parquet", "modes.parquet",
-                 "frames_scored.parquet", "pose_bands.csv"):  # fmt: skip
+    for name in (
+        "config.yaml",
+        "run.json",
+        "estimates.parquet",
+        "timings.parquet",
+        "modes.parquet",
+        "frames_scored.parquet",
+        "pose_bands.csv",
+    ):
         assert (run / name).is_file(), name
     info = json.loads((run / "run.json").read_text())
     assert info["status"] == "finished" and info["schema_version"] == 2 and info["frames_done"] == 6
