@@ -145,7 +145,6 @@ class VoxelAcquisition:
         icp: GridICP | None = None,
         cache_dir=None,
         intrinsics: CameraIntrinsics | None = None,
-        **_,
     ):
         self.cfg = config
         self.model = model

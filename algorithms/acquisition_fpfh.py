@@ -23,7 +23,7 @@ class FPFHConfig(ComponentConfig):
 class FPFHAcquisition:
     Config = FPFHConfig
 
-    def __init__(self, config: FPFHConfig, model: TargetModel, icp: GridICP | None = None, **_):
+    def __init__(self, config: FPFHConfig, model: TargetModel, icp: GridICP | None = None):
         import open3d as o3d  # optional extra
 
         o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)

@@ -1,11 +1,13 @@
-"""Component plumbing: frozen configs that reject unknown keys, registries, stage timers."""
+"""Component plumbing: frozen configs that reject unknown keys, registries, stage timers.
+
+Building a component by name is ``algorithms.components.build`` (which imports every component
+module first); this module imports none of them, so there is no import circle."""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any
 
 from pydantic import BaseModel, ConfigDict
 
@@ -24,25 +26,6 @@ ACQUISITION: Registry[type] = Registry("pose acquisition")
 TRACKING: Registry[type] = Registry("pose tracker")
 PREDICTORS: Registry[type] = Registry("pose predictor")
 TARGETS: Registry[type] = Registry("visual-target tracker")
-
-
-def build(registry: Registry[type], name: str, overrides: dict[str, Any] | None = None, **context: Any) -> Any:
-    """Instantiate the component ``name`` with ``Config(**overrides)``.
-
-    Raises ``UnknownNameError`` (listing the known names) or pydantic's ``ValidationError``.
-    ``context`` carries run-time inputs such as the rig or the target model.
-    """
-    import algorithms.components  # noqa: F401  (registers every component)
-
-    cls = registry.get(name)
-    return cls(cls.Config(**(overrides or {})), **context)
-
-
-def check_config(registry: Registry[type], name: str, overrides: dict[str, Any] | None = None) -> None:
-    """Validate a component's name and config without building it (no model, no caches)."""
-    import algorithms.components  # noqa: F401  (registers every component)
-
-    registry.get(name).Config(**(overrides or {}))
 
 
 class StageTimer:

@@ -85,6 +85,7 @@ def check_components(variant: VariantSpec) -> None:
     """Every stage's component exists and its config validates (UnknownNameError or
     ValidationError), without building anything."""
     from algorithms import base
+    from algorithms.components import check_config
 
     regs = {
         "stereo": base.STEREO,
@@ -96,4 +97,4 @@ def check_components(variant: VariantSpec) -> None:
     }
     for stage in STAGE_REGISTRIES:
         choice = getattr(variant, stage)
-        base.check_config(regs[stage], choice.name, choice.config)
+        check_config(regs[stage], choice.name, choice.config)

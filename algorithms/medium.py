@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from algorithms.base import ACQUISITION, MOTION, PREDICTORS, STEREO, TRACKING, build
+from algorithms.base import ACQUISITION, MOTION, PREDICTORS, STEREO, TRACKING
+from algorithms.components import build
 from algorithms.config import VariantSpec
 from harness.core import se3
 from harness.core.camera import StereoRig

@@ -64,7 +64,7 @@ class RigidMotionConfig(ComponentConfig):
 class RigidMotion:
     Config = RigidMotionConfig
 
-    def __init__(self, config: RigidMotionConfig, **_):
+    def __init__(self, config: RigidMotionConfig):
         self.cfg = config
         self.rng = np.random.default_rng(config.seed)
         self.reset()

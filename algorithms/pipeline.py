@@ -12,7 +12,8 @@ import time
 
 import numpy as np
 
-from algorithms.base import TARGETS, build
+from algorithms.base import TARGETS
+from algorithms.components import build
 from algorithms.config import VariantSpec
 from algorithms.medium import MediumRange
 from algorithms.model_index import mesh_hash
@@ -20,7 +21,7 @@ from algorithms.supervisor import Signals, Supervisor
 from harness.core import se3
 from harness.core.camera import StereoRig
 from harness.core.checkpoint import mark_static
-from harness.core.estimates import PoseEstimate, PoseResult, Status
+from harness.core.estimates import SHORT_RANGE_MODES, Mode, PoseEstimate, PoseResult, Status
 from harness.core.types import StereoFrame, TargetModel
 
 
@@ -88,7 +89,7 @@ class Pipeline:
         new = sup.update(sig)
         if new != mode and not sup.runs_medium:
             self.medium.reset()
-        if new != mode and sup.runs_medium and mode in ("sr_track", "contact") and est.T_cam_target is not None:
+        if new != mode and sup.runs_medium and mode in SHORT_RANGE_MODES and est.T_cam_target is not None:
             self.medium.seed_track(frame.t_s, est.T_cam_target)  # departure: medium range takes over the pose
         return est
 
@@ -129,7 +130,7 @@ class Pipeline:
     def _output(self, frame, mode, mr, sr, ms) -> PoseEstimate:
         # short range is mm-accurate where it sees the target, medium range cm-accurate: in the overlap the
         # short-range pose is the output whenever there is one (the handover itself waits for agreement)
-        short_first = mode in ("overlap", "sr_track", "contact")
+        short_first = mode in (Mode.OVERLAP, *SHORT_RANGE_MODES)
         order = [("short", sr), ("medium", mr)] if short_first else [("medium", mr), ("short", sr)]
         for source, r in order:
             if r is not None and r.status is Status.OK and r.T_cam_target is not None:

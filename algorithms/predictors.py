@@ -22,7 +22,7 @@ class ConstantVelocityConfig(ComponentConfig):
 class ConstantVelocityPredictor:
     Config = ConstantVelocityConfig
 
-    def __init__(self, config: ConstantVelocityConfig | None = None, **_):
+    def __init__(self, config: ConstantVelocityConfig | None = None):
         self.cfg = config or ConstantVelocityConfig()
         self.reset()
 

@@ -51,7 +51,7 @@ class EdgeStereo:
 
     Config = EdgeStereoConfig
 
-    def __init__(self, config: EdgeStereoConfig, rig: StereoRig, **_: object):
+    def __init__(self, config: EdgeStereoConfig, rig: StereoRig):
         if config.window_px % 2 == 0:
             raise ValueError(f"window_px must be odd (got {config.window_px})")
         self.cfg = config
@@ -258,7 +258,7 @@ class SGBMStereo:
 
     Config = SGBMConfig
 
-    def __init__(self, config: SGBMConfig, rig: StereoRig, **_: object):
+    def __init__(self, config: SGBMConfig, rig: StereoRig):
         self.cfg = config
         self.rig = rig
         self.rect = Rectifier(rig)

@@ -16,16 +16,10 @@ from dataclasses import dataclass
 from pydantic import Field, model_validator
 
 from algorithms.base import ComponentConfig
+from harness.core.estimates import Mode
 
-MR_ACQUIRE, HOLD, MR_TRACK, OVERLAP, SR_TRACK, CONTACT = (
-    "mr_acquire",
-    "hold",
-    "mr_track",
-    "overlap",
-    "sr_track",
-    "contact",
-)
-STATES = (MR_ACQUIRE, HOLD, MR_TRACK, OVERLAP, SR_TRACK, CONTACT)
+MR_ACQUIRE, HOLD, MR_TRACK, OVERLAP, SR_TRACK, CONTACT = tuple(Mode)
+STATES = tuple(Mode)
 
 
 class SupervisorConfig(ComponentConfig):

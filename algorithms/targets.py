@@ -73,7 +73,6 @@ class DotTracker:
         model: TargetModel,
         intrinsics: CameraIntrinsics,
         rig: StereoRig | None = None,
-        **_,
     ):
         self.cfg = config
         self.rig = rig if config.stereo else None

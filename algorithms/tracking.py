@@ -44,9 +44,7 @@ class GridICP:
 
     Config = GridICPConfig
 
-    def __init__(
-        self, config: GridICPConfig, model: TargetModel, grid: ClosestPointGrid | None = None, cache_dir=None, **_
-    ):
+    def __init__(self, config: GridICPConfig, model: TargetModel, grid: ClosestPointGrid | None = None, cache_dir=None):
         self.cfg = config
         self.model = model
         cell = model.bounding_radius_m / config.cells_per_radius

@@ -20,7 +20,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from algorithms.base import ACQUISITION, build
+from algorithms.base import ACQUISITION
+from algorithms.components import build
 from harness.core.camera import CameraIntrinsics
 from renderers.assets import build_target_model
 from scenarios.clouds import random_pose, sample_cloud

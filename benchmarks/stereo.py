@@ -18,7 +18,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from algorithms.base import STEREO, build
+from algorithms.base import STEREO
+from algorithms.components import build
 from harness import render_job
 from renderers.sequence_io import SequenceReader
 

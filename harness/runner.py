@@ -55,7 +55,7 @@ def estimate_rows(ests: list[PoseEstimate]) -> tuple[pd.DataFrame, pd.DataFrame]
             "frame": e.index,
             "t_s": e.t_s,
             "status": e.status.value,
-            "mode": e.mode,
+            "mode": str(e.mode),
             "source": e.source,
             "confidence": e.confidence,
             "reason": e.reason,

@@ -10,16 +10,18 @@ import itertools
 
 import numpy as np
 
+from harness.core.estimates import Mode, Status
+
 
 def availability(status: np.ndarray) -> float:
     """Fraction of frames with a pose."""
     s = np.asarray(status)
-    return float(np.mean(s == "ok")) if len(s) else float("nan")
+    return float(np.mean(s == Status.OK.value)) if len(s) else float("nan")
 
 
 def time_to_first_pose_s(status: np.ndarray, t_s: np.ndarray) -> float:
     """Seconds from the first frame to the first pose; NaN when none came."""
-    ok = np.flatnonzero(np.asarray(status) == "ok")
+    ok = np.flatnonzero(np.asarray(status) == Status.OK.value)
     return float(t_s[ok[0]] - t_s[0]) if len(ok) else float("nan")
 
 
@@ -28,7 +30,7 @@ def losses(status: np.ndarray, t_s: np.ndarray) -> list[tuple[float, float]]:
     s = np.asarray(status)
     out = []
     for i in np.flatnonzero(s == "lost"):
-        nxt = np.flatnonzero(s[i + 1 :] == "ok")
+        nxt = np.flatnonzero(s[i + 1 :] == Status.OK.value)
         out.append((float(t_s[i]), float(t_s[i + 1 + nxt[0]] - t_s[i]) if len(nxt) else float("nan")))
     return out
 
@@ -40,7 +42,7 @@ def gross_errors(ok: np.ndarray, within_envelope: np.ndarray) -> np.ndarray:
 
 def false_acquisitions(status: np.ndarray, mode: np.ndarray, within: np.ndarray) -> int:
     """Acquisitions (first pose after frames without one) that were outside the envelope."""
-    ok = np.asarray(status) == "ok"
+    ok = np.asarray(status) == Status.OK.value
     starts = ok & ~np.r_[False, ok[:-1]]
     return int(np.count_nonzero(starts & ~np.asarray(within, bool)))
 
@@ -71,7 +73,7 @@ def chatter(mode: np.ndarray, window: int = 3) -> int:
     return n
 
 
-def handover_range_m(mode: np.ndarray, range_m: np.ndarray, to_mode: str = "sr_track") -> float:
+def handover_range_m(mode: np.ndarray, range_m: np.ndarray, to_mode: str = Mode.SR_TRACK.value) -> float:
     """True range at the first frame in ``to_mode`` (NaN if it never came)."""
     i = np.flatnonzero(np.asarray(mode) == to_mode)
     return float(range_m[i[0]]) if len(i) else float("nan")

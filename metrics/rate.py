@@ -5,9 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from harness.core.estimates import SHORT_RANGE_MODES
+
 # deadlines per phase, ms: medium range "several Hz" (4 Hz, twice the seed's 2 Hz), short range 10 Hz
 DEADLINE_MS = {"medium": 250.0, "short": 100.0}
-SHORT_MODES = ("sr_track", "contact")
+SHORT_MODES = tuple(m.value for m in SHORT_RANGE_MODES)
 
 
 def latency_table(timings: pd.DataFrame) -> pd.DataFrame:

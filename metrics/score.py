@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from harness.core.estimates import Mode, Status
 from metrics import envelopes, failures, rate, speed, trajectory
 from metrics.pose import ALL_BANDS_M, assign_band, band_label, frame_errors
 from metrics.scorecard import Scorecard
@@ -24,7 +25,7 @@ def build_scorecard(
     sc = Scorecard(run_id, inputs=inputs or {})
     status, mode = frames["status"].to_numpy(), frames["mode"].to_numpy()
     t_s, rng = frames["t_s"].to_numpy(float), frames["range_m"].to_numpy(float)
-    ok = status == "ok"
+    ok = status == Status.OK.value
     err = frame_errors(T_est, T_true, rng)
     within = envelopes.within_requirement(rng, err["t_err_m"], err["r_err_deg"])
     _counts(sc, status, ok)
@@ -40,8 +41,9 @@ def build_scorecard(
 def _counts(sc, status, ok):
     n = len(status)
     sc.add("frames", n, "count", "none", n)
-    for s in ("ok", "no_estimate", "rejected", "lost"):
-        sc.add(f"count.{s}", int(np.count_nonzero(status == s)), "count", "lower" if s != "ok" else "higher", n)
+    for s in (Status.OK, Status.NO_ESTIMATE, Status.REJECTED, Status.LOST):
+        better = "higher" if s is Status.OK else "lower"
+        sc.add(f"count.{s.value}", int(np.count_nonzero(status == s.value)), "count", better, n)
     sc.add("availability", failures.availability(status), "fraction", "higher", n)
 
 
@@ -136,7 +138,7 @@ def _failures(sc, status, mode, t_s, rng, ok, within):
         sc.add("supervisor.handover_range_m", h, "m", "none", 1)
     else:
         sc.na("supervisor.handover_range_m", "m", "none")
-    contact = np.flatnonzero(mode == "contact")
+    contact = np.flatnonzero(mode == Mode.CONTACT.value)
     if len(contact):
         i = contact[-1]
         sc.add("contact.out_of_envelope", float(not (ok[i] and within[i])), "bool", "lower", 1)

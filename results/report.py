@@ -17,13 +17,14 @@ import numpy as np
 import pandas as pd
 
 from harness.core.errors import UsageError
+from harness.core.estimates import Mode
 from harness.core.fileio import atomic_write_bytes
 from harness.core.rundir import read_run_info
 from metrics.envelopes import within_requirement
 from metrics.pose import ALL_BANDS_M, band_label
 from results.store import load_runs, load_scorecards, run_meta
 
-MODE_ORDER = ["mr_acquire", "hold", "mr_track", "overlap", "sr_track", "contact"]
+MODE_ORDER = [m.value for m in Mode]
 
 
 def _png(fig) -> str:

@@ -4,7 +4,8 @@ import cv2
 import numpy as np
 import pytest
 
-from algorithms.base import STEREO, build
+from algorithms.base import STEREO
+from algorithms.components import build
 from harness.core.camera import CameraIntrinsics, StereoRig
 from harness.core.estimates import Status
 from harness.core.registry import UnknownNameError

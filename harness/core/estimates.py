@@ -21,6 +21,26 @@ class Status(str, Enum):
     NOT_APPLICABLE = "not_applicable"  # the module was not asked to run on this frame
 
 
+class Mode(str, Enum):
+    """The supervisor's states (paper Figure 5); a ``str`` so that tables and JSON hold the value."""
+
+    MR_ACQUIRE = "mr_acquire"  # medium range: motion estimation and acquisition, no pose yet
+    HOLD = "hold"  # motion beyond the limits: wait
+    MR_TRACK = "mr_track"  # medium range tracks
+    OVERLAP = "overlap"  # medium tracks while short range starts beside it
+    SR_TRACK = "sr_track"  # short range alone
+    CONTACT = "contact"  # below SRmin
+
+    def __str__(self) -> str:
+        return self.value
+
+    def __format__(self, spec: str) -> str:
+        return format(self.value, spec)
+
+
+SHORT_RANGE_MODES = (Mode.SR_TRACK, Mode.CONTACT)
+
+
 @dataclass(frozen=True)
 class Outcome:
     """Common fields of every module result."""
@@ -74,7 +94,7 @@ class PoseEstimate:
     index: int
     t_s: float
     status: Status
-    mode: str
+    mode: Mode | str
     T_cam_target: np.ndarray | None = None
     confidence: float = 0.0
     reason: str = ""
