@@ -16,6 +16,7 @@ turned half round fits the points almost as well but leaves its wings' light unc
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -169,7 +170,9 @@ class VoxelAcquisition:
         t = StageTimer()
         p = cloud.points_cam_m if isinstance(cloud, SparseCloud) else np.asarray(cloud, dtype=float)
         if len(p) < MIN_POINTS:
-            return PoseResult(Status.NO_ESTIMATE, f"only {len(p)} points (need {MIN_POINTS})", stage_ms=t.ms)
+            return PoseResult(
+                status=Status.NO_ESTIMATE, reason=f"only {len(p)} points (need {MIN_POINTS})", stage_ms=t.ms
+            )
         if len(p) > self.cfg.max_points:
             keep = np.random.default_rng(self.cfg.seed).choice(len(p), self.cfg.max_points, replace=False)
             p = p[np.sort(keep)]
@@ -191,16 +194,14 @@ class VoxelAcquisition:
         k = int(np.argmax(scores))
         best = results[k]
         if best.T_cam_target is None:
-            return PoseResult(Status.NO_ESTIMATE, best.reason, stage_ms=t.ms)
+            return PoseResult(status=Status.NO_ESTIMATE, reason=best.reason, stage_ms=t.ms)
         conf = _confidence(results, scores, k, relative=verified)
         status, reason = Status.OK, ""
         if best.inlier_fraction < self.cfg.min_inlier_fraction:
             status, reason = Status.REJECTED, f"ICP inlier fraction {best.inlier_fraction:.2f} too low"
         elif conf < self.cfg.min_confidence:
             status, reason = Status.REJECTED, f"confidence {conf:.2f} below {self.cfg.min_confidence}"
-        return PoseResult(
-            status, reason, conf, t.ms, best.T_cam_target, best.rms_m, best.inlier_fraction, best.iterations
-        )
+        return dataclasses.replace(best, status=status, reason=reason, confidence=conf, stage_ms=t.ms)
 
     def _hypotheses(self, p: np.ndarray, c_data: np.ndarray, R_data: np.ndarray) -> list[tuple[np.ndarray, float]]:
         """Pose hypotheses from the correlation peaks: the same number for each sign of the major

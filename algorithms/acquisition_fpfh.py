@@ -3,6 +3,8 @@ the same grid ICP. Open3D is an optional extra (``pip install proxbench[peers]``
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from pydantic import Field
 
@@ -52,7 +54,7 @@ class FPFHAcquisition:
         t = StageTimer()
         p = cloud.points_cam_m if isinstance(cloud, SparseCloud) else np.asarray(cloud, dtype=float)
         if len(p) < 10:
-            return PoseResult(Status.NO_ESTIMATE, f"only {len(p)} points (need 10)", stage_ms=t.ms)
+            return PoseResult(status=Status.NO_ESTIMATE, reason=f"only {len(p)} points (need 10)", stage_ms=t.ms)
         with t("features"):
             data_pcd, data_f = self._features(p)
         with t("ransac"):
@@ -75,10 +77,8 @@ class FPFHAcquisition:
         with t("refine"):
             res = self.icp.track(p, np.asarray(r.transformation))
         if res.T_cam_target is None:
-            return PoseResult(Status.NO_ESTIMATE, res.reason, stage_ms=t.ms)
+            return PoseResult(status=Status.NO_ESTIMATE, reason=res.reason, stage_ms=t.ms)
         ok = res.inlier_fraction >= self.cfg.min_inlier_fraction
         status = Status.OK if ok else Status.REJECTED
         reason = "" if ok else f"ICP inlier fraction {res.inlier_fraction:.2f} too low"
-        return PoseResult(
-            status, reason, res.inlier_fraction, t.ms, res.T_cam_target, res.rms_m, res.inlier_fraction, res.iterations
-        )
+        return dataclasses.replace(res, status=status, reason=reason, confidence=res.inlier_fraction, stage_ms=t.ms)

@@ -136,7 +136,18 @@ class MediumRange:
         if self.last_cloud is not None:
             ex["n_points"] = len(self.last_cloud)
         mode = f"medium_{self.mode}"
-        return PoseEstimate(frame.index, frame.t_s, status, mode, T, conf, reason, source, ms, None, ex)
+        return PoseEstimate(
+            index=frame.index,
+            t_s=frame.t_s,
+            status=status,
+            mode=mode,
+            T_cam_target=T,
+            confidence=conf,
+            reason=reason,
+            source=source,
+            stage_ms=ms,
+            extras=ex,
+        )
 
 
 def _add(ms: dict[str, float], prefix: str, stage_ms: dict[str, float]) -> None:

@@ -136,22 +136,26 @@ class Pipeline:
             if r is not None and r.status is Status.OK and r.T_cam_target is not None:
                 ex = dict(mr.extras) if mr is not None else {}
                 if sr is not None:
-                    ex |= {"dots": float(sr.iterations), "reproj_px": sr.rms_m}
+                    ex |= {"dots": float(sr.n_dots), "reproj_px": sr.reproj_rms_px}
                 return PoseEstimate(
-                    frame.index, frame.t_s, Status.OK, mode, r.T_cam_target, r.confidence, "", source, ms, None, ex
+                    index=frame.index,
+                    t_s=frame.t_s,
+                    status=Status.OK,
+                    mode=mode,
+                    T_cam_target=r.T_cam_target,
+                    confidence=r.confidence,
+                    source=source,
+                    stage_ms=ms,
+                    extras=ex,
                 )
         reasons = [f"{n}: {r.reason}" for n, r in (("medium", mr), ("short", sr)) if r is not None and r.reason]
         status = next((r.status for r in (mr, sr) if r is not None and r.status is not Status.OK), Status.NO_ESTIMATE)
         return PoseEstimate(
-            frame.index,
-            frame.t_s,
-            status,
-            mode,
-            None,
-            0.0,
-            "; ".join(reasons) or "no module ran",
-            "",
-            ms,
-            None,
-            dict(mr.extras) if mr is not None else {},
+            index=frame.index,
+            t_s=frame.t_s,
+            status=status,
+            mode=mode,
+            reason="; ".join(reasons) or "no module ran",
+            stage_ms=ms,
+            extras=dict(mr.extras) if mr is not None else {},
         )

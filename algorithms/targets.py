@@ -23,7 +23,7 @@ from algorithms.target_detect import blobs, blobs_multilevel, highpass, identify
 from algorithms.target_stereo import joint_refine
 from harness.core import se3
 from harness.core.camera import CameraIntrinsics, StereoRig
-from harness.core.estimates import PoseResult, Status
+from harness.core.estimates import Status, TargetResult
 from harness.core.types import TargetModel
 
 
@@ -104,7 +104,7 @@ class DotTracker:
         t_s: float,
         right: np.ndarray | None = None,
         hint: np.ndarray | None = None,
-    ) -> PoseResult:
+    ) -> TargetResult:
         """One frame. ``hint``: a rough T_cam_target from elsewhere (medium range) that limits the
         full-image search to where the target should be."""
         t = StageTimer()
@@ -138,7 +138,15 @@ class DotTracker:
         T = self._filter(T, T_pred)
         self.predictor.update(t_s, T)  # 5. velocity tracker
         conf = float(inl.mean()) * float(np.exp(-err / (2 * self.cfg.inlier_px)))
-        return PoseResult(Status.OK, "", conf, t.ms, T, err, float(inl.mean()), int(inl.sum()))
+        return TargetResult(
+            status=Status.OK,
+            confidence=conf,
+            stage_ms=t.ms,
+            T_cam_target=T,
+            reproj_rms_px=err,
+            inlier_fraction=float(inl.mean()),
+            n_dots=int(inl.sum()),
+        )
 
     def _stereo(
         self, T_cam_target: np.ndarray, ids: np.ndarray, uv_l: np.ndarray, right: np.ndarray, bit_depth: int
@@ -178,9 +186,9 @@ class DotTracker:
             return T_meas
         return se3.make_T(se3.so3_exp(a * dr) @ T_pred[:3, :3], T_pred[:3, 3] + a * dt)
 
-    def _fail(self, status: Status, reason: str, t: StageTimer) -> PoseResult:
+    def _fail(self, status: Status, reason: str, t: StageTimer) -> TargetResult:
         self.lost += 1
-        return PoseResult(status, reason, 0.0, t.ms)
+        return TargetResult(status=status, reason=reason, stage_ms=t.ms)
 
     # ---- detection --------------------------------------------------------------------------
     def project_dots(self, T_cam_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

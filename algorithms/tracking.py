@@ -55,7 +55,9 @@ class GridICP:
         t = StageTimer()
         p_cam = cloud.points_cam_m if isinstance(cloud, SparseCloud) else np.asarray(cloud, dtype=float)
         if len(p_cam) < MIN_POINTS:
-            return PoseResult(Status.NO_ESTIMATE, f"only {len(p_cam)} points (need {MIN_POINTS})", stage_ms=t.ms)
+            return PoseResult(
+                status=Status.NO_ESTIMATE, reason=f"only {len(p_cam)} points (need {MIN_POINTS})", stage_ms=t.ms
+            )
         if len(p_cam) > self.cfg.max_points:
             p_cam = p_cam[np.linspace(0, len(p_cam) - 1, self.cfg.max_points).astype(int)]
         with t("icp"):
@@ -119,17 +121,19 @@ class GridICP:
         rms = float(np.sqrt(np.mean(r[keep] ** 2))) if keep.any() else float("inf")
         T = se3.invert(T_target_cam)
         if frac < self.cfg.min_inlier_fraction:
-            return PoseResult(
-                Status.REJECTED,
-                f"inlier fraction {frac:.2f} below {self.cfg.min_inlier_fraction}",
-                frac,
-                t.ms,
-                T,
-                rms,
-                frac,
-                iterations,
-            )
-        return PoseResult(Status.OK, "", frac, t.ms, T, rms, frac, iterations)
+            status, reason = Status.REJECTED, f"inlier fraction {frac:.2f} below {self.cfg.min_inlier_fraction}"
+        else:
+            status, reason = Status.OK, ""
+        return PoseResult(
+            status=status,
+            reason=reason,
+            confidence=frac,
+            stage_ms=t.ms,
+            T_cam_target=T,
+            rms_m=rms,
+            inlier_fraction=frac,
+            iterations=iterations,
+        )
 
 
 def _gate(r: np.ndarray, cfg: GridICPConfig) -> float:

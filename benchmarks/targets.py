@@ -80,7 +80,7 @@ def measure(tr, frames):
             return tr.step(f.left, f.bit_depth, f.t_s + 0.05, f.right)
 
         win.append(best_of(windowed))
-        dots.append(windowed().iterations)
+        dots.append(windowed().n_dots)
     return full, win, dots
 
 

@@ -83,7 +83,7 @@ def test_track_continues_with_three_dots_occluded(radarsat, rng):
     assert trk.step(target_image(radarsat, INTR, T, rng), 12, 0.0).ok
     for k in range(1, 6):
         r = trk.step(target_image(radarsat, INTR, T, rng, hide=(0, 4, 7)), 12, 0.1 * k)
-        assert r.ok and r.iterations == 5
+        assert r.ok and r.n_dots == 5
         et, er = errors(r.T_cam_target, T)
         assert et < 2.0 and er < 0.5
 

@@ -67,8 +67,8 @@ def test_the_image_breaks_a_near_symmetric_tie_that_inliers_get_wrong(radarsat, 
     pts = se3.transform_points(T_true, radarsat.surface_points_m)
     pts = pts[np.argsort(pts[:, 2])[: len(pts) // 2]]  # the half facing the camera
     results = [
-        PoseResult(Status.OK, "", 0.78, T_cam_target=T_flip, inlier_fraction=0.80),
-        PoseResult(Status.OK, "", 0.76, T_cam_target=T_true, inlier_fraction=0.78),
+        PoseResult(status=Status.OK, confidence=0.78, T_cam_target=T_flip, inlier_fraction=0.80),
+        PoseResult(status=Status.OK, confidence=0.76, T_cam_target=T_true, inlier_fraction=0.78),
     ]
     seed_scores = [r.inlier_fraction for r in results]
     assert int(np.argmax(seed_scores)) == 0  # the seed's ranking: the half turn wins

@@ -84,6 +84,17 @@ class PoseResult(Outcome):
 
 
 @dataclass(frozen=True)
+class TargetResult(Outcome):
+    """A pose from the visual targets: ``T_cam_target`` as above, ``reproj_rms_px`` the dots'
+    reprojection RMS in pixels, ``n_dots`` the dots used, ``inlier_fraction`` of those detected."""
+
+    T_cam_target: np.ndarray | None = None
+    reproj_rms_px: float = float("nan")
+    inlier_fraction: float = float("nan")
+    n_dots: int = 0
+
+
+@dataclass(frozen=True)
 class PoseEstimate:
     """The pipeline's answer for one frame (ARCHITECTURE section 3).
 
