@@ -126,35 +126,25 @@ def run_suite(suite: dict, runs_root: Path, cache: Path) -> dict[str, Path]:
     when it is a proxbench run holding nothing but its own files (checked for all entries first)."""
     import shutil
 
-    from harness import render_job
-    from harness.calibration import CalibrationWorkload
     from harness.core.rundir import check_replaceable, replace_dir
-    from harness.run_job import build_pipeline, load_variant_or_fail
-    from harness.runner import run_sequence, score_run, write_model
+    from harness.experiment import prepare_entry, run_entry
 
     for key in suite["entries"]:
         check_replaceable(runs_root / key)
     out = {}
     for key, e in suite["entries"].items():
         t0 = time.perf_counter()
-        variant = load_variant_or_fail(e.get("variant", "default"))
-        sc = render_job.prepare(e["scenario"], e.get("overrides", {}))
-        pipeline = build_pipeline(variant, sc.model, sc.rig, cache)
-        seq = render_job.render(sc, cache, None, progress=False)
-        root = runs_root / f".{key}.staging"
-        if root.exists():
-            shutil.rmtree(root)  # a killed gate's staging folder: hidden, ours by name
-        config = {"scenario": sc.spec.name, "variant": variant.model_dump(mode="json"), "suite_entry": key}
-        run_sequence(
-            seq.path, lambda _seq, p=pipeline: p, root, config, progress=False, calibration=CalibrationWorkload()
-        )
-        write_model(root, sc.model)
-        score_run(root)
+        entry = prepare_entry(e["scenario"], e.get("overrides", {}), e.get("variant", "default"), cache)
+        staging = runs_root / f".{key}.staging"
+        if staging.exists():
+            shutil.rmtree(staging)  # a killed gate's staging folder: hidden, ours by name
+        r = run_entry(entry, staging, cache, progress=False, calibration=True, config_extra={"suite_entry": key})
         check_replaceable(runs_root / key)
-        replace_dir(root, runs_root / key)
+        replace_dir(staging, runs_root / key)
         out[key] = runs_root / key
+        n = r.sequence.n_frames if r.sequence else len(r.frames)
         print(
-            f"  {key}: {e['scenario']} / {variant.name}, {seq.n_frames} frames, {time.perf_counter() - t0:.0f} s",
+            f"  {key}: {e['scenario']} / {entry.variant.name}, {n} frames, {time.perf_counter() - t0:.0f} s",
             file=sys.stderr,
         )
     return out

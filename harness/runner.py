@@ -8,11 +8,9 @@ loses nothing already computed. ``score_run`` reads those files and the sequence
 from __future__ import annotations
 
 import contextlib
-import json
 import pickle
 import time
 import traceback
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -73,7 +71,7 @@ def estimate_rows(ests: list[PoseEstimate]) -> tuple[pd.DataFrame, pd.DataFrame]
 
 def run_sequence(
     sequence_root: Path,
-    make_pipeline: Callable[[SequenceReader], object],
+    pipeline,
     run_root: Path,
     config: dict,
     progress: bool = True,
@@ -88,9 +86,8 @@ def run_sequence(
     With ``calibration``, one chunk of that fixed workload is timed right after every frame and
     stored as the ``calibration`` stage of ``timings.parquet``, so that latency can be judged as a
     ratio that survives a slower or loaded machine (``metrics.rate.calibrated_latency``)."""
-    seq = SequenceReader(sequence_root)
+    seq = SequenceReader(sequence_root)  # the runner's: the pipeline gets frames from it, nothing else
     paths = RunPaths(Path(run_root))
-    pipeline = make_pipeline(seq)
     idx = list(range(len(seq))) if frames is None else list(frames)
     if resume:
         info = read_run_info(paths.root)
@@ -234,7 +231,7 @@ def score_run(run_root: Path, bands=None) -> tuple[pd.DataFrame, pd.DataFrame]:
         "timings.parquet": table_hash(timings),
         "truth.parquet": seq.manifest["tables"]["truth.parquet"],
     }
-    card = build_scorecard(run_root.name, frames, T_est, T_true, timings, _model_points(seq.root), inputs)
+    card = build_scorecard(run_root.name, frames, T_est, T_true, timings, seq.model()["scoring_points_m"], inputs)
     card.run = {k: info.get(k) for k in ("status", "frames_done", "frames_total")}
     write_parquet(run_root / FRAMES_SCORED, frames)
     atomic_write_bytes(run_root / POSE_BANDS, table.to_csv(index=False).encode())
@@ -243,42 +240,8 @@ def score_run(run_root: Path, bands=None) -> tuple[pd.DataFrame, pd.DataFrame]:
     return frames, table
 
 
-def feature_edges(vertices: np.ndarray, faces: np.ndarray, min_angle_deg: float = 20.0) -> np.ndarray:
-    """Mesh edges (E, 2) on a boundary or a crease sharper than ``min_angle_deg`` (for wireframes)."""
-    tri = vertices[faces]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-15)
-    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    f = np.tile(np.arange(len(faces)), 3)
-    order = np.lexsort((e[:, 1], e[:, 0]))
-    e, f = e[order], f[order]
-    same = np.all(e[1:] == e[:-1], axis=1)
-    keep = np.ones(len(e), bool)
-    pair = np.flatnonzero(same)
-    cos = np.einsum("ij,ij->i", n[f[pair]], n[f[pair + 1]])
-    keep[pair + 1] = False  # one row per shared edge
-    keep[pair[cos > np.cos(np.radians(min_angle_deg))]] = False  # a smooth or coplanar edge
-    return e[keep]
-
-
-def write_model(run_root: Path, model) -> None:
-    """The model's wireframe for the report's thumbnails (model.npz in the run)."""
-    import io as _io
-
-    buf = _io.BytesIO()
-    np.savez_compressed(buf, vertices_m=model.vertices_m, edges=feature_edges(model.vertices_m, model.faces))
-    atomic_write_bytes(Path(run_root) / MODEL, buf.getvalue())
+def copy_model(run_root: Path, seq: SequenceReader) -> None:
+    """The sequence's model file (wireframe and scoring points, verified) into the run, for reports
+    that outlive the cache."""
+    atomic_write_bytes(Path(run_root) / MODEL, seq.model_bytes())
     write_run_info(Path(run_root), read_run_info(Path(run_root)))
-
-
-def _model_points(seq_root: Path) -> np.ndarray | None:
-    """A subsample of the target model's surface points for ADD (the mockup named in the manifest)."""
-    from renderers.assets import build_target_model
-
-    spec = json.loads((seq_root / "manifest.json").read_text()).get("spec", {})
-    target = spec.get("target", {})
-    try:
-        model = build_target_model(target["mockup"], target.get("params"), n_surface_points=2000)
-    except (KeyError, ValueError):
-        return None
-    return model.surface_points_m

@@ -32,6 +32,7 @@ from harness.core.fileio import (
     record_files,
     sha256_bytes,
 )
+from harness.core.geometry import feature_edges
 from harness.core.provenance import content_hash, environment
 from harness.core.rundir import recover_dir, replace_dir
 from harness.core.types import TargetModel
@@ -40,6 +41,7 @@ from renderers.base import Renderer
 from renderers.preview import contact_sheet, preview_indices, write_contact_sheet
 from renderers.sequence_io import (
     EYES,
+    MODEL_FILE,
     SCHEMA_VERSION,
     atomic_write_bytes,
     atomic_write_json,
@@ -53,6 +55,7 @@ from scenarios.scenario import Scenario
 from scenarios.spec import estimated_bytes
 
 SENSOR_MODEL_VERSION = "sensor-1"
+SCORING_POINTS = 2000
 
 
 def model_hash(model: TargetModel) -> str:
@@ -298,6 +301,26 @@ def _render_into(sc, keys, cache_root, work, make_renderer, renderer_version, va
     _finish(sc, keys, work, rows, renderer_version, variant, t_render)
 
 
+def write_model_file(path: Path, model: TargetModel, mockup: str, params: dict) -> None:
+    """``model.npz`` of a sequence: the mesh, its feature edges (report wireframes) and the 2000
+    surface points ADD and ADI are scored on, so that scoring reads files only (never today's
+    mockup code) and the points are covered by the manifest's hash."""
+    import io
+
+    from renderers.assets import build_target_model
+
+    scoring = build_target_model(mockup, params, n_surface_points=SCORING_POINTS).surface_points_m
+    buf = io.BytesIO()
+    np.savez_compressed(
+        buf,
+        vertices_m=model.vertices_m,
+        faces=model.faces,
+        edges=feature_edges(model.vertices_m, model.faces),
+        scoring_points_m=scoring,
+    )
+    atomic_write_bytes(path, buf.getvalue())
+
+
 def _write_aovs(renderer: Renderer, work: Path, i: int, depth: bool, mask: bool) -> None:
     import cv2
 
@@ -330,6 +353,7 @@ def _finish(
     from renderers.sequence_io import read_png16
 
     spec = sc.spec
+    write_model_file(work / MODEL_FILE, sc.model, spec.target.mockup, spec.target.params)
     truths = [sc.truth(i) for i in range(sc.n_frames)]
     write_parquet(work / "truth.parquet", truth_table(truths))
     write_parquet(work / "frames.parquet", pd.DataFrame(rows))

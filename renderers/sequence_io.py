@@ -4,6 +4,7 @@
 <root>/rig.json       OpenCV intrinsics and extrinsics
 <root>/truth.parquet  per-frame ground truth (one row per frame)
 <root>/frames.parquet per-frame capture data: exposure, render seeds, saturation
+<root>/model.npz      the target's mesh, feature edges and the surface points scoring uses
 <root>/left|right/NNNNNN.png   16-bit PNG; DN = value >> (16 - bit_depth)
 <root>/depth/left|right/NNNNNN.npy  float32 z-depth in metres (optional)
 <root>/mask/left|right/NNNNNN.png   uint8 material index + 1, 0 = sky (optional)
@@ -30,8 +31,9 @@ from harness.core.fileio import (  # noqa: F401 (the writers are re-exported)
 )
 from harness.core.types import FrameTruth, StereoFrame
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 EYES = ("left", "right")
+MODEL_FILE = "model.npz"
 
 
 def manifest_digest(manifest: dict) -> str:
@@ -163,6 +165,18 @@ class SequenceReader:
 
     def __len__(self) -> int:
         return len(self.truth_df)
+
+    def model_bytes(self) -> bytes:
+        """The verified bytes of ``model.npz`` (mesh, feature edges, scoring points)."""
+        return self._read(MODEL_FILE)
+
+    def model(self) -> dict[str, np.ndarray]:
+        """``vertices_m`` (V, 3), ``faces`` (F, 3), ``edges`` (E, 2) and ``scoring_points_m`` (2000, 3),
+        target frame, metres."""
+        import io
+
+        with np.load(io.BytesIO(self.model_bytes()), allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
 
     def frame(self, i: int) -> StereoFrame:
         row = self.frames_df.iloc[i]

@@ -112,6 +112,10 @@ def test_no_import_circle():
 
 def test_scoring_and_results_never_import_renderers():
     graph = _graph()
-    bad = [f"{m} imports {d}" for m, deps in graph.items() for d in deps
-           if m.split(".")[0] in ("metrics", "results") and d.startswith("renderers")]  # fmt: skip
+    bad = [
+        f"{m} imports {d}"
+        for m, deps in graph.items()
+        for d in deps
+        if m.split(".")[0] in ("metrics", "results") and d.startswith("renderers")
+    ]
     assert not bad, bad

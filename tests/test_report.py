@@ -11,9 +11,9 @@ import pytest
 
 from harness.core import se3
 from harness.core.rundir import write_run_info
-from harness.runner import write_model
 from metrics.score import build_scorecard
 from renderers.assets import build_target_model
+from renderers.sequence import write_model_file
 from results.report import write_report
 from tests.test_metrics import run_tables
 
@@ -40,7 +40,11 @@ def fake_run(root, rng, name):
     est = frames[["frame", "t_s", "status", "mode"]].assign(T_cam_target=[T.ravel().tolist() for T in T_est])
     est.to_parquet(run / "estimates.parquet")
     (run / "scorecard.json").write_text(build_scorecard(name, frames, T_est, T_true, tim).to_json())
-    write_model(run, build_target_model("cubesat"))
+    write_model_file(run / "model.npz", build_target_model("cubesat"), "cubesat", {})
+    write_run_info(
+        run,
+        {"status": "finished", "frames_done": n, "frames_total": n, "sequence": str(root / "seq"), "git_commit": "abc"},
+    )
     return run
 
 

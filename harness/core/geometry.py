@@ -94,3 +94,21 @@ def sample_triangles(triangles: np.ndarray, n: int, rng: np.random.Generator) ->
     a[flip], b[flip] = 1 - a[flip], 1 - b[flip]
     t = triangles[face]
     return t[:, 0] + a[:, None] * (t[:, 1] - t[:, 0]) + b[:, None] * (t[:, 2] - t[:, 0]), face
+
+
+def feature_edges(vertices: np.ndarray, faces: np.ndarray, min_angle_deg: float = 20.0) -> np.ndarray:
+    """Mesh edges (E, 2) on a boundary or a crease sharper than ``min_angle_deg`` (for wireframes)."""
+    tri = vertices[faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-15)
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    f = np.tile(np.arange(len(faces)), 3)
+    order = np.lexsort((e[:, 1], e[:, 0]))
+    e, f = e[order], f[order]
+    same = np.all(e[1:] == e[:-1], axis=1)
+    keep = np.ones(len(e), bool)
+    pair = np.flatnonzero(same)
+    cos = np.einsum("ij,ij->i", n[f[pair]], n[f[pair + 1]])
+    keep[pair + 1] = False  # one row per shared edge
+    keep[pair[cos > np.cos(np.radians(min_angle_deg))]] = False  # a smooth or coplanar edge
+    return e[keep]

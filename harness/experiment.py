@@ -1,0 +1,141 @@
+"""One experiment path: prepare an entry (everything validated before anything is written), then
+render (cached), run, score and write. ``proxbench run``, ``proxbench gate`` and sweeps call this.
+
+The pipeline is built from the rig and the model only; the runner hands it frames (images), never
+a reader that could reach the truth.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from pydantic import ValidationError
+
+from harness import render_job
+from harness.core.fileio import YamlError
+from harness.core.rundir import RunPaths
+from scenarios.library import SpecError, format_errors
+
+
+def load_variant_or_fail(name: str):
+    """The variant, its components' names and configs checked (SpecError, one line per problem)."""
+    from algorithms.config import check_components, load_variant
+    from harness.core.registry import UnknownNameError
+
+    try:
+        variant = load_variant(name)
+        check_components(variant)
+        return variant
+    except (FileNotFoundError, YamlError, UnknownNameError) as e:
+        raise SpecError([f"variant: {e}"]) from None
+    except ValidationError as e:
+        raise SpecError([f"variant.{line}" for line in format_errors(e)]) from None
+
+
+def build_pipeline(variant, model, rig, cache_root: Path):
+    """The pipeline for this rig and model, built before any rendering so that a bad component name
+    or key fails first (SpecError, exit 2); its off-line structures come from the model cache."""
+    from algorithms.pipeline import Pipeline
+    from harness.core.registry import UnknownNameError
+
+    try:
+        return Pipeline(variant, rig, model, cache_dir=Path(cache_root) / "models")
+    except UnknownNameError as e:
+        raise SpecError([f"variant: {e}"]) from None
+    except ValidationError as e:
+        raise SpecError([f"variant.{line}" for line in format_errors(e)]) from None
+
+
+@dataclass(frozen=True)
+class Entry:
+    """A validated scenario (with its truth, for rendering), a variant and its built pipeline."""
+
+    scenario: Any  # scenarios.scenario.Scenario
+    variant: Any  # algorithms.config.VariantSpec
+    pipeline: Any  # algorithms.pipeline.Pipeline
+
+
+@dataclass(frozen=True)
+class Result:
+    run: RunPaths
+    sequence: render_job.RenderResult | None
+    frames: pd.DataFrame
+    bands: pd.DataFrame
+    pipeline_s: float
+    extra: dict = field(default_factory=dict)
+
+
+def prepare_entry(scenario: str, overrides: dict, variant: str, cache: Path) -> Entry:
+    """Validate the scenario and the variant and build the pipeline (SpecError, exit 2, on bad
+    input; the model's off-line structures come from ``cache/models``)."""
+    v = load_variant_or_fail(variant)
+    sc = render_job.prepare(scenario, overrides)
+    return Entry(sc, v, build_pipeline(v, sc.model, sc.rig, cache))
+
+
+def run_entry(
+    entry: Entry,
+    run_root: Path,
+    cache: Path,
+    *,
+    progress: bool = True,
+    calibration: bool = False,
+    config_extra: dict | None = None,
+    on_sequence=None,
+) -> Result:
+    """Render the entry's sequence (cached), run the pipeline into ``run_root``, copy the model,
+    score. ``on_sequence(RenderResult)`` is called once the sequence is ready."""
+    from harness.calibration import CalibrationWorkload
+    from harness.runner import copy_model, run_sequence, score_run
+    from renderers.sequence_io import SequenceReader
+
+    seq = render_job.render(entry.scenario, cache, None, progress=progress)
+    if on_sequence is not None:
+        on_sequence(seq)
+    config = {
+        "scenario": entry.scenario.spec.name,
+        "variant": entry.variant.model_dump(mode="json"),
+        "sequence": str(seq.path),
+    } | (config_extra or {})
+    t0 = time.perf_counter()
+    cal = CalibrationWorkload() if calibration else None
+    paths = run_sequence(seq.path, entry.pipeline, run_root, config, progress, calibration=cal)
+    dt = time.perf_counter() - t0
+    copy_model(paths.root, SequenceReader(seq.path))
+    frames, bands = score_run(paths.root)
+    return Result(paths, seq, frames, bands, dt)
+
+
+def resume_entry(run_root: Path, cache: Path, *, progress: bool = True) -> Result:
+    """Continue a killed run from its last checkpoint (same variant, same sequence, same calibration)."""
+    import yaml
+
+    from algorithms.config import VariantSpec
+    from harness.calibration import CalibrationWorkload
+    from harness.core.errors import UsageError
+    from harness.core.rundir import CONFIG, read_run_info
+    from harness.runner import copy_model, run_sequence, score_run
+    from renderers.sequence_io import SequenceReader
+
+    root = Path(run_root)
+    info = read_run_info(root)
+    cfg = yaml.safe_load((root / CONFIG).read_text())
+    seq = SequenceReader(Path(info["sequence"]))
+    try:
+        variant = VariantSpec.model_validate(cfg["variant"])
+    except (ValidationError, KeyError, TypeError):
+        raise UsageError(f"{root / CONFIG}: not a run config this version can resume") from None
+    model = render_job.build_model(render_job.validate_spec(seq.manifest["spec"]))
+    pipeline = build_pipeline(variant, model, seq.rig, cache)
+    cal = info.get("calibration")
+    calibration = CalibrationWorkload(seed=cal["seed"], repeats=cal["repeats"]) if cal else None
+    t0 = time.perf_counter()
+    run_sequence(seq.root, pipeline, root, cfg, progress, info.get("frame_list"), calibration, resume=True)
+    dt = time.perf_counter() - t0
+    copy_model(root, seq)
+    frames, bands = score_run(root)
+    return Result(RunPaths(root), None, frames, bands, dt)
