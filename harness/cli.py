@@ -27,7 +27,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--resolution", help="WIDTHxHEIGHT, e.g. 640x480")
     r.add_argument("--out", type=Path, help="write the sequence here instead of the cache")
     r.add_argument("--cache", type=Path, help="cache root (default $PROXBENCH_CACHE or ./cache)")
-    r.add_argument("--variant", default="llvm_ad_rgb", help="Mitsuba variant (scalar_rgb: slow fallback)")
+    r.add_argument("--backend", default="llvm_ad_rgb", help="Mitsuba variant (scalar_rgb: slow fallback)")
+    r.add_argument("--variant", dest="backend_old", help=argparse.SUPPRESS)  # the old name of --backend
     r.add_argument("--threads", type=int, help="Dr.Jit worker threads, 1 or more (default: all cores)")
     r.add_argument("--force", action="store_true", help="replace a sequence of another spec in --out (on success)")
     r.add_argument("--dry-run", action="store_true", help="validate and print what would be written; write nothing")
@@ -95,7 +96,10 @@ def cmd_render(args: argparse.Namespace) -> int:
 
     if args.frames is not None and args.frames < 1:
         raise SpecError([f"frames: must be at least 1 (got {args.frames})"])
-    render_job.check_backend(args.variant, args.threads)
+    if args.backend_old is not None:
+        print("warning: render --variant is now --backend (the Mitsuba variant)", file=sys.stderr)
+        args.backend = args.backend_old
+    render_job.check_backend(args.backend, args.threads)
     sc = render_job.prepare(
         args.scenario, render_job.cli_overrides(args.frames, args.spp, args.resolution, args.depth, args.mask)
     )
@@ -104,7 +108,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     if args.dry_run:
         return 0
     t0 = time.perf_counter()
-    res = render_job.render(sc, cache, args.out, args.variant, args.threads, not args.no_progress, args.force)
+    res = render_job.render(sc, cache, args.out, args.backend, args.threads, not args.no_progress, args.force)
     dt = time.perf_counter() - t0
     how = "re-used from the cache" if res.reused else f"rendered in {dt:.1f} s"
     print(f"sequence: {res.path.resolve()}  ({res.n_frames} frames, {how})")

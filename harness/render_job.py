@@ -21,7 +21,7 @@ BACKENDS = ("llvm_ad_rgb", "scalar_rgb", "cuda_ad_rgb")
 def check_backend(variant: str, threads: int | None) -> None:
     """The Mitsuba variant and thread count, checked before anything is imported or written."""
     if variant not in BACKENDS:
-        raise SpecError([f"variant: unknown Mitsuba variant '{variant}' (known: {', '.join(BACKENDS)})"])
+        raise SpecError([f"backend: unknown Mitsuba variant '{variant}' (known: {', '.join(BACKENDS)})"])
     if threads is not None and not 1 <= threads <= 1024:
         raise SpecError([f"threads: must be between 1 and 1024 (got {threads})"])
 

@@ -7,6 +7,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from harness.core.errors import UsageError
 from harness.core.fileio import YamlError, load_yaml_file
 from scenarios.spec import ScenarioSpec
 
@@ -14,8 +15,10 @@ LIBRARY_DIR = Path(__file__).parent / "library"
 UNION_TAGS = {"approach", "fly_around", "hold", "cw_drift"}
 
 
-class SpecError(ValueError):
-    """A spec that fails validation. ``problems`` holds one 'field: problem' line each."""
+class SpecError(UsageError):
+    """Bad input with one or more named problems (a spec, a variant, a suite, an option):
+    ``problems`` holds one 'field: problem' line each. The one user-error type of proxbench, beside
+    its one-line form ``UsageError``."""
 
     def __init__(self, problems: list[str]):
         self.problems = problems

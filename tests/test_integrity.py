@@ -336,7 +336,7 @@ def test_bad_variant_files_are_one_line(tmp_path, capsys, text, expected):
 
 @pytest.mark.parametrize(
     "extra,expected",
-    [(["--threads", "-1"], "threads: must be between 1"), (["--variant", "nope_rgb"], "unknown Mitsuba variant")],
+    [(["--threads", "-1"], "threads: must be between 1"), (["--backend", "nope_rgb"], "unknown Mitsuba variant")],
 )
 def test_bad_render_options_are_one_line(tmp_path, capsys, extra, expected):
     code, _, err = _cli(capsys, *_render_args(tmp_path, _spec_file(tmp_path, BASE), *extra))
