@@ -31,7 +31,7 @@ INSTALL_HINT = (
     "  Fedora:        sudo dnf install llvm-libs\n"
     "  macOS:         brew install llvm\n"
     "or point DRJIT_LIBLLVM_PATH at a libLLVM of version >= {min}, or run with\n"
-    "--variant scalar_rgb to use the slow scalar fallback."
+    "--backend scalar_rgb to use the slow scalar fallback."
 )
 
 
