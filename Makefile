@@ -7,7 +7,7 @@ STAMP   := $(VENV)/.installed
 DEMO_SCENARIO ?= full_approach
 DEMO_ARGS     ?= --frames 160 --spp 8
 
-.PHONY: setup llvm chromium demo test test-fast gate lint format bench bench-gate fuzz kill9 clean
+.PHONY: setup llvm chromium demo test test-fast gate lint format bench bench-gate fuzz kill9 coverage clean
 
 setup: $(STAMP) llvm
 
@@ -52,6 +52,10 @@ bench: setup
 	$(BIN)/python benchmarks/stereo.py
 	$(BIN)/python benchmarks/acquisition.py
 	$(BIN)/python benchmarks/targets.py
+
+# line coverage of the fast suite (pipeline, medium range and supervisor logic run on fake components)
+coverage: setup
+	$(BIN)/python -m pytest -q -m "not render and not slow" --cov=algorithms --cov=harness --cov=metrics --cov=results --cov-report=term
 
 # property-based fuzzing of scenario, variant and suite documents: 2000 per schema (make test runs 150)
 fuzz: setup

@@ -1,0 +1,293 @@
+"""The pipeline's control logic without rendering: fake components registered by name play a
+scripted world (poses, failures, flips) and the tests check the supervisor's modes, the output's
+source, agreement and re-seeding, losses and re-acquisition, handover and departure, and the
+fault-injection knobs. Table-driven: each case is a script and the expected events."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+from algorithms.base import ACQUISITION, MOTION, STEREO, TARGETS, TRACKING, ComponentConfig
+from algorithms.config import StageChoice, VariantSpec
+from algorithms.motion import MotionResult
+from algorithms.pipeline import Pipeline
+from harness.core import se3
+from harness.core.camera import CameraIntrinsics, StereoRig
+from harness.core.estimates import Mode, PoseResult, SparseCloud, Status, TargetResult
+from harness.core.types import StereoFrame
+
+
+@dataclass
+class World:
+    """The script: per frame the interface range, and what each fake module does."""
+
+    ranges_m: list[float]
+    stereo_fails: set[int] = field(default_factory=set)
+    unsafe: set[int] = field(default_factory=set)
+    acq_rejects: set[int] = field(default_factory=set)
+    track_rejects: set[int] = field(default_factory=set)
+    track_jumps: set[int] = field(default_factory=set)
+    medium_flipped: set[int] = field(default_factory=set)  # medium range's pose turned 180 deg
+    short_visible_below_m: float = 2.4
+    short_fails: set[int] = field(default_factory=set)
+    T_target_interface: np.ndarray = field(default_factory=lambda: np.eye(4))
+    seen_hints: list = field(default_factory=list)
+    tracked_from: dict = field(default_factory=dict)
+    acquired: list = field(default_factory=list)
+
+    def T(self, i: int) -> np.ndarray:
+        """Truth: the interface on the optical axis at the scripted range."""
+        return se3.make_T(np.eye(3), [0.0, 0.0, self.ranges_m[i]]) @ se3.invert(self.T_target_interface)
+
+
+WORLD: World | None = None
+FLIP = se3.make_T(se3.so3_exp(np.array([0.0, np.pi, 0.0])), np.zeros(3))
+
+
+class _Cfg(ComponentConfig):
+    pass
+
+
+@STEREO.register("fake_stereo")
+class FakeStereo:
+    Config = _Cfg
+
+    def __init__(self, config: _Cfg, rig: StereoRig):
+        self.rig = rig
+
+    def reset(self) -> None: ...
+
+    def compute(self, frame: StereoFrame) -> SparseCloud:
+        if frame.index in WORLD.stereo_fails:
+            return SparseCloud(status=Status.NO_ESTIMATE, reason="too few edges")
+        pts = (WORLD.T(frame.index) @ np.c_[np.random.default_rng(0).normal(size=(50, 3)) * 0.3, np.ones(50)].T).T
+        return SparseCloud(status=Status.OK, points_cam_m=pts[:, :3], stage_ms={"match": 1.0})
+
+
+@MOTION.register("fake_motion")
+class FakeMotion:
+    Config = _Cfg
+
+    def __init__(self, config: _Cfg):
+        self.n = 0
+
+    def reset(self) -> None:
+        self.n = 0
+
+    def update(self, frame: StereoFrame, cloud: SparseCloud) -> MotionResult:
+        self.n += 1
+        safe = frame.index not in WORLD.unsafe
+        return MotionResult(status=Status.OK, T_cur_prev=np.eye(4), v_mps=np.zeros(3), omega_dps=np.zeros(3),
+                            safe=safe, n_frames=self.n, points_cam_m=cloud.points_cam_m)  # fmt: skip
+
+
+@ACQUISITION.register("fake_acquisition")
+class FakeAcquisition:
+    Config = _Cfg
+
+    def __init__(self, config: _Cfg, model):
+        self.model = model
+
+    def acquire(self, points, image=None) -> PoseResult:
+        i = WORLD.current
+        WORLD.acquired.append(i)
+        if i in WORLD.acq_rejects:
+            return PoseResult(status=Status.REJECTED, reason="confidence 0.10 below 0.5", confidence=0.1)
+        T = WORLD.T(i) @ FLIP if i in WORLD.medium_flipped else WORLD.T(i)
+        return PoseResult(status=Status.OK, confidence=0.9, T_cam_target=T, inlier_fraction=0.9)
+
+
+@TRACKING.register("fake_tracking")
+class FakeTracking:
+    Config = _Cfg
+
+    def __init__(self, config: _Cfg, model):
+        self.model = model
+
+    def track(self, cloud, T_pred) -> PoseResult:
+        i = WORLD.current
+        WORLD.tracked_from[i] = T_pred
+        if i in WORLD.track_rejects:
+            return PoseResult(status=Status.REJECTED, reason="inlier fraction 0.20 below 0.5", confidence=0.2)
+        T = WORLD.T(i) @ FLIP if i in WORLD.medium_flipped else WORLD.T(i)
+        if i in WORLD.track_jumps:
+            T = se3.make_T(np.eye(3), [2.0, 0.0, 0.0]) @ T
+        return PoseResult(status=Status.OK, confidence=0.8, T_cam_target=T, rms_m=0.01, inlier_fraction=0.8)
+
+
+class _Predictor:
+    T = None
+
+
+@TARGETS.register("fake_targets")
+class FakeTargets:
+    Config = _Cfg
+
+    def __init__(self, config: _Cfg, model):
+        self.predictor = _Predictor()
+
+    def reset(self) -> None:
+        self.predictor.T = None
+
+    def step(self, left, bit_depth, t_s, right, hint) -> TargetResult:
+        i = WORLD.current
+        WORLD.seen_hints.append(hint is not None)
+        if WORLD.ranges_m[i] > WORLD.short_visible_below_m or i in WORLD.short_fails:
+            return TargetResult(status=Status.NO_ESTIMATE, reason="no dots")
+        self.predictor.T = WORLD.T(i)
+        return TargetResult(status=Status.OK, confidence=0.95, T_cam_target=WORLD.T(i), reproj_rms_px=0.2, n_dots=5)
+
+
+FAKE = {stage: StageChoice(name=f"fake_{stage}") for stage in ("stereo", "motion", "acquisition", "tracking")}
+
+
+def _variant(**over) -> VariantSpec:
+    return VariantSpec(name="fake", targets=StageChoice(name="fake_targets"), **FAKE, **over)
+
+
+@pytest.fixture(scope="module")
+def model():
+    from renderers.assets import build_target_model
+
+    return build_target_model("cubesat", n_surface_points=200)
+
+
+def _run(world: World, model, variant: VariantSpec | None = None) -> list:
+    """Step a pipeline of fakes through the script; (estimate, supervisor state after) per frame."""
+    global WORLD
+    WORLD = dataclasses.replace(world, T_target_interface=model.T_target_interface)
+    rig = StereoRig.parallel(CameraIntrinsics.from_hfov(64, 48, 40.0), 0.3)
+    p = Pipeline(variant or _variant(), rig, model)
+    out = []
+    img = np.zeros((48, 64), np.uint16)
+    for i in range(len(world.ranges_m)):
+        WORLD.current = i
+        est = p.step(StereoFrame(i, 0.5 * i, img, img, 2.0, 12))
+        out.append((est, p.supervisor.state))
+    return out
+
+
+def _approach(n: int = 80, start: float = 20.0, end: float = 0.05) -> list[float]:
+    """A closing at constant speed (steps well inside the tracker's jump gate)."""
+    return list(np.linspace(start, end, n))
+
+
+def test_approach_runs_the_modes_in_order_and_hands_over(model):
+    world = World([*_approach(), 0.2, 0.15, 0.1, 0.08])
+    out = _run(world, model)
+    modes = [str(e.mode) for e, _ in out]
+    order = [m.value for m in Mode]
+    seen = list(dict.fromkeys(modes))
+    assert seen == ["mr_acquire", "mr_track", "overlap", "sr_track", "contact"], seen
+    assert all(order.index(a) <= order.index(b) for a, b in itertools.pairwise(modes))
+    # medium range: motion frames without a pose, one acquisition, then tracking
+    first = next(k for k, (e, _) in enumerate(out) if e.status is Status.OK)
+    assert all("motion: accumulating" in e.reason for e, _ in out[:first])
+    assert WORLD.acquired == [first] and out[first][0].source == "medium" and first + 1 in WORLD.tracked_from
+    # in the overlap the short-range pose is the output; both agree, so the handover happens
+    assert {e.source for e, _ in out if str(e.mode) == "overlap" and e.status is Status.OK} == {"short"}
+    assert all(e.status is Status.OK for e, _ in out[first:])
+    assert all(np.allclose(e.T_cam_target, WORLD.T(k)) for k, (e, _) in enumerate(out) if e.status is Status.OK)
+
+
+def _ok(e) -> bool:
+    return e.status is Status.OK and e.T_cam_target is not None
+
+
+CASES = {
+    # name: (world, check)
+    "stereo failure": (
+        World(_approach(12, 12.0, 10.0), stereo_fails={5}),
+        lambda o: o[5][0].reason == "medium: stereo: too few edges",
+    ),
+    "acquisition rejected, retried": (
+        World(_approach(12, 12.0, 10.0), acq_rejects={2, 3}),
+        lambda o: (
+            o[2][0].status is Status.REJECTED
+            and "medium: acquisition: confidence" in o[2][0].reason
+            and WORLD.acquired == [2, 3, 4]
+            and _ok(o[4][0])
+        ),
+    ),
+    "jump rejected": (
+        World(_approach(14, 12.0, 10.0), track_jumps={8}),
+        lambda o: o[8][0].status is Status.REJECTED and "jump of 2.00 m" in o[8][0].reason and _ok(o[9][0]),
+    ),
+    "lost after max_lost, re-acquired": (
+        World(_approach(20, 12.0, 10.0), track_rejects={6, 7, 8}),
+        lambda o: (
+            o[8][0].status is Status.LOST
+            and "re-acquiring" in o[8][0].reason
+            and any(k > 8 for k in WORLD.acquired[1:])
+        ),
+    ),
+    "unsafe motion holds": (
+        World([15.0] * 10, unsafe={2, 3, 4, 5}),
+        lambda o: "hold" in [s for _, s in o] and "motion too fast" in o[3][0].reason,
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_medium_range_events(case, model):
+    world, check = CASES[case]
+    out = _run(world, model)
+    assert check(out), [(k, e.status.value, str(e.mode), e.source, e.reason) for k, (e, _) in enumerate(out)]
+
+
+def test_a_flipped_medium_pose_is_reseeded_from_the_visual_target(model):
+    """A near-symmetric view: medium range tracks a half-turned pose; once the short range sees
+    the dots, the gross conflict re-seeds medium range from the short-range pose."""
+    r = _approach(50, 4.0, 1.0)
+    k_vis = next(k for k, x in enumerate(r) if x < 2.4)
+    world = World(r, medium_flipped=set(range(len(r))))
+    world.short_visible_below_m = 2.4
+    out = _run(world, model)
+    # after the re-seed the tracker is started from the short-range (true) pose
+    later = [k for k in WORLD.tracked_from if k > k_vis + 1]
+    assert later and np.allclose(WORLD.tracked_from[later[0]][:3, :3], WORLD.T(later[0])[:3, :3], atol=1e-6)
+    assert any(s == "overlap" for _, s in out)
+
+
+def test_departure_hands_the_pose_back_to_medium_range(model):
+    r = list(np.linspace(0.5, 6.0, 40))
+    world = World(r)
+    from algorithms.supervisor import Supervisor
+
+    out = []
+    global WORLD
+    WORLD = dataclasses.replace(world, T_target_interface=model.T_target_interface)
+    rig = StereoRig.parallel(CameraIntrinsics.from_hfov(64, 48, 40.0), 0.3)
+    p = Pipeline(_variant(), rig, model)
+    p.supervisor = Supervisor(p.variant.supervisor, initial=Mode.SR_TRACK)
+    img = np.zeros((48, 64), np.uint16)
+    for i in range(len(r)):
+        WORLD.current = i
+        out.append((p.step(StereoFrame(i, 0.5 * i, img, img, 2.0, 12)), p.supervisor.state))
+    states = list(dict.fromkeys(s for _, s in out))
+    assert states[:3] == ["sr_track", "overlap", "mr_track"], states
+    k = next(i for i, (_, s) in enumerate(out) if s == "overlap")
+    # medium range was seeded with the short-range pose, so it tracks at once (no re-acquisition)
+    assert not WORLD.acquired
+    assert any(e.source == "medium" for e, _ in out[k:]) and any(i > k for i in WORLD.tracked_from)
+
+
+def test_fault_injection_noise_and_delay(model):
+    world = World(_approach(10, 12.0, 10.0))
+    clean = _run(world, model)
+    noisy = _run(world, model, _variant(fault_injection={"pose_noise_m": 0.1, "seed": 3}))
+    k = next(i for i, (e, _) in enumerate(clean) if e.status is Status.OK)
+    d = np.linalg.norm(noisy[k][0].T_cam_target[:3, 3] - clean[k][0].T_cam_target[:3, 3])
+    assert 0.01 < d < 1.0
+    t0 = time.perf_counter()
+    _run(world, model, _variant(fault_injection={"delay_factor": 3.0}))
+    slow = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    _run(world, model)
+    assert slow > time.perf_counter() - t0  # slower, never a timing figure
