@@ -28,17 +28,6 @@ class MediumRangeSettings(BaseModel):
     require_safe: bool = Field(True, description="acquire only when the motion is within the limits")
 
 
-class FaultInjection(BaseModel):
-    """Faults for testing that scoring and the gate catch a regression: noise added to every output
-    pose, and a per-frame sleep that stretches each frame's time by ``delay_factor``."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
-    pose_noise_m: float = Field(0.0, ge=0)
-    pose_noise_deg: float = Field(0.0, ge=0)
-    delay_factor: float = Field(1.0, ge=1, le=100, description="2: each frame sleeps as long as it worked")
-    seed: int = 0
-
-
 class VariantSpec(BaseModel):
     """A pipeline variant: one component per stage of the seed's block diagram."""
 
@@ -53,7 +42,6 @@ class VariantSpec(BaseModel):
     targets: StageChoice = StageChoice(name="dots")
     medium: MediumRangeSettings = MediumRangeSettings()
     supervisor: SupervisorConfig = SupervisorConfig()
-    fault_injection: FaultInjection = FaultInjection()
 
 
 def variant_names() -> list[str]:
@@ -64,6 +52,12 @@ def load_variant(name_or_path: str | Path) -> VariantSpec:
     """A variant by name (``algorithms/variants/NAME.yaml``) or path; raises FileNotFoundError
     listing the known names, YamlError (not YAML, duplicate keys, not a mapping), or pydantic's
     ValidationError."""
+    return VariantSpec.model_validate(load_variant_document(name_or_path))
+
+
+def load_variant_document(name_or_path: str | Path) -> dict:
+    """The variant file as a mapping with its ``name`` (the harness takes its own sections, such as
+    ``fault_injection``, out of it before validating the rest as a ``VariantSpec``)."""
     p = Path(name_or_path)
     if not p.suffix:
         p = VARIANTS_DIR / f"{name_or_path}.yaml"
@@ -75,7 +69,7 @@ def load_variant(name_or_path: str | Path) -> VariantSpec:
     if not isinstance(data, dict):
         raise YamlError(f"{p} must hold a mapping of fields (got {type(data).__name__})")
     data.setdefault("name", p.stem)
-    return VariantSpec.model_validate(data)
+    return data
 
 
 STAGE_REGISTRIES = ("stereo", "motion", "acquisition", "tracking", "predictor", "targets")

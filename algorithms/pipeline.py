@@ -7,9 +7,6 @@ checks their agreement, picks the output and lets the supervisor reconfigure for
 
 from __future__ import annotations
 
-import dataclasses
-import time
-
 import numpy as np
 
 from algorithms.base import TARGETS
@@ -36,17 +33,8 @@ class Pipeline:
         self.supervisor = Supervisor(variant.supervisor)
         self.agreed = 0
         self.disagreed = 0
-        self.fault_rng = np.random.default_rng(variant.fault_injection.seed)
 
     def step(self, frame: StereoFrame) -> PoseEstimate:
-        t0 = time.perf_counter()
-        est = self._step(frame)
-        delay = self.variant.fault_injection.delay_factor
-        if delay > 1:  # injected slowdown (tests of the latency gate)
-            time.sleep((delay - 1) * (time.perf_counter() - t0))
-        return est
-
-    def _step(self, frame: StereoFrame) -> PoseEstimate:
         sup = self.supervisor
         mode = sup.state
         ms: dict[str, float] = {}
@@ -74,7 +62,7 @@ class Pipeline:
             # view): medium range restarts its track from the short-range pose
             self.medium.seed_track(frame.t_s, sr.T_cam_target)
             self.disagreed = 0
-        est = self._inject(self._output(frame, mode, mr, sr, ms))
+        est = self._output(frame, mode, mr, sr, ms)
         # reconfiguration for the next frame
         rng = self.interface_range_m(est.T_cam_target) if est.T_cam_target is not None else self._rough_range()
         mr_ok = mr is not None and mr.status is Status.OK
@@ -97,16 +85,6 @@ class Pipeline:
         """Model-free range: the median depth of this frame's stereo points (None without them)."""
         c = self.medium.last_cloud if self.supervisor.runs_medium else None
         return float(np.median(c.points_cam_m[:, 2])) if c is not None and c.ok else None
-
-    def _inject(self, est: PoseEstimate) -> PoseEstimate:
-        fi = self.variant.fault_injection
-        if est.T_cam_target is None or (fi.pose_noise_m == 0 and fi.pose_noise_deg == 0):
-            return est
-        g = self.fault_rng
-        dT = se3.make_T(
-            se3.so3_exp(np.radians(fi.pose_noise_deg) * g.normal(size=3)), fi.pose_noise_m * g.normal(size=3)
-        )
-        return dataclasses.replace(est, T_cam_target=dT @ est.T_cam_target)
 
     def interface_range_m(self, T_cam_target: np.ndarray) -> float:
         return float(np.linalg.norm((T_cam_target @ self.model.T_target_interface)[:3, 3]))

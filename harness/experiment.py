@@ -23,13 +23,22 @@ from scenarios.library import SpecError, format_errors
 
 def load_variant_or_fail(name: str):
     """The variant, its components' names and configs checked (SpecError, one line per problem)."""
-    from algorithms.config import check_components, load_variant
+    return load_variant_and_faults(name)[0]
+
+
+def load_variant_and_faults(name: str):
+    """(VariantSpec, FaultInjection) from a variant file: the harness's ``fault_injection`` section
+    is taken out before the rest is validated as the pipeline's variant."""
+    from algorithms.config import VariantSpec, check_components, load_variant_document
     from harness.core.registry import UnknownNameError
+    from harness.faults import FaultInjection
 
     try:
-        variant = load_variant(name)
+        doc = load_variant_document(name)
+        faults = FaultInjection.model_validate(doc.pop("fault_injection", None) or {})
+        variant = VariantSpec.model_validate(doc)
         check_components(variant)
-        return variant
+        return variant, faults
     except (FileNotFoundError, YamlError, UnknownNameError) as e:
         raise SpecError([f"variant: {e}"]) from None
     except ValidationError as e:
@@ -56,7 +65,8 @@ class Entry:
 
     scenario: Any  # scenarios.scenario.Scenario
     variant: Any  # algorithms.config.VariantSpec
-    pipeline: Any  # algorithms.pipeline.Pipeline
+    pipeline: Any  # algorithms.pipeline.Pipeline, or harness.faults.FaultyPipeline around it
+    faults: Any = None  # harness.faults.FaultInjection
 
 
 @dataclass(frozen=True)
@@ -72,9 +82,15 @@ class Result:
 def prepare_entry(scenario: str, overrides: dict, variant: str, cache: Path) -> Entry:
     """Validate the scenario and the variant and build the pipeline (SpecError, exit 2, on bad
     input; the model's off-line structures come from ``cache/models``)."""
-    v = load_variant_or_fail(variant)
+    v, faults = load_variant_and_faults(variant)
     sc = render_job.prepare(scenario, overrides)
-    return Entry(sc, v, build_pipeline(v, sc.model, sc.rig, cache))
+    return Entry(sc, v, with_faults(build_pipeline(v, sc.model, sc.rig, cache), faults), faults)
+
+
+def with_faults(pipeline, faults):
+    from harness.faults import FaultyPipeline
+
+    return FaultyPipeline(pipeline, faults) if faults is not None and faults.active else pipeline
 
 
 def run_entry(
@@ -101,6 +117,8 @@ def run_entry(
         "variant": entry.variant.model_dump(mode="json"),
         "sequence": str(seq.path),
     } | (config_extra or {})
+    if entry.faults is not None and entry.faults.active:
+        config["fault_injection"] = entry.faults.model_dump(mode="json")
     t0 = time.perf_counter()
     cal = CalibrationWorkload() if calibration else None
     paths = run_sequence(seq.path, entry.pipeline, run_root, config, progress, calibration=cal)
@@ -130,7 +148,10 @@ def resume_entry(run_root: Path, cache: Path, *, progress: bool = True) -> Resul
     except (ValidationError, KeyError, TypeError):
         raise UsageError(f"{root / CONFIG}: not a run config this version can resume") from None
     model = render_job.build_model(render_job.validate_spec(seq.manifest["spec"]))
-    pipeline = build_pipeline(variant, model, seq.rig, cache)
+    from harness.faults import FaultInjection
+
+    faults = FaultInjection.model_validate(cfg.get("fault_injection") or {})
+    pipeline = with_faults(build_pipeline(variant, model, seq.rig, cache), faults)
     cal = info.get("calibration")
     calibration = CalibrationWorkload(seed=cal["seed"], repeats=cal["repeats"]) if cal else None
     t0 = time.perf_counter()

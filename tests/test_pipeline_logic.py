@@ -158,17 +158,22 @@ def model():
     return build_target_model("cubesat", n_surface_points=200)
 
 
-def _run(world: World, model, variant: VariantSpec | None = None) -> list:
+def _run(world: World, model, variant: VariantSpec | None = None, faults=None) -> list:
     """Step a pipeline of fakes through the script; (estimate, supervisor state after) per frame."""
     global WORLD
     WORLD = dataclasses.replace(world, T_target_interface=model.T_target_interface)
     rig = StereoRig.parallel(CameraIntrinsics.from_hfov(64, 48, 40.0), 0.3)
     p = Pipeline(variant or _variant(), rig, model)
+    stepper = p
+    if faults is not None:
+        from harness.experiment import with_faults
+
+        stepper = with_faults(p, faults)
     out = []
     img = np.zeros((48, 64), np.uint16)
     for i in range(len(world.ranges_m)):
         WORLD.current = i
-        est = p.step(StereoFrame(i, 0.5 * i, img, img, 2.0, 12))
+        est = stepper.step(StereoFrame(i, 0.5 * i, img, img, 2.0, 12))
         out.append((est, p.supervisor.state))
     return out
 
@@ -278,15 +283,21 @@ def test_departure_hands_the_pose_back_to_medium_range(model):
     assert any(e.source == "medium" for e, _ in out[k:]) and any(i > k for i in WORLD.tracked_from)
 
 
-def test_fault_injection_noise_and_delay(model):
+def test_fault_injection_wraps_the_pipeline(model):
+    """The harness's faults: output noise and a per-frame slowdown, the pipeline left unchanged."""
+    from harness.experiment import with_faults
+    from harness.faults import FaultInjection
+
     world = World(_approach(10, 12.0, 10.0))
     clean = _run(world, model)
-    noisy = _run(world, model, _variant(fault_injection={"pose_noise_m": 0.1, "seed": 3}))
+    assert with_faults("p", FaultInjection()) == "p"  # nothing active: the pipeline itself
+    noisy = _run(world, model, faults=FaultInjection(pose_noise_m=0.1, seed=3))
     k = next(i for i, (e, _) in enumerate(clean) if e.status is Status.OK)
     d = np.linalg.norm(noisy[k][0].T_cam_target[:3, 3] - clean[k][0].T_cam_target[:3, 3])
     assert 0.01 < d < 1.0
+    assert [e.status for e, _ in noisy] == [e.status for e, _ in clean]
     t0 = time.perf_counter()
-    _run(world, model, _variant(fault_injection={"delay_factor": 3.0}))
+    _run(world, model, faults=FaultInjection(delay_factor=3.0))
     slow = time.perf_counter() - t0
     t0 = time.perf_counter()
     _run(world, model)

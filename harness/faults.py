@@ -1,0 +1,55 @@
+"""Injected faults, for testing that scoring and the gate catch a regression. They belong to the
+harness, not to the system under test: the pipeline is wrapped, never changed.
+
+A variant file may hold a ``fault_injection`` section; the harness takes it out before the rest is
+validated as the pipeline's ``VariantSpec``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from harness.core import se3
+
+
+class FaultInjection(BaseModel):
+    """Noise added to every output pose, and a per-frame sleep that stretches each frame's time by
+    ``delay_factor``."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+    pose_noise_m: float = Field(0.0, ge=0)
+    pose_noise_deg: float = Field(0.0, ge=0)
+    delay_factor: float = Field(1.0, ge=1, le=100, description="2: each frame sleeps as long as it worked")
+    seed: int = Field(0, ge=0, lt=2**63)
+
+    @property
+    def active(self) -> bool:
+        return self.pose_noise_m > 0 or self.pose_noise_deg > 0 or self.delay_factor > 1
+
+
+class FaultyPipeline:
+    """The pipeline with the faults applied to what it outputs and to its time per frame."""
+
+    def __init__(self, pipeline, faults: FaultInjection):
+        self.pipeline = pipeline
+        self.faults = faults
+        self.rng = np.random.default_rng(faults.seed)
+
+    def step(self, frame):
+        t0 = time.perf_counter()
+        est = self._noisy(self.pipeline.step(frame))
+        if self.faults.delay_factor > 1:
+            time.sleep((self.faults.delay_factor - 1) * (time.perf_counter() - t0))
+        return est
+
+    def _noisy(self, est):
+        f = self.faults
+        if est.T_cam_target is None or (f.pose_noise_m == 0 and f.pose_noise_deg == 0):
+            return est
+        R = se3.so3_exp(np.radians(f.pose_noise_deg) * self.rng.normal(size=3))
+        dT = se3.make_T(R, f.pose_noise_m * self.rng.normal(size=3))
+        return dataclasses.replace(est, T_cam_target=dT @ est.T_cam_target)
