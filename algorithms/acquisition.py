@@ -27,6 +27,7 @@ from pydantic import Field
 
 from algorithms.base import ACQUISITION, ComponentConfig, StageTimer
 from algorithms.model_index import cached_npz, default_cache_dir, mesh_hash, sample_surface
+from algorithms.registration import MIN_POINTS, cloud_points, too_few
 from algorithms.tracking import GridICP, GridICPConfig
 from algorithms.verification import SilhouetteScorer
 from harness.core import se3
@@ -34,7 +35,6 @@ from harness.core.camera import CameraIntrinsics
 from harness.core.estimates import PoseResult, SparseCloud, Status
 from harness.core.types import TargetModel
 
-MIN_POINTS = 10
 TEMPLATE_VERSION = 1
 
 
@@ -168,11 +168,9 @@ class VoxelAcquisition:
         """Pose from the points (camera frame) with no prior; ``image`` (the left image, DN) is used by
         ``verify: silhouette`` and ignored otherwise."""
         t = StageTimer()
-        p = cloud.points_cam_m if isinstance(cloud, SparseCloud) else np.asarray(cloud, dtype=float)
-        if len(p) < MIN_POINTS:
-            return PoseResult(
-                status=Status.NO_ESTIMATE, reason=f"only {len(p)} points (need {MIN_POINTS})", stage_ms=t.ms
-            )
+        p = cloud_points(cloud)
+        if (few := too_few(p, t.ms)) is not None:
+            return few
         if len(p) > self.cfg.max_points:
             keep = np.random.default_rng(self.cfg.seed).choice(len(p), self.cfg.max_points, replace=False)
             p = p[np.sort(keep)]

@@ -10,6 +10,23 @@ from __future__ import annotations
 import numpy as np
 
 from harness.core import se3
+from harness.core.estimates import PoseResult, SparseCloud, Status
+
+MIN_POINTS = 10
+
+
+def cloud_points(cloud) -> np.ndarray:
+    """(N, 3) camera-frame points of a ``SparseCloud`` or an array."""
+    return cloud.points_cam_m if isinstance(cloud, SparseCloud) else np.asarray(cloud, dtype=float)
+
+
+def too_few(points: np.ndarray, stage_ms: dict) -> PoseResult | None:
+    """The "no estimate" result for fewer than ``MIN_POINTS`` points, else None."""
+    if len(points) >= MIN_POINTS:
+        return None
+    return PoseResult(
+        status=Status.NO_ESTIMATE, reason=f"only {len(points)} points (need {MIN_POINTS})", stage_ms=stage_ms
+    )
 
 
 def kabsch(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:

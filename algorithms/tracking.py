@@ -13,12 +13,10 @@ from pydantic import Field
 
 from algorithms.base import TRACKING, ComponentConfig, StageTimer
 from algorithms.model_index import ClosestPointGrid, load_or_build_grid
-from algorithms.registration import kabsch, point_to_plane_step
+from algorithms.registration import MIN_POINTS, cloud_points, kabsch, point_to_plane_step, too_few
 from harness.core import se3
 from harness.core.estimates import PoseResult, SparseCloud, Status
 from harness.core.types import TargetModel
-
-MIN_POINTS = 10
 
 
 class GridICPConfig(ComponentConfig):
@@ -53,11 +51,9 @@ class GridICP:
     def track(self, cloud: SparseCloud | np.ndarray, T_cam_target_init: np.ndarray) -> PoseResult:
         """Refine ``T_cam_target_init`` against the cloud (points in the camera frame)."""
         t = StageTimer()
-        p_cam = cloud.points_cam_m if isinstance(cloud, SparseCloud) else np.asarray(cloud, dtype=float)
-        if len(p_cam) < MIN_POINTS:
-            return PoseResult(
-                status=Status.NO_ESTIMATE, reason=f"only {len(p_cam)} points (need {MIN_POINTS})", stage_ms=t.ms
-            )
+        p_cam = cloud_points(cloud)
+        if (few := too_few(p_cam, t.ms)) is not None:
+            return few
         if len(p_cam) > self.cfg.max_points:
             p_cam = p_cam[np.linspace(0, len(p_cam) - 1, self.cfg.max_points).astype(int)]
         with t("icp"):

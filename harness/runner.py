@@ -21,8 +21,8 @@ from harness.calibration import WORKLOAD_VERSION, CalibrationWorkload, single_th
 from harness.core import checkpoint
 from harness.core.errors import UsageError
 from harness.core.estimates import PoseEstimate, Status
-from harness.core.fileio import DamagedFileError, atomic_write_bytes, read_parquet, table_hash
-from harness.core.provenance import environment, file_sha256, git_commit, package_versions
+from harness.core.fileio import DamagedFileError, atomic_write_bytes, file_sha256, read_parquet, table_hash
+from harness.core.provenance import environment, git_commit, package_versions
 from harness.core.rundir import (
     CHECKPOINT,
     CONFIG,

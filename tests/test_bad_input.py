@@ -7,6 +7,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from tests.docs import with_field
+
 ROOT = Path(__file__).resolve().parents[1]
 BASE = {
     "name": "bad",
@@ -15,15 +17,8 @@ BASE = {
 }
 
 
-def _with(path: tuple[str, ...], value) -> dict:
-    import copy
-
-    d = copy.deepcopy(BASE)
-    node = d
-    for k in path[:-1]:
-        node = node.setdefault(k, {})
-    node[path[-1]] = value
-    return d
+def _with(path: tuple, value) -> dict:
+    return with_field(BASE, path, value)
 
 
 CASES = {

@@ -18,6 +18,7 @@ from harness.core.fileio import DamagedFileError, atomic_write_bytes, table_hash
 from harness.core.rundir import check_replaceable, write_run_info
 from metrics.scorecard import Scorecard
 from results.compare import compare
+from tests.docs import with_field
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = {
@@ -250,14 +251,7 @@ def test_a_damaged_baseline_is_one_line_not_a_traceback(tmp_path, capsys, text):
 
 
 def _with(path: tuple, value) -> dict:
-    import copy
-
-    d = copy.deepcopy(BASE)
-    node = d
-    for k in path[:-1]:
-        node = node.setdefault(k, {})
-    node[path[-1]] = value
-    return d
+    return with_field(BASE, path, value)
 
 
 STRICT_CASES = {

@@ -76,11 +76,3 @@ def _default(o: object) -> object:
 def content_hash(obj: object, n: int = 16) -> str:
     """Short sha256 of an object's canonical JSON."""
     return hashlib.sha256(canonical_json(obj).encode()).hexdigest()[:n]
-
-
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
