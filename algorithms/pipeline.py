@@ -64,10 +64,10 @@ class Pipeline:
             self.disagreed = 0
         est = self._output(frame, mode, mr, sr, ms)
         # reconfiguration for the next frame
-        rng = self.interface_range_m(est.T_cam_target) if est.T_cam_target is not None else self._rough_range()
+        range_m = self.interface_range_m(est.T_cam_target) if est.T_cam_target is not None else self._rough_range()
         mr_ok = mr is not None and mr.status is Status.OK
         sig = Signals(
-            rng,
+            range_m,
             mr_ok and self.medium.tracking,
             mr is not None and mr.status is Status.LOST,
             mr is not None and self.medium.motion_unsafe,

@@ -53,9 +53,28 @@ def _parser() -> argparse.ArgumentParser:
     rs.add_argument("runs", nargs="+", type=Path, help="run directories")
     v = sub.add_parser("verify", help="check every file of a sequence or a run against its manifest (sha256)")
     v.add_argument("paths", nargs="+", type=Path, help="sequence or run directories")
-    from harness.results_cli import add_parsers
-
-    add_parsers(sub)
+    q = sub.add_parser("query", help="SQL over the runs' frames and scorecards (DuckDB)")
+    q.add_argument("sql")
+    q.add_argument("--runs", nargs="+", default=["runs"], help="run directories or globs (default: runs/)")
+    c = sub.add_parser("compare", help="per-metric verdicts of run B against run A")
+    c.add_argument("a", type=Path)
+    c.add_argument("b", type=Path)
+    c.add_argument("--all", action="store_true", help="also list metrics within noise")
+    g = sub.add_parser("gate", help="run a suite and compare it with a committed baseline (exit 1 on regression)")
+    g.add_argument("--suite", default="ci")
+    g.add_argument("--baseline", type=Path, default=Path("results/baselines/ci.json"))
+    g.add_argument("--update-baseline", action="store_true", help="rewrite the baseline from this run")
+    g.add_argument("--runs", type=Path, default=None, help="where the suite's runs go (default: runs/gate-SUITE)")
+    g.add_argument("--cache", type=Path, help="cache root (default $PROXBENCH_CACHE or ./cache)")
+    r = sub.add_parser("report", help="one self-contained HTML page (and Markdown) for runs")
+    r.add_argument("runs", nargs="+", help="run directories or globs")
+    r.add_argument(
+        "-o",
+        "--out",
+        type=Path,
+        default=Path("report.html"),
+        help="HTML page (X or X.html), X.md beside it; never replaces a file that is no report",
+    )
     return p
 
 
@@ -179,20 +198,29 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(lines, code)
 
 
-def _dispatch(args: argparse.Namespace) -> int:
-    if args.command == "scenarios":
-        return cmd_scenarios(args)
-    if args.command == "run":
-        return cmd_run(args)
-    if args.command == "rescore":
-        return cmd_rescore(args)
-    if args.command == "verify":
-        return cmd_verify(args)
-    from harness.results_cli import COMMANDS
+def _results_verb(name: str):
+    """A verb of the results side (``harness/results_cli.py``), imported when it is called."""
 
-    if args.command in COMMANDS:
-        return COMMANDS[args.command](args)
-    return cmd_render(args)
+    def call(args: argparse.Namespace) -> int:
+        from harness import results_cli
+
+        return getattr(results_cli, f"cmd_{name}")(args)
+
+    return call
+
+
+VERBS = {
+    "scenarios": cmd_scenarios,
+    "render": cmd_render,
+    "run": cmd_run,
+    "rescore": cmd_rescore,
+    "verify": cmd_verify,
+    **{name: _results_verb(name) for name in ("query", "compare", "gate", "report")},
+}
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    return VERBS[args.command](args)
 
 
 if __name__ == "__main__":

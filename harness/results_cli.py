@@ -1,4 +1,5 @@
-"""``proxbench query | compare | gate | report``: the results side of the command line."""
+"""``proxbench query | compare | gate | report``: the results side of the command line (its parsers are in
+``harness/cli.py``, the one parser module)."""
 
 from __future__ import annotations
 
@@ -15,31 +16,6 @@ from harness.core.fileio import SAFE_NAME, SAFE_NAME_MAX, atomic_write_bytes, ch
 from scenarios.library import SpecError, format_errors, read_yaml
 
 SUITES_DIR = Path(__file__).resolve().parents[1] / "scenarios" / "suites"
-
-
-def add_parsers(sub) -> None:
-    q = sub.add_parser("query", help="SQL over the runs' frames and scorecards (DuckDB)")
-    q.add_argument("sql")
-    q.add_argument("--runs", nargs="+", default=["runs"], help="run directories or globs (default: runs/)")
-    c = sub.add_parser("compare", help="per-metric verdicts of run B against run A")
-    c.add_argument("a", type=Path)
-    c.add_argument("b", type=Path)
-    c.add_argument("--all", action="store_true", help="also list metrics within noise")
-    g = sub.add_parser("gate", help="run a suite and compare it with a committed baseline (exit 1 on regression)")
-    g.add_argument("--suite", default="ci")
-    g.add_argument("--baseline", type=Path, default=Path("results/baselines/ci.json"))
-    g.add_argument("--update-baseline", action="store_true", help="rewrite the baseline from this run")
-    g.add_argument("--runs", type=Path, default=None, help="where the suite's runs go (default: runs/gate-SUITE)")
-    g.add_argument("--cache", type=Path, help="cache root (default $PROXBENCH_CACHE or ./cache)")
-    r = sub.add_parser("report", help="one self-contained HTML page (and Markdown) for runs")
-    r.add_argument("runs", nargs="+", help="run directories or globs")
-    r.add_argument(
-        "-o",
-        "--out",
-        type=Path,
-        default=Path("report.html"),
-        help="HTML page (X or X.html), X.md beside it; never replaces a file that is no report",
-    )
 
 
 def machine_id() -> str:
@@ -205,6 +181,3 @@ def cmd_report(args) -> int:
     html, md = write_report(runs, args.out)
     print(f"report: {html.resolve()}\nsummary: {md.resolve()}")
     return 0
-
-
-COMMANDS = {"query": cmd_query, "compare": cmd_compare, "gate": cmd_gate, "report": cmd_report}

@@ -24,16 +24,16 @@ def build_scorecard(
     (N, 4, 4) NaN where there is no pose; ``T_true`` (N, 4, 4); ``timings`` long (frame, stage, ms)."""
     sc = Scorecard(run_id, inputs=inputs or {})
     status, mode = frames["status"].to_numpy(), frames["mode"].to_numpy()
-    t_s, rng = frames["t_s"].to_numpy(float), frames["range_m"].to_numpy(float)
+    t_s, range_m = frames["t_s"].to_numpy(float), frames["range_m"].to_numpy(float)
     ok = status == Status.OK.value
-    err = frame_errors(T_est, T_true, rng)
-    within = envelopes.within_requirement(rng, err["t_err_m"], err["r_err_deg"])
+    err = frame_errors(T_est, T_true, range_m)
+    within = envelopes.within_requirement(range_m, err["t_err_m"], err["r_err_deg"])
     _counts(sc, status, ok)
-    _bands(sc, rng, err, ok)
-    _flips(sc, rng, err, ok)
-    _requirements(sc, rng, err)
+    _bands(sc, range_m, err, ok)
+    _flips(sc, range_m, err, ok)
+    _requirements(sc, range_m, err)
     _scores(sc, T_est, T_true, ok, model_points_m)
-    _failures(sc, status, mode, t_s, rng, ok, within)
+    _failures(sc, status, mode, t_s, range_m, ok, within)
     _rate(sc, timings, frames)
     return sc
 
@@ -47,8 +47,8 @@ def _counts(sc, status, ok):
     sc.add("availability", failures.availability(status), "fraction", "higher", n)
 
 
-def _bands(sc, rng, err, ok):
-    labels = assign_band(rng, ALL_BANDS_M)
+def _bands(sc, range_m, err, ok):
+    labels = assign_band(range_m, ALL_BANDS_M)
     for hi, lo in ALL_BANDS_M:
         b = band_label(lo, hi)
         sel = labels == b
@@ -62,10 +62,10 @@ def _bands(sc, rng, err, ok):
                 sc.add(name, np.percentile(v, q) if len(v) else None, unit, "lower", len(v))
 
 
-def _flips(sc, rng, err, ok):
+def _flips(sc, range_m, err, ok):
     flip = failures.flipped(ok, err["r_err_deg"].to_numpy())
     sc.add("flipped_frames", int(flip.sum()), "count", "lower", len(ok))
-    labels = assign_band(rng, ALL_BANDS_M)
+    labels = assign_band(range_m, ALL_BANDS_M)
     for hi, lo in ALL_BANDS_M:
         b = band_label(lo, hi)
         sel = labels == b
@@ -75,8 +75,8 @@ def _flips(sc, rng, err, ok):
             sc.na(f"flipped_frames[{b}]", "count", "lower")
 
 
-def _requirements(sc, rng, err):
-    for row in envelopes.band_requirements(rng, err["t_err_m"], err["r_err_deg"]):
+def _requirements(sc, range_m, err):
+    for row in envelopes.band_requirements(range_m, err["t_err_m"], err["r_err_deg"]):
         name = f"requirement.fraction[{row['band']}]"
         if row["frames"] == 0:
             sc.na(name, "fraction", "higher")
@@ -119,7 +119,7 @@ def _scores(sc, T_est, T_true, ok, points):
         sc.na("adi.mean", "m", "lower")
 
 
-def _failures(sc, status, mode, t_s, rng, ok, within):
+def _failures(sc, status, mode, t_s, range_m, ok, within):
     n = len(status)
     sc.add("time_to_first_pose_s", failures.time_to_first_pose_s(status, t_s), "s", "lower", n)
     lo = failures.losses(status, t_s)
@@ -133,7 +133,7 @@ def _failures(sc, status, mode, t_s, rng, ok, within):
     sc.add("divergences", failures.divergences(ok, within), "count", "lower", n)
     sc.add("gross_error_frames", int(failures.gross_errors(ok, within).sum()), "count", "lower", n)
     sc.add("supervisor.chatter", failures.chatter(mode), "count", "lower", n)
-    h = failures.handover_range_m(mode, rng)
+    h = failures.handover_range_m(mode, range_m)
     if np.isfinite(h):
         sc.add("supervisor.handover_range_m", h, "m", "none", 1)
     else:
