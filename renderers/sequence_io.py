@@ -29,11 +29,11 @@ from harness.core.fileio import (  # noqa: F401 (the writers are re-exported)
     check_bytes,
     check_sizes,
 )
+from harness.core.seqlayout import EYES, MODEL_FILE, frame_name, image_relpath  # noqa: F401 (re-exported)
 from harness.core.types import FrameTruth, StereoFrame
 
 SCHEMA_VERSION = 3
-EYES = ("left", "right")
-MODEL_FILE = "model.npz"
+# EYES, MODEL_FILE, frame_name: harness.core.seqlayout (re-exported here)
 
 
 def manifest_digest(manifest: dict) -> str:
@@ -43,10 +43,6 @@ def manifest_digest(manifest: dict) -> str:
 
     body = {k: v for k, v in manifest.items() if k != "manifest_sha256"}
     return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
-
-
-def frame_name(i: int, ext: str) -> str:
-    return f"{i:06d}.{ext}"
 
 
 def write_png16(path: Path, dn: np.ndarray, bit_depth: int) -> None:
@@ -183,8 +179,8 @@ class SequenceReader:
         return StereoFrame(
             index=i,
             t_s=float(row["t_s"]),
-            left=self._image(f"left/{frame_name(i, 'png')}"),
-            right=self._image(f"right/{frame_name(i, 'png')}"),
+            left=self._image(image_relpath("left", i)),
+            right=self._image(image_relpath("right", i)),
             exposure_ms=float(row["exposure_ms"]),
             bit_depth=self.bit_depth,
         )

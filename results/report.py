@@ -16,10 +16,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from harness.core.camera import StereoRig
 from harness.core.errors import UsageError
 from harness.core.estimates import Mode
 from harness.core.fileio import atomic_write_bytes
 from harness.core.rundir import read_run_info
+from harness.core.seqlayout import RIG, image_relpath
 from metrics.envelopes import within_requirement
 from metrics.pose import ALL_BANDS_M, band_label
 from results.store import load_runs, load_scorecards, run_meta
@@ -175,17 +177,17 @@ def _thumbnails(run: Path, n: int = 6) -> str | None:
     model_file = run / "model.npz"
     info = read_run_info(run)
     seq = Path(info["sequence"])
-    if not model_file.is_file() or not (seq / "rig.json").is_file():
+    if not model_file.is_file() or not (seq / RIG).is_file():
         return None
     z = np.load(model_file)
     V, E = z["vertices_m"], z["edges"]
-    K = np.asarray(json.loads((seq / "rig.json").read_text())["left"]["K"])
+    cam = StereoRig.from_dict(json.loads((seq / RIG).read_text())).left
     f = pd.read_parquet(run / "frames_scored.parquet")
     est = pd.read_parquet(run / "estimates.parquet")
     pick = np.linspace(0, len(f) - 1, n).astype(int)
     fig, axes = plt.subplots(1, n, figsize=(2.2 * n, 2.0))
     for ax, i in zip(np.atleast_1d(axes), pick, strict=True):
-        im = cv2.imread(str(seq / "left" / f"{int(f['frame'][i]):06d}.png"), cv2.IMREAD_UNCHANGED)
+        im = cv2.imread(str(seq / image_relpath("left", f["frame"][i])), cv2.IMREAD_UNCHANGED)
         if im is None:
             ax.axis("off")
             continue
@@ -194,7 +196,7 @@ def _thumbnails(run: Path, n: int = 6) -> str | None:
         T = np.asarray(est["T_cam_target"][i], float).reshape(4, 4)
         if np.all(np.isfinite(T)):
             p = V @ T[:3, :3].T + T[:3, 3]
-            uv = (p @ K.T)[:, :2] / np.maximum(p[:, 2:3], 1e-6)
+            uv = cam.project(np.column_stack([p[:, :2], np.maximum(p[:, 2], 1e-6)]))
             good = within_requirement(f["range_m"][i : i + 1], f["t_err_m"][i : i + 1], f["r_err_deg"][i : i + 1])[0]
             for a, b in E:
                 if p[a, 2] > 0.05 and p[b, 2] > 0.05:

@@ -7,7 +7,7 @@ import pytest
 
 from harness import render_job
 from renderers.sequence import load_radiance, render_sequence
-from renderers.sequence_io import SequenceReader
+from renderers.sequence_io import SequenceReader, frame_name
 from tests.render_helpers import render
 
 pytestmark = pytest.mark.render
@@ -16,7 +16,7 @@ SMALL = {"frames": 3, "rig": {"width_px": 160, "height_px": 120}, "render": {"sp
 
 
 def _radiance(reader: SequenceReader, cache, i: int, eye: str) -> np.ndarray:
-    return load_radiance(cache / "radiance" / reader.manifest["radiance_hash"] / eye / f"{i:06d}.npy")
+    return load_radiance(cache / "radiance" / reader.manifest["radiance_hash"] / eye / frame_name(i, "npy"))
 
 
 @pytest.fixture(scope="module")
