@@ -8,7 +8,7 @@ import pandas as pd
 from harness.core.estimates import Mode, Status
 from metrics import envelopes, failures, rate, speed, trajectory
 from metrics.pose import ALL_BANDS_M, assign_band, band_label, frame_errors
-from metrics.scorecard import Scorecard
+from metrics.scorecard import Key, Scorecard
 
 
 def build_scorecard(
@@ -43,7 +43,7 @@ def _counts(sc, status, ok):
     sc.add("frames", n, "count", "none", n)
     for s in (Status.OK, Status.NO_ESTIMATE, Status.REJECTED, Status.LOST):
         better = "higher" if s is Status.OK else "lower"
-        sc.add(f"count.{s.value}", int(np.count_nonzero(status == s.value)), "count", better, n)
+        sc.add(Key("count", s.value), int(np.count_nonzero(status == s.value)), "count", better, n)
     sc.add("availability", failures.availability(status), "fraction", "higher", n)
 
 
@@ -54,7 +54,7 @@ def _bands(sc, range_m, err, ok):
         sel = labels == b
         for col, unit in (("t_err_m", "m"), ("t_err_pct", "%"), ("r_err_deg", "deg")):
             for q in (50, 95):
-                name = f"{col}.p{q}[{b}]"
+                name = Key(col, statistic=f"p{q}", band=b)
                 if not sel.any():
                     sc.na(name, unit, "lower")
                     continue
@@ -70,20 +70,20 @@ def _flips(sc, range_m, err, ok):
         b = band_label(lo, hi)
         sel = labels == b
         if sel.any():
-            sc.add(f"flipped_frames[{b}]", int(flip[sel].sum()), "count", "lower", int(sel.sum()))
+            sc.add(Key("flipped_frames", band=b), int(flip[sel].sum()), "count", "lower", int(sel.sum()))
         else:
-            sc.na(f"flipped_frames[{b}]", "count", "lower")
+            sc.na(Key("flipped_frames", band=b), "count", "lower")
 
 
 def _requirements(sc, range_m, err):
     for row in envelopes.band_requirements(range_m, err["t_err_m"], err["r_err_deg"]):
-        name = f"requirement.fraction[{row['band']}]"
+        frac, ok_ = Key("requirement", "fraction", band=row["band"]), Key("requirement", "pass", band=row["band"])
         if row["frames"] == 0:
-            sc.na(name, "fraction", "higher")
-            sc.na(f"requirement.pass[{row['band']}]", "bool", "higher")
+            sc.na(frac, "fraction", "higher")
+            sc.na(ok_, "bool", "higher")
         else:
-            sc.add(name, row["fraction"], "fraction", "higher", row["frames"])
-            sc.add(f"requirement.pass[{row['band']}]", float(row["pass"]), "bool", "higher", row["frames"])
+            sc.add(frac, row["fraction"], "fraction", "higher", row["frames"])
+            sc.add(ok_, float(row["pass"]), "bool", "higher", row["frames"])
 
 
 def _scores(sc, T_est, T_true, ok, points):
@@ -91,32 +91,32 @@ def _scores(sc, T_est, T_true, ok, points):
     n = int(ok.sum())
     if n == 0:
         for name, unit in (
-            ("speed2019.mean", "1"),
-            ("speed2021.mean", "1"),
-            ("ape_t.rmse", "m"),
-            ("ape_r.rmse", "deg"),
-            ("rpe_t.rmse", "m"),
-            ("add.mean", "m"),
-            ("adi.mean", "m"),
+            (Key("speed2019", "mean"), "1"),
+            (Key("speed2021", "mean"), "1"),
+            (Key("ape_t", "rmse"), "m"),
+            (Key("ape_r", "rmse"), "deg"),
+            (Key("rpe_t", "rmse"), "m"),
+            (Key("add", "mean"), "m"),
+            (Key("adi", "mean"), "m"),
         ):
             sc.add(name, None, unit, "lower", 0)
         return
-    sc.add("speed2019.mean", float(np.mean(speed.speed_score_2019(e, t))), "1", "lower", n)
-    sc.add("speed2021.mean", float(np.mean(speed.speed_score_2021(e, t))), "1", "lower", n)
-    sc.add("ape_t.rmse", trajectory.rmse(trajectory.ape_translation_m(e, t)), "m", "lower", n)
-    sc.add("ape_r.rmse", trajectory.rmse(trajectory.ape_rotation_deg(e, t)), "deg", "lower", n)
+    sc.add(Key("speed2019", "mean"), float(np.mean(speed.speed_score_2019(e, t))), "1", "lower", n)
+    sc.add(Key("speed2021", "mean"), float(np.mean(speed.speed_score_2021(e, t))), "1", "lower", n)
+    sc.add(Key("ape_t", "rmse"), trajectory.rmse(trajectory.ape_translation_m(e, t)), "m", "lower", n)
+    sc.add(Key("ape_r", "rmse"), trajectory.rmse(trajectory.ape_rotation_deg(e, t)), "deg", "lower", n)
     pair = ok[:-1] & ok[1:]  # RPE only between consecutive frames that both have a pose
     if pair.any():
         E = trajectory.rpe_translation_m(T_est, T_true)[pair]
-        sc.add("rpe_t.rmse", trajectory.rmse(E), "m", "lower", int(pair.sum()))
+        sc.add(Key("rpe_t", "rmse"), trajectory.rmse(E), "m", "lower", int(pair.sum()))
     else:
-        sc.add("rpe_t.rmse", None, "m", "lower", 0)
+        sc.add(Key("rpe_t", "rmse"), None, "m", "lower", 0)
     if points is not None:
-        sc.add("add.mean", float(np.mean(speed.add(e, t, points))), "m", "lower", n)
-        sc.add("adi.mean", float(np.mean(speed.adi(e, t, points))), "m", "lower", n)  # ADD-S, beside ADD
+        sc.add(Key("add", "mean"), float(np.mean(speed.add(e, t, points))), "m", "lower", n)
+        sc.add(Key("adi", "mean"), float(np.mean(speed.adi(e, t, points))), "m", "lower", n)  # ADD-S, beside ADD
     else:
-        sc.na("add.mean", "m", "lower")
-        sc.na("adi.mean", "m", "lower")
+        sc.na(Key("add", "mean"), "m", "lower")
+        sc.na(Key("adi", "mean"), "m", "lower")
 
 
 def _failures(sc, status, mode, t_s, range_m, ok, within):
@@ -126,9 +126,9 @@ def _failures(sc, status, mode, t_s, range_m, ok, within):
     sc.add("track_losses", len(lo), "count", "lower", n)
     reacq = [d for _, d in lo if np.isfinite(d)]
     if lo:
-        sc.add("reacquisition_s.mean", float(np.mean(reacq)) if reacq else None, "s", "lower", len(lo))
+        sc.add(Key("reacquisition_s", "mean"), float(np.mean(reacq)) if reacq else None, "s", "lower", len(lo))
     else:
-        sc.na("reacquisition_s.mean", "s", "lower")
+        sc.na(Key("reacquisition_s", "mean"), "s", "lower")
     sc.add("false_acquisitions", failures.false_acquisitions(status, mode, within), "count", "lower", n)
     sc.add("divergences", failures.divergences(ok, within), "count", "lower", n)
     sc.add("gross_error_frames", int(failures.gross_errors(ok, within).sum()), "count", "lower", n)
@@ -150,11 +150,11 @@ def _rate(sc, timings, frames):
     t = timings.assign(stage=timings["stage"].str.split(".").str[:2].str.join("."))  # module.stage
     for stage, row in rate.latency_table(t).iterrows():
         for q in ("p50", "p95", "max"):
-            sc.add(f"latency.{q}_ms[{stage}]", row[f"{q}_ms"], "ms", "lower", int(row["frames"]))
+            sc.add(Key("latency", f"{q}_ms", stage=stage), row[f"{q}_ms"], "ms", "lower", int(row["frames"]))
     tot = timings[timings["stage"] == "total"].set_index("frame")["ms"].reindex(frames["frame"]).to_numpy()
     cal = timings[timings["stage"] == "calibration"].groupby("frame")["ms"].sum().reindex(frames["frame"]).to_numpy()
     for stat in ("mean", "p50"):
-        name, ratio = f"latency_ratio.{stat}[total]", rate.calibrated_latency(tot, cal, stat)
+        name, ratio = Key("latency_ratio", stat, stage="total"), rate.calibrated_latency(tot, cal, stat)
         if np.isfinite(ratio):
             sc.add(name, ratio, "x calibration", "lower", int(np.isfinite(cal).sum()))
         else:
@@ -162,6 +162,6 @@ def _rate(sc, timings, frames):
     sc.add("rate.achieved_hz", rate.achieved_hz(tot), "Hz", "higher", len(tot))
     for phase, (miss, n) in rate.deadline_misses(tot, frames["mode"].to_numpy()).items():
         if n:
-            sc.add(f"rate.deadline_miss_fraction[{phase}]", miss / n, "fraction", "lower", n)
+            sc.add(Key("rate", "deadline_miss_fraction", phase=phase), miss / n, "fraction", "lower", n)
         else:
-            sc.na(f"rate.deadline_miss_fraction[{phase}]", "fraction", "lower")
+            sc.na(Key("rate", "deadline_miss_fraction", phase=phase), "fraction", "lower")

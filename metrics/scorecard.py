@@ -15,12 +15,34 @@ METRIC_VERSION = 1
 
 
 @dataclass(frozen=True)
+class Key:
+    """What a measurement is: the quantity, and its qualifiers as fields. ``name`` composes the
+    display name (``t_err_m.p50[20-10 m]``) from them; nothing parses a name back into fields."""
+
+    quantity: str  # e.g. "t_err_m", "availability", "latency"
+    statistic: str = ""  # e.g. "p50", "mean", "rmse"
+    band: str = ""  # a range band, e.g. "20-10 m"
+    stage: str = ""  # a pipeline stage, e.g. "total", "medium.stereo"
+    phase: str = ""  # a supervisor phase, e.g. "medium", "short"
+
+    @property
+    def name(self) -> str:
+        q = self.band or self.stage or self.phase
+        return self.quantity + (f".{self.statistic}" if self.statistic else "") + (f"[{q}]" if q else "")
+
+
+@dataclass(frozen=True)
 class Measurement:
     value: float | None
     unit: str
     better: str  # "lower", "higher" or "none" (informative)
     status: str = "ok"  # ok | failed | not_applicable
     n: int = 0  # samples behind the value
+    quantity: str = ""
+    statistic: str = ""
+    band: str = ""
+    stage: str = ""
+    phase: str = ""
 
 
 @dataclass
@@ -31,13 +53,16 @@ class Scorecard:
     measurements: dict[str, Measurement] = field(default_factory=dict)
     run: dict = field(default_factory=dict)  # the run's status, frames_done, frames_total when scored
 
-    def add(self, name: str, value, unit: str, better: str, n: int = 0, status: str | None = None) -> None:
+    def add(self, key: Key | str, value, unit: str, better: str, n: int = 0, status: str | None = None) -> None:
+        """Record a measurement; ``key`` is a Key, or a plain quantity name without qualifiers."""
+        key = key if isinstance(key, Key) else Key(key)
         v = None if value is None or (isinstance(value, float) and not np.isfinite(value)) else float(value)
         st = status or ("ok" if v is not None else "failed")
-        self.measurements[name] = Measurement(v, unit, better, st, int(n))
+        self.measurements[key.name] = Measurement(v, unit, better, st, int(n), **asdict(key))
 
-    def na(self, name: str, unit: str, better: str) -> None:
-        self.measurements[name] = Measurement(None, unit, better, "not_applicable", 0)
+    def na(self, key: Key | str, unit: str, better: str) -> None:
+        key = key if isinstance(key, Key) else Key(key)
+        self.measurements[key.name] = Measurement(None, unit, better, "not_applicable", 0, **asdict(key))
 
     @property
     def complete(self) -> bool:

@@ -108,11 +108,11 @@ def _figures(frames: pd.DataFrame, cards: pd.DataFrame, runs: list[Path]) -> lis
     ax.set_xlabel("range [m]   (colour: " + " < ".join(MODE_ORDER) + ")")
     figs.append(("Supervisor mode timeline", _png(fig)))
 
-    lat = cards[cards["metric"].str.startswith("latency.p50_ms")]
+    lat = cards[(cards["quantity"] == "latency") & (cards["statistic"] == "p50_ms")]
     fig, ax = plt.subplots(figsize=(11, 3.4))
     for run, g in lat.groupby("run_id"):
-        g = g.sort_values("metric")
-        ax.barh([m.split("[", 1)[1].rstrip("]") + f"  ({run})" for m in g["metric"]], g["value"].astype(float))
+        g = g.sort_values("stage")
+        ax.barh([f"{stage}  ({run})" for stage in g["stage"]], g["value"].astype(float))
     ax.set_xlabel("p50 latency [ms]")
     figs.append(("Latency per stage", _png(fig)))
 
@@ -224,11 +224,11 @@ def summary_markdown(cards: pd.DataFrame) -> str:
         v = dict(zip(g["metric"], g["value"], strict=True))
         cells = [f"{v[k]:.4g}" if v.get(k) is not None and v.get(k) == v.get(k) else "-" for k in keys]
         lines.append(f"| {run} | {g['scenario'].iloc[0]} | {g['variant'].iloc[0]} | " + " | ".join(cells) + " |")
-    req = cards[cards["metric"].str.startswith("requirement.pass")]
+    req = cards[(cards["quantity"] == "requirement") & (cards["statistic"] == "pass")]
     for run, g in req.groupby("run_id"):
         bands = [
-            f"{m.split('[')[1].rstrip(']')}: {'pass' if val == 1 else 'FAIL'}"
-            for m, val, st in zip(g["metric"], g["value"], g["status"], strict=True)
+            f"{band}: {'pass' if val == 1 else 'FAIL'}"
+            for band, val, st in zip(g["band"], g["value"], g["status"], strict=True)
             if st == "ok"
         ]
         lines.append(f"\n{run} requirement per band: " + ", ".join(bands))

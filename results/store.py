@@ -66,7 +66,8 @@ def load_scorecard(run: Path) -> Scorecard:
 
 
 def load_scorecards(runs: list[Path]) -> pd.DataFrame:
-    """One row per run and measurement: run_id, scenario, variant, metric, value, unit, better, status, n."""
+    """One row per run and measurement: run_id, scenario, variant, metric (the display name), its
+    qualifiers as columns (quantity, statistic, band, stage, phase), value, unit, better, status, n."""
     rows = []
     for run in runs:
         meta, card = run_meta(run), load_scorecard(run)
@@ -75,6 +76,11 @@ def load_scorecards(runs: list[Path]) -> pd.DataFrame:
                 meta
                 | {
                     "metric": name,
+                    "quantity": m.quantity,
+                    "statistic": m.statistic,
+                    "band": m.band,
+                    "stage": m.stage,
+                    "phase": m.phase,
                     "value": m.value,
                     "unit": m.unit,
                     "better": m.better,

@@ -190,3 +190,19 @@ def test_a_half_turned_pose_is_flipped_and_small_in_adi(rng):
     assert sc.value("flipped_frames") == 5 and sc.value("flipped_frames[20-10 m]") == 5
     assert sc.value("flipped_frames[10-5 m]") == 0
     assert sc.value("adi.mean") < 0.05 * sc.value("add.mean")  # ADI forgives the symmetry, ADD does not
+
+
+def test_measurements_carry_their_qualifiers_as_fields(rng):
+    """Issue 11: the band, stage, statistic and phase are fields (and columns), composed into the
+    display name, never parsed back out of it."""
+    from metrics.scorecard import Key, Scorecard
+
+    frames, T_est, T_true, tim = run_tables(rng)
+    card = build_scorecard("r", frames, T_est, T_true, tim)
+    m = card.measurements["t_err_m.p50[20-10 m]"]
+    assert (m.quantity, m.statistic, m.band, m.stage, m.phase) == ("t_err_m", "p50", "20-10 m", "", "")
+    lat = card.measurements["latency.p50_ms[total]"]
+    assert (lat.quantity, lat.statistic, lat.stage) == ("latency", "p50_ms", "total")
+    back = Scorecard.from_json(card.to_json())
+    assert back.measurements == card.measurements
+    assert Key("rate", "deadline_miss_fraction", phase="short").name == "rate.deadline_miss_fraction[short]"
