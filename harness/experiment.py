@@ -106,8 +106,8 @@ def run_entry(
     """Render the entry's sequence (cached), run the pipeline into ``run_root``, copy the model,
     score. ``on_sequence(RenderResult)`` is called once the sequence is ready."""
     from harness.calibration import CalibrationWorkload
+    from harness.core.seqlayout import SequenceReader
     from harness.runner import copy_model, run_sequence, score_run
-    from renderers.sequence_io import SequenceReader
 
     seq = render_job.render(entry.scenario, cache, None, progress=progress)
     if on_sequence is not None:
@@ -136,8 +136,8 @@ def resume_entry(run_root: Path, cache: Path, *, progress: bool = True) -> Resul
     from harness.calibration import CalibrationWorkload
     from harness.core.errors import UsageError
     from harness.core.rundir import CONFIG, read_run_info
+    from harness.core.seqlayout import SequenceReader
     from harness.runner import copy_model, run_sequence, score_run
-    from renderers.sequence_io import SequenceReader
 
     root = Path(run_root)
     info = read_run_info(root)

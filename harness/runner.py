@@ -22,6 +22,8 @@ from harness.core import checkpoint
 from harness.core.errors import UsageError
 from harness.core.estimates import PoseEstimate, Status
 from harness.core.fileio import DamagedFileError, atomic_write_bytes, file_sha256, read_parquet, table_hash
+from harness.core.fileio import atomic_write_parquet as write_parquet
+from harness.core.progress import progress_bar
 from harness.core.provenance import environment, git_commit, package_versions
 from harness.core.rundir import (
     CHECKPOINT,
@@ -37,8 +39,7 @@ from harness.core.rundir import (
     verify_run,
     write_run_info,
 )
-from renderers.sequence import progress_bar
-from renderers.sequence_io import SequenceReader, write_parquet
+from harness.core.seqlayout import SequenceReader
 
 CHECKPOINT_S = 3.0  # at most this much pipeline work is lost to a crash or a kill
 CALIBRATION_STAGE = "calibration"

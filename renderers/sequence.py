@@ -33,6 +33,7 @@ from harness.core.fileio import (
     sha256_bytes,
 )
 from harness.core.geometry import feature_edges
+from harness.core.progress import progress_bar
 from harness.core.provenance import content_hash, environment
 from harness.core.rundir import recover_dir, replace_dir
 from harness.core.types import TargetModel
@@ -397,17 +398,3 @@ def _finish(
     }
     manifest["manifest_sha256"] = manifest_digest(manifest)
     atomic_write_json(work / "manifest.json", manifest)
-
-
-class _NoBar:
-    def update(self, n: int) -> None: ...
-    def close(self) -> None: ...
-
-
-def progress_bar(total: int, enabled: bool, desc: str):
-    """A tqdm bar on stderr, or a silent stand-in."""
-    if not enabled:
-        return _NoBar()
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit="frame", file=sys.stderr, dynamic_ncols=True)

@@ -111,6 +111,7 @@ def test_no_import_circle():
 
 
 def test_scoring_and_results_never_import_renderers():
+    """Loop 2 (harness.runner.score_run), metrics and results read sequences through harness.core."""
     graph = _graph()
     bad = [
         f"{m} imports {d}"
