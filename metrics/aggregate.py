@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from metrics.scorecard import FAILED, NOT_APPLICABLE, OK
+
 
 def bootstrap_ci(
     values: np.ndarray, stat=np.median, n_boot: int = 2000, level: float = 0.95, rng: np.random.Generator | None = None
@@ -29,16 +31,16 @@ def aggregate(scorecards: pd.DataFrame, by: tuple[str, ...] = ("scenario", "vari
     """
     rng = np.random.default_rng(seed)
     rows = []
-    d = scorecards[scorecards["status"] != "not_applicable"]
+    d = scorecards[scorecards["status"] != NOT_APPLICABLE]
     for key, g in d.groupby([*by, "metric"], dropna=False):
-        v = g.loc[g["status"] == "ok", "value"].astype(float).to_numpy()
+        v = g.loc[g["status"] == OK, "value"].astype(float).to_numpy()
         _, lo, hi = bootstrap_ci(v, rng=rng)
         p = np.percentile(v, [5, 50, 95]) if len(v) else [np.nan] * 3
         rows.append(
             dict(zip([*by, "metric"], key, strict=True))
             | {
                 "runs": len(g),
-                "failed": int((g["status"] == "failed").sum()),
+                "failed": int((g["status"] == FAILED).sum()),
                 "p5": p[0],
                 "p50": p[1],
                 "p95": p[2],

@@ -12,6 +12,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 METRIC_VERSION = 1
+# a measurement's status (a value, none for lack of estimates, or a metric that does not apply)
+OK, FAILED, NOT_APPLICABLE = "ok", "failed", "not_applicable"
 
 
 @dataclass(frozen=True)
@@ -36,7 +38,7 @@ class Measurement:
     value: float | None
     unit: str
     better: str  # "lower", "higher" or "none" (informative)
-    status: str = "ok"  # ok | failed | not_applicable
+    status: str = OK  # OK | FAILED | NOT_APPLICABLE
     n: int = 0  # samples behind the value
     quantity: str = ""
     statistic: str = ""
@@ -57,12 +59,12 @@ class Scorecard:
         """Record a measurement; ``key`` is a Key, or a plain quantity name without qualifiers."""
         key = key if isinstance(key, Key) else Key(key)
         v = None if value is None or (isinstance(value, float) and not np.isfinite(value)) else float(value)
-        st = status or ("ok" if v is not None else "failed")
+        st = status or (OK if v is not None else FAILED)
         self.measurements[key.name] = Measurement(v, unit, better, st, int(n), **asdict(key))
 
     def na(self, key: Key | str, unit: str, better: str) -> None:
         key = key if isinstance(key, Key) else Key(key)
-        self.measurements[key.name] = Measurement(None, unit, better, "not_applicable", 0, **asdict(key))
+        self.measurements[key.name] = Measurement(None, unit, better, NOT_APPLICABLE, 0, **asdict(key))
 
     @property
     def complete(self) -> bool:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import pandas as pd
 
-from metrics.scorecard import Measurement, Scorecard
+from metrics.scorecard import FAILED, NOT_APPLICABLE, Measurement, Scorecard
 
 # Relative tolerance of the calibrated latency (frame time / calibration time), from its measured
 # spread over reruns, idle and with both cores loaded: `python benchmarks/gate_latency.py`.
@@ -60,11 +60,11 @@ def tolerance(metric: str, rules=DEFAULT_RULES) -> tuple[float, float]:
 def judge(name: str, a: Measurement | None, b: Measurement | None, rules=DEFAULT_RULES) -> str:
     if a is None or b is None:
         return "not comparable"
-    if a.status == "not_applicable" or b.status == "not_applicable":
+    if a.status == NOT_APPLICABLE or b.status == NOT_APPLICABLE:
         return "not applicable" if a.status == b.status else "not comparable"
-    if b.status == "failed":
-        return "within noise" if a.status == "failed" else "newly failing"
-    if a.status == "failed":
+    if b.status == FAILED:
+        return "within noise" if a.status == FAILED else "newly failing"
+    if a.status == FAILED:
         return "better"
     if a.better == "none":
         return "within noise"

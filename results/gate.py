@@ -17,7 +17,7 @@ import pandas as pd
 
 from harness.core.errors import UsageError
 from harness.core.fileio import DamagedFileError
-from metrics.scorecard import Scorecard
+from metrics.scorecard import NOT_APPLICABLE, Scorecard
 from results.compare import DEFAULT_RULES, compare, matches, regressions
 
 GATED = (
@@ -61,7 +61,7 @@ def check_floors(cards: dict[str, Scorecard], floors: dict[str, dict[str, dict[s
                 raise ValueError(f"floor {key}/{metric}: use 'min' and/or 'max' (got {sorted(b)})")
             m = card.measurements.get(metric) if card is not None else None
             text = ", ".join(f"{k} {v:g}" for k, v in sorted(b.items()))
-            if m is not None and m.status == "not_applicable":
+            if m is not None and m.status == NOT_APPLICABLE:
                 verdict = "not applicable"
             elif m is None or m.value is None:
                 verdict = "below floor"

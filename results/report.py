@@ -24,6 +24,7 @@ from harness.core.rundir import read_run_info
 from harness.core.seqlayout import RIG, image_relpath
 from metrics.envelopes import within_requirement
 from metrics.pose import ALL_BANDS_M, band_label
+from metrics.scorecard import OK as MEASURED_OK
 from results.store import load_runs, load_scorecards, run_meta
 
 MODE_ORDER = [m.value for m in Mode]
@@ -229,7 +230,7 @@ def summary_markdown(cards: pd.DataFrame) -> str:
         bands = [
             f"{band}: {'pass' if val == 1 else 'FAIL'}"
             for band, val, st in zip(g["band"], g["value"], g["status"], strict=True)
-            if st == "ok"
+            if st == MEASURED_OK
         ]
         lines.append(f"\n{run} requirement per band: " + ", ".join(bands))
     return "\n".join(lines) + "\n"
