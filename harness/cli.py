@@ -51,6 +51,17 @@ def _parser() -> argparse.ArgumentParser:
 
     rs = sub.add_parser("rescore", help="score a run again from its files (no render, no pipeline)")
     rs.add_argument("runs", nargs="+", type=Path, help="run directories")
+    sw = sub.add_parser("sweep", help="Monte-Carlo sweeps: plan the samples of a sweep spec")
+    sws = sw.add_subparsers(dest="action", required=True)
+    pl = sws.add_parser("plan", help="write and print the sample table (samples.parquet); runs nothing")
+    pl.add_argument("spec", type=Path, help="scenarios/sweeps/NAME.yaml or a path")
+    pl.add_argument("--out", type=Path, help="sweep folder (default $PROXBENCH_RUNS/sweeps/NAME)")
+    sr = sws.add_parser("run", help="plan, then run every unfinished sample on Dask (a LocalCluster by default)")
+    sr.add_argument("spec", type=Path, help="scenarios/sweeps/NAME.yaml or a path")
+    sr.add_argument("--out", type=Path, help="sweep folder (default $PROXBENCH_RUNS/sweeps/NAME)")
+    sr.add_argument("--scheduler", default="local", help="'local' (a LocalCluster here) or tcp://host:8786")
+    sr.add_argument("--workers", type=int, help="LocalCluster worker processes, one thread each (default: cores)")
+    sr.add_argument("--cache", type=Path, help="cache root shared by the workers (default $PROXBENCH_CACHE or ./cache)")
     v = sub.add_parser("verify", help="check every file of a sequence or a run against its manifest (sha256)")
     v.add_argument("paths", nargs="+", type=Path, help="sequence or run directories")
     q = sub.add_parser("query", help="SQL over the runs' frames and scorecards (DuckDB)")
@@ -161,6 +172,54 @@ def cmd_rescore(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``sweep plan``: the sample table of a sweep spec, validated sample by sample, nothing run."""
+    from harness import render_job
+    from harness.core.errors import UsageError
+    from harness.core.fileio import atomic_write_json, atomic_write_parquet
+    from harness.run_job import default_runs_root
+    from scenarios.sweep import SWEEP_PLAN_VERSION, load_sweep, plan
+
+    spec = load_sweep(args.spec)
+    out = args.out or default_runs_root() / "sweeps" / spec.name
+    if out.exists() and any(out.iterdir()) and not (out / "sweep.json").is_file():
+        raise UsageError(f"sweep: {out} exists and is not a proxbench sweep folder; choose another --out")
+    table = plan(spec, lambda scenario, over: render_job.prepare(scenario, over))
+    atomic_write_parquet(out / "samples.parquet", table)
+    atomic_write_json(
+        out / "sweep.json", {"kind": "sweep", "plan_version": SWEEP_PLAN_VERSION, "spec": spec.model_dump(mode="json")}
+    )
+    counts = table["status"].value_counts().to_dict()
+    print(table.drop(columns=["reason", "overrides"]).head(20).to_string(index=False))
+    if len(table) > 20:
+        print(f"... {len(table) - 20} more")
+    for _, r in table[table["status"] == "invalid"].head(5).iterrows():
+        print(f"invalid {r['sample_id']}: {r['reason']}")
+    print(
+        f"sweep {spec.name}: {len(table)} samples ({', '.join(f'{k}={v}' for k, v in sorted(counts.items()))})"
+        f" -> {out / 'samples.parquet'}"
+    )
+    if args.action == "run":
+        return _sweep_run(args, spec, table, out)
+    return 0
+
+
+def _sweep_run(args: argparse.Namespace, spec, table, out: Path) -> int:
+    from harness import render_job
+    from harness.core.errors import UsageError
+    from harness.core.fileio import atomic_write_parquet
+    from harness.sweep_run import run_sweep
+
+    if args.workers is not None and not 1 <= args.workers <= 1024:
+        raise UsageError(f"workers: must be between 1 and 1024 (got {args.workers})")
+    cache = (args.cache or render_job.default_cache_root()).resolve()
+    res = run_sweep(table, out.resolve(), cache, args.scheduler, args.workers)
+    atomic_write_parquet(out / "results.parquet", res)
+    counts = ", ".join(f"{k}={v}" for k, v in sorted(res["result"].value_counts().to_dict().items()))
+    print(f"sweep {spec.name}: {counts} -> {out / 'results.parquet'}")
+    return 1 if res["result"].isin(["crashed", "missing"]).any() else 0
+
+
 def cmd_verify(args: argparse.Namespace) -> int:
     """Exit 0 when every file of every path matches its manifest, 1 when one does not."""
     from harness.core.fileio import DamagedFileError
@@ -215,6 +274,7 @@ VERBS = {
     "run": cmd_run,
     "rescore": cmd_rescore,
     "verify": cmd_verify,
+    "sweep": cmd_sweep,
     **{name: _results_verb(name) for name in ("query", "compare", "gate", "report")},
 }
 

@@ -102,6 +102,7 @@ def run_entry(
     calibration: bool = False,
     config_extra: dict | None = None,
     on_sequence=None,
+    threads: int | None = None,
 ) -> Result:
     """Render the entry's sequence (cached), run the pipeline into ``run_root``, copy the model,
     score. ``on_sequence(RenderResult)`` is called once the sequence is ready."""
@@ -109,7 +110,7 @@ def run_entry(
     from harness.core.seqlayout import SequenceReader
     from harness.runner import copy_model, run_sequence, score_run
 
-    seq = render_job.render(entry.scenario, cache, None, progress=progress)
+    seq = render_job.render(entry.scenario, cache, None, progress=progress, threads=threads)
     if on_sequence is not None:
         on_sequence(seq)
     config = {
