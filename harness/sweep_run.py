@@ -62,12 +62,19 @@ def start_client(scheduler: str, workers: int | None, threads_per_worker: int = 
     return Client(cluster), cluster
 
 
+def clear_staging(samples: Path) -> None:
+    """Remove the hidden staging folders of tasks that died (a killed worker's); ours by name."""
+    for p in samples.glob(".*.staging-*"):
+        shutil.rmtree(p, ignore_errors=True)
+
+
 def run_sweep(table: pd.DataFrame, out: Path, cache: Path, scheduler: str = "local", workers: int | None = None):
     """Run every valid, unfinished sample; returns the results table (one row per sample)."""
     from dask.distributed import as_completed
 
     samples = out / "samples"
     samples.mkdir(parents=True, exist_ok=True)
+    clear_staging(samples)
     todo = [r for r in table.to_dict("records") if r["status"] == "valid" and not sample_done(samples / r["sample_id"])]
     print(f"sweep: {len(table)} samples, {len(todo)} to run, {len(table) - len(todo)} done or invalid",
           file=sys.stderr)  # fmt: skip
@@ -91,6 +98,7 @@ def run_sweep(table: pd.DataFrame, out: Path, cache: Path, scheduler: str = "loc
             client.close()
             if cluster is not None:
                 cluster.close()
+    clear_staging(samples)
     return results_table(table, samples, outcome)
 
 
