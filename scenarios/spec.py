@@ -12,7 +12,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from harness.core.fileio import SAFE_NAME, SAFE_NAME_MAX, check_safe_name
+from harness.core.fileio import check_safe_name
 
 Vec3 = tuple[float, float, float]
 
@@ -204,16 +204,15 @@ class OrbitSpec(_Strict):
     altitude_km: float = Field(500.0, gt=100, lt=40000)
 
 
-NAME_PATTERN = SAFE_NAME  # checked by check_safe_name
-NAME_MAX = SAFE_NAME_MAX
 MAX_FRAMES = 100_000
 MAX_SEQUENCE_BYTES = 500e9
-MAX_SAMPLES = 1e13  # about a day at this machine's 2-core rate (~1e8 samples/s)
+MAX_SAMPLES = 1e13  # ~5 days here: 2.5e7 samples/s (benchmarks/render.py --quick: 1024x768 spp 16, 993 ms a pair)
 
 
 def estimated_bytes(spec: ScenarioSpec) -> float:
     """Disk a sequence and its radiance cache take, before rendering: per eye and frame float32
-    radiance, a 16-bit PNG (about 0.7 of raw at compression level 1) and the optional depth
+    radiance, a 16-bit PNG (0.27-0.51 of raw measured over this machine's cached sequences at
+    compression level 1; 0.7 taken as a margin) and the optional depth
     (float32) and mask (about 0.1 byte a pixel)."""
     n = spec.frames if spec.frames is not None else spec.duration_s * spec.frame_rate_hz + 1
     px = spec.rig.width_px * spec.rig.height_px

@@ -29,16 +29,19 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-class Uniform(_Strict):
-    kind: Literal["uniform"] = "uniform"
+class _Bounded(_Strict):
     low: float
     high: float
 
     @model_validator(mode="after")
-    def _order(self) -> Uniform:
+    def _order(self):
         if not self.high > self.low:
             raise ValueError("high must exceed low")
         return self
+
+
+class Uniform(_Bounded):
+    kind: Literal["uniform"] = "uniform"
 
     def ppf(self, u: np.ndarray) -> list:
         return (self.low + u * (self.high - self.low)).tolist()
@@ -55,18 +58,10 @@ class Normal(_Strict):
         return norm.ppf(np.clip(u, 1e-12, 1 - 1e-12), self.mean, self.std).tolist()
 
 
-class TruncNormal(_Strict):
+class TruncNormal(_Bounded):
     kind: Literal["truncnormal"] = "truncnormal"
     mean: float
     std: float = Field(gt=0)
-    low: float
-    high: float
-
-    @model_validator(mode="after")
-    def _order(self) -> TruncNormal:
-        if not self.high > self.low:
-            raise ValueError("high must exceed low")
-        return self
 
     def ppf(self, u: np.ndarray) -> list:
         from scipy.stats import truncnorm

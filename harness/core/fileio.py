@@ -178,14 +178,13 @@ class _UniqueKeyLoader:
                 for key_node, _ in node.value:
                     key = loader.construct_object(key_node, deep=deep)
                     try:
-                        dup = key in seen
-                    except TypeError:
-                        dup = False
-                    if dup:
-                        raise yaml.constructor.ConstructorError(
-                            None, None, f"duplicate key '{key}'", key_node.start_mark
-                        )
-                    seen.add(key) if not isinstance(key, list | dict) else None
+                        if key in seen:
+                            raise yaml.constructor.ConstructorError(
+                                None, None, f"duplicate key '{key}'", key_node.start_mark
+                            )
+                        seen.add(key)
+                    except TypeError:  # an unhashable key (a YAML list): left to the safe loader
+                        pass
                 return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
 
             Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, construct_mapping)

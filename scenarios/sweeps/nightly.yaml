@@ -1,7 +1,8 @@
 # The nightly Monte-Carlo accuracy sweep: three mockups, every approach axis, the Sun from 0 to 170
-# deg phase and 0 to 70 deg elevation, attitude rates and sensor noise. 240 samples per variant.
+# deg phase and 0 to 70 deg elevation, and sensor noise (attitude rates are a 3-vector, which paths
+# cannot disperse yet). 240 samples per variant.
 name: nightly
-description: medium and short range over mockups, approach axes, Sun geometry, attitude and sensor noise
+description: medium and short range over mockups, approach axes, Sun geometry and sensor noise
 scenarios: [full_approach]
 variants: [default]
 overrides: {frames: 60, rig: {width_px: 640, height_px: 480}, render: {spp: 8}}
