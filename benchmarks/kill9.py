@@ -184,14 +184,14 @@ def gate_trials(work: Path, n: int, rng: np.random.Generator) -> list[str]:
     common = ["gate", "--suite", suite, "--baseline", base, "--runs", runs, "--cache", cache]
     timed([*common, "--update-baseline"])
     t_ref = timed(common)
-    ref = {e: _estimates(runs / e) for e in ("a", "b")}
+    ref = {e: _estimates(runs / e) for e in ("a-s0", "b-s0")}
     (runs / "notes.txt").write_text(USER_TEXT)
     lines = []
     for k in range(n):
         delay = float(rng.uniform(0, 1.1 * t_ref))
         _, dt = kill_at(common, delay)
         states, ok = [], True
-        for e in ("a", "b"):
+        for e in ("a-s0", "b-s0"):
             try:
                 info = verify_run(runs / e, full=True)
                 states.append(f"{e}: {info['status']}")

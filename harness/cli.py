@@ -51,17 +51,7 @@ def _parser() -> argparse.ArgumentParser:
 
     rs = sub.add_parser("rescore", help="score a run again from its files (no render, no pipeline)")
     rs.add_argument("runs", nargs="+", type=Path, help="run directories")
-    sw = sub.add_parser("sweep", help="Monte-Carlo sweeps: plan the samples of a sweep spec")
-    sws = sw.add_subparsers(dest="action", required=True)
-    pl = sws.add_parser("plan", help="write and print the sample table (samples.parquet); runs nothing")
-    pl.add_argument("spec", type=Path, help="scenarios/sweeps/NAME.yaml or a path")
-    pl.add_argument("--out", type=Path, help="sweep folder (default $PROXBENCH_RUNS/sweeps/NAME)")
-    sr = sws.add_parser("run", help="plan, then run every unfinished sample on Dask (a LocalCluster by default)")
-    sr.add_argument("spec", type=Path, help="scenarios/sweeps/NAME.yaml or a path")
-    sr.add_argument("--out", type=Path, help="sweep folder (default $PROXBENCH_RUNS/sweeps/NAME)")
-    sr.add_argument("--scheduler", default="local", help="'local' (a LocalCluster here) or tcp://host:8786")
-    sr.add_argument("--workers", type=int, help="LocalCluster worker processes, one thread each (default: cores)")
-    sr.add_argument("--cache", type=Path, help="cache root shared by the workers (default $PROXBENCH_CACHE or ./cache)")
+    _sweep_parsers(sub)
     v = sub.add_parser("verify", help="check every file of a sequence or a run against its manifest (sha256)")
     v.add_argument("paths", nargs="+", type=Path, help="sequence or run directories")
     q = sub.add_parser("query", help="SQL over the runs' frames and scorecards (DuckDB)")
@@ -75,6 +65,9 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--suite", default="ci")
     g.add_argument("--baseline", type=Path, default=Path("results/baselines/ci.json"))
     g.add_argument("--update-baseline", action="store_true", help="rewrite the baseline from this run")
+    g.add_argument(
+        "--seed-set", type=int, default=0, help="0: the baseline's seeds; K > 0: fresh seeds (false-alarm reruns)"
+    )
     g.add_argument("--runs", type=Path, default=None, help="where the suite's runs go (default: runs/gate-SUITE)")
     g.add_argument("--cache", type=Path, help="cache root (default $PROXBENCH_CACHE or ./cache)")
     r = sub.add_parser("report", help="one self-contained HTML page (and Markdown) for runs")
@@ -87,6 +80,28 @@ def _parser() -> argparse.ArgumentParser:
         help="HTML page (X or X.html), X.md beside it; never replaces a file that is no report",
     )
     return p
+
+
+def _sweep_parsers(sub) -> None:
+    sw = sub.add_parser("sweep", help="Monte-Carlo sweeps: plan, run on Dask, summarise, rerun one sample")
+    sws = sw.add_subparsers(dest="action", required=True)
+    pl = sws.add_parser("plan", help="write and print the sample table (samples.parquet); runs nothing")
+    pl.add_argument("spec", type=Path, help="scenarios/sweeps/NAME.yaml or a path")
+    pl.add_argument("--out", type=Path, help="sweep folder (default $PROXBENCH_RUNS/sweeps/NAME)")
+    sr = sws.add_parser("run", help="plan, then run every unfinished sample on Dask (a LocalCluster by default)")
+    sr.add_argument("spec", type=Path, help="scenarios/sweeps/NAME.yaml or a path")
+    sr.add_argument("--out", type=Path, help="sweep folder (default $PROXBENCH_RUNS/sweeps/NAME)")
+    sr.add_argument("--scheduler", default="local", help="'local' (a LocalCluster here) or tcp://host:8786")
+    sr.add_argument("--workers", type=int, help="LocalCluster worker processes, one task each (default: cores)")
+    sr.add_argument("--threads", type=int, default=1, help="Dr.Jit threads per task (default 1; see README)")
+    sr.add_argument("--cache", type=Path, help="cache root shared by the workers (default $PROXBENCH_CACHE or ./cache)")
+    ss = sws.add_parser("summary", help="per scenario/variant/band: medians, p95, intervals, pass and failure rates")
+    ss.add_argument("sweep", type=Path, help="sweep folder (or its spec: scenarios/sweeps/NAME.yaml)")
+    ss.add_argument("--csv", type=Path, help="also write the summary and sensitivity tables as CSV here (a prefix)")
+    rr = sws.add_parser("rerun", help="replay one sample from its saved seeds and check it is bit-identical")
+    rr.add_argument("sweep", type=Path, help="sweep folder (or its spec)")
+    rr.add_argument("sample_id")
+    rr.add_argument("--cache", type=Path, help="cache root (default $PROXBENCH_CACHE or ./cache)")
 
 
 def _printable(line: str) -> str:
@@ -172,54 +187,6 @@ def cmd_rescore(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_sweep(args: argparse.Namespace) -> int:
-    """``sweep plan``: the sample table of a sweep spec, validated sample by sample, nothing run."""
-    from harness import render_job
-    from harness.core.errors import UsageError
-    from harness.core.fileio import atomic_write_json, atomic_write_parquet
-    from harness.run_job import default_runs_root
-    from scenarios.sweep import SWEEP_PLAN_VERSION, load_sweep, plan
-
-    spec = load_sweep(args.spec)
-    out = args.out or default_runs_root() / "sweeps" / spec.name
-    if out.exists() and any(out.iterdir()) and not (out / "sweep.json").is_file():
-        raise UsageError(f"sweep: {out} exists and is not a proxbench sweep folder; choose another --out")
-    table = plan(spec, lambda scenario, over: render_job.prepare(scenario, over))
-    atomic_write_parquet(out / "samples.parquet", table)
-    atomic_write_json(
-        out / "sweep.json", {"kind": "sweep", "plan_version": SWEEP_PLAN_VERSION, "spec": spec.model_dump(mode="json")}
-    )
-    counts = table["status"].value_counts().to_dict()
-    print(table.drop(columns=["reason", "overrides"]).head(20).to_string(index=False))
-    if len(table) > 20:
-        print(f"... {len(table) - 20} more")
-    for _, r in table[table["status"] == "invalid"].head(5).iterrows():
-        print(f"invalid {r['sample_id']}: {r['reason']}")
-    print(
-        f"sweep {spec.name}: {len(table)} samples ({', '.join(f'{k}={v}' for k, v in sorted(counts.items()))})"
-        f" -> {out / 'samples.parquet'}"
-    )
-    if args.action == "run":
-        return _sweep_run(args, spec, table, out)
-    return 0
-
-
-def _sweep_run(args: argparse.Namespace, spec, table, out: Path) -> int:
-    from harness import render_job
-    from harness.core.errors import UsageError
-    from harness.core.fileio import atomic_write_parquet
-    from harness.sweep_run import run_sweep
-
-    if args.workers is not None and not 1 <= args.workers <= 1024:
-        raise UsageError(f"workers: must be between 1 and 1024 (got {args.workers})")
-    cache = (args.cache or render_job.default_cache_root()).resolve()
-    res = run_sweep(table, out.resolve(), cache, args.scheduler, args.workers)
-    atomic_write_parquet(out / "results.parquet", res)
-    counts = ", ".join(f"{k}={v}" for k, v in sorted(res["result"].value_counts().to_dict().items()))
-    print(f"sweep {spec.name}: {counts} -> {out / 'results.parquet'}")
-    return 1 if res["result"].isin(["crashed", "missing"]).any() else 0
-
-
 def cmd_verify(args: argparse.Namespace) -> int:
     """Exit 0 when every file of every path matches its manifest, 1 when one does not."""
     from harness.core.fileio import DamagedFileError
@@ -257,13 +224,14 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(lines, code)
 
 
-def _results_verb(name: str):
-    """A verb of the results side (``harness/results_cli.py``), imported when it is called."""
+def _lazy_verb(module: str, name: str):
+    """A verb implemented in another module (``harness/results_cli.py``, ``harness/sweep_cli.py``),
+    imported when it is called."""
 
     def call(args: argparse.Namespace) -> int:
-        from harness import results_cli
+        import importlib
 
-        return getattr(results_cli, f"cmd_{name}")(args)
+        return getattr(importlib.import_module(module), f"cmd_{name}")(args)
 
     return call
 
@@ -274,8 +242,8 @@ VERBS = {
     "run": cmd_run,
     "rescore": cmd_rescore,
     "verify": cmd_verify,
-    "sweep": cmd_sweep,
-    **{name: _results_verb(name) for name in ("query", "compare", "gate", "report")},
+    "sweep": _lazy_verb("harness.sweep_cli", "sweep"),
+    **{name: _lazy_verb("harness.results_cli", name) for name in ("query", "compare", "gate", "report")},
 }
 
 

@@ -17,18 +17,19 @@ from harness.core import se3
 
 
 class FaultInjection(BaseModel):
-    """Noise added to every output pose, and a per-frame sleep that stretches each frame's time by
-    ``delay_factor``."""
+    """Noise added to every output pose, a constant translation bias in the camera frame, and a
+    per-frame sleep that stretches each frame's time by ``delay_factor``."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
     pose_noise_m: float = Field(0.0, ge=0)
     pose_noise_deg: float = Field(0.0, ge=0)
+    pose_bias_m: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="added to t_cam_target")
     delay_factor: float = Field(1.0, ge=1, le=100, description="2: each frame sleeps as long as it worked")
     seed: int = Field(0, ge=0, lt=2**63)
 
     @property
     def active(self) -> bool:
-        return self.pose_noise_m > 0 or self.pose_noise_deg > 0 or self.delay_factor > 1
+        return self.pose_noise_m > 0 or self.pose_noise_deg > 0 or self.delay_factor > 1 or any(self.pose_bias_m)
 
 
 class FaultyPipeline:
@@ -48,8 +49,11 @@ class FaultyPipeline:
 
     def _noisy(self, est):
         f = self.faults
-        if est.T_cam_target is None or (f.pose_noise_m == 0 and f.pose_noise_deg == 0):
+        if est.T_cam_target is None or (f.pose_noise_m == 0 and f.pose_noise_deg == 0 and not any(f.pose_bias_m)):
             return est
-        R = se3.so3_exp(np.radians(f.pose_noise_deg) * self.rng.normal(size=3))
-        dT = se3.make_T(R, f.pose_noise_m * self.rng.normal(size=3))
-        return dataclasses.replace(est, T_cam_target=dT @ est.T_cam_target)
+        T = est.T_cam_target.copy()
+        if f.pose_noise_m > 0 or f.pose_noise_deg > 0:
+            R = se3.so3_exp(np.radians(f.pose_noise_deg) * self.rng.normal(size=3))
+            T = se3.make_T(R, f.pose_noise_m * self.rng.normal(size=3)) @ T
+        T[:3, 3] += np.asarray(f.pose_bias_m)
+        return dataclasses.replace(est, T_cam_target=T)

@@ -8,7 +8,7 @@ import platform
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
@@ -54,9 +54,12 @@ def cmd_compare(args) -> int:
 
 
 class Bound(BaseModel):
+    """An absolute floor: held by every seed's run (``of: every``) or by the median over seeds."""
+
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
     min: float | None = None
     max: float | None = None
+    of: Literal["every", "median"] = "every"
 
 
 class SuiteEntry(BaseModel):
@@ -64,6 +67,7 @@ class SuiteEntry(BaseModel):
     scenario: str
     variant: str = "default"
     overrides: dict[str, Any] = Field(default_factory=dict)
+    seeds: int = Field(1, ge=1, le=64, description="runs per entry, each on its own scenario seed")
     floors: dict[str, Bound] = Field(default_factory=dict)
 
 
@@ -96,53 +100,98 @@ def load_suite(name: str) -> dict:
     return suite.model_dump(mode="json", exclude_none=True)
 
 
-def run_suite(suite: dict, runs_root: Path, cache: Path) -> dict[str, Path]:
-    """Render (cached) and run every entry. Each entry runs into a hidden staging folder that
-    replaces ``runs_root/<key>`` only once it is complete; an existing folder there is replaced only
-    when it is a proxbench run holding nothing but its own files (checked for all entries first)."""
+def entry_seeds(key: str, n: int, seed_set: int = 0) -> list[int]:
+    """The scenario seeds of an entry's ``n`` runs in seed set ``seed_set`` (0: the baseline's), from
+    ``numpy.random.SeedSequence``; other sets give fresh seeds for measuring the false-alarm rate."""
+    import zlib
+
+    import numpy as np
+
+    ss = np.random.SeedSequence([seed_set, zlib.crc32(key.encode())])
+    return [int(s) for s in ss.generate_state(n, np.uint64) % 2**62]
+
+
+def run_folder(runs_root: Path, key: str, i: int) -> Path:
+    return runs_root / f"{key}-s{i}"
+
+
+def suite_runs(suite: dict, seed_set: int = 0) -> list[tuple[str, int, int, dict]]:
+    """(entry key, seed index, seed, entry) of every run of the suite."""
+    return [
+        (key, i, seed, e)
+        for key, e in suite["entries"].items()
+        for i, seed in enumerate(entry_seeds(key, e.get("seeds", 1), seed_set))
+    ]
+
+
+def run_suite(suite: dict, runs_root: Path, cache: Path, seed_set: int = 0) -> dict[str, list[Path]]:
+    """Render (cached) and run every entry on each of its seeds. Each run goes into a hidden staging
+    folder that replaces ``runs_root/<key>-s<i>`` only once it is complete; an existing folder there
+    is replaced only when it is a proxbench run holding nothing but its own files (checked for all
+    runs first)."""
     import shutil
 
     from harness.core.rundir import check_replaceable, replace_dir
     from harness.experiment import prepare_entry, run_entry
 
-    for key in suite["entries"]:
-        check_replaceable(runs_root / key)
-    out = {}
-    for key, e in suite["entries"].items():
+    plan = suite_runs(suite, seed_set)
+    for key, i, _, _ in plan:
+        check_replaceable(run_folder(runs_root, key, i))
+    out: dict[str, list[Path]] = {}
+    for key, i, seed, e in plan:
         t0 = time.perf_counter()
-        entry = prepare_entry(e["scenario"], e.get("overrides", {}), e.get("variant", "default"), cache)
-        staging = runs_root / f".{key}.staging"
+        over = dict(e.get("overrides", {})) | {"seed": seed}
+        entry = prepare_entry(e["scenario"], over, e.get("variant", "default"), cache)
+        final = run_folder(runs_root, key, i)
+        staging = final.with_name(f".{final.name}.staging")
         if staging.exists():
             shutil.rmtree(staging)  # a killed gate's staging folder: hidden, ours by name
-        r = run_entry(entry, staging, cache, progress=False, calibration=True, config_extra={"suite_entry": key})
-        check_replaceable(runs_root / key)
-        replace_dir(staging, runs_root / key)
-        out[key] = runs_root / key
+        extra = {"suite_entry": key, "suite_seed_index": i}
+        r = run_entry(entry, staging, cache, progress=False, calibration=True, config_extra=extra)
+        check_replaceable(final)
+        replace_dir(staging, final)
+        out.setdefault(key, []).append(final)
         n = r.sequence.n_frames if r.sequence else len(r.frames)
         print(
-            f"  {key}: {e['scenario']} / {entry.variant.name}, {n} frames, {time.perf_counter() - t0:.0f} s",
+            f"  {key} [{i + 1}/{e.get('seeds', 1)}]: {e['scenario']} / {entry.variant.name}, seed {seed}, "
+            f"{n} frames, {time.perf_counter() - t0:.0f} s",
             file=sys.stderr,
         )
     return out
+
+
+def entry_definition(e: dict) -> dict:
+    """What an entry's seeds are drawn for: scenario, variant, overrides and the number of seeds."""
+    return {k: e.get(k) for k in ("scenario", "variant", "overrides", "seeds")}
 
 
 def cmd_gate(args) -> int:
     from harness import render_job
     from harness.core.rundir import check_replaceable, recover_dir
     from harness.run_job import default_runs_root
-    from results.gate import evaluate, fmt_value, latency_lines, load_baseline, make_baseline
+    from results.gate import EntryRuns, evaluate, fmt_value, latency_lines, load_baseline, make_baseline
     from results.store import load_scorecard
 
     suite = load_suite(args.suite)
     if not args.update_baseline:
         load_baseline(args.baseline)  # a missing or damaged baseline fails before anything runs
     runs_root = args.runs or default_runs_root() / f"gate-{suite['name']}"
-    for key in suite["entries"]:
-        recover_dir(runs_root / key)
-        check_replaceable(runs_root / key)  # nothing of a user's is replaced: checked before any work
+    plan = suite_runs(suite, args.seed_set)
+    for key, i, _, _ in plan:
+        recover_dir(run_folder(runs_root, key, i))
+        check_replaceable(run_folder(runs_root, key, i))  # nothing of a user's is replaced: checked first
     cache = args.cache or render_job.default_cache_root()
-    print(f"gate: suite {suite['name']} ({len(suite['entries'])} runs) -> {runs_root}", file=sys.stderr)
-    cards = {k: load_scorecard(p) for k, p in run_suite(suite, runs_root, cache).items()}
+    print(
+        f"gate: suite {suite['name']} ({len(suite['entries'])} entries, {len(plan)} runs, seed set {args.seed_set})"
+        f" -> {runs_root}",
+        file=sys.stderr,
+    )
+    folders = run_suite(suite, runs_root, cache, args.seed_set)
+    seeds = {key: [s for k, _, s, _ in plan if k == key] for key in folders}
+    cards = {
+        k: EntryRuns([load_scorecard(p) for p in ps], seeds[k], entry_definition(suite["entries"][k]))
+        for k, ps in folders.items()
+    }
     if args.update_baseline:
         text = json.dumps(make_baseline(cards, machine_id(), suite["name"]), indent=1) + "\n"
         atomic_write_bytes(args.baseline, text.encode())
@@ -156,10 +205,12 @@ def cmd_gate(args) -> int:
     for key in table.attrs.get("missing", []):
         print(f"REGRESSION {key}: no run for this baseline entry")
     for key in table.attrs.get("nothing_compared", []):
-        print(f"REGRESSION {key}: no metric could be compared with the baseline (other inputs or metric version?)")
+        why = table.attrs.get("reasons", {}).get(key) or "other inputs or metric version?"
+        print(f"REGRESSION {key}: no metric could be compared with the baseline ({why})")
     for _, r in bad.iterrows():
         a, b = fmt_value(r["a"]), fmt_value(r["b"])
-        print(f"REGRESSION {r['entry']}: {r['metric']} {r['verdict']} ({a} -> {b} {r['unit']})")
+        ci = f"; 95 % interval of the change {fmt_value(r['ci_low'])} .. {fmt_value(r['ci_high'])}"
+        print(f"REGRESSION {r['entry']}: {r['metric']} {r['verdict']} (median {a} -> {b} {r['unit']}{ci})")
     for _, r in table[table["verdict"] == "below floor"].iterrows():
         print(f"FLOOR {r['entry']}: {r['metric']} = {fmt_value(r['b'])} {r['unit']} breaks the floor ({r['floor']})")
     for line in latency_lines(cards, baseline, table):

@@ -49,3 +49,46 @@ def aggregate(scorecards: pd.DataFrame, by: tuple[str, ...] = ("scenario", "vari
             }
         )
     return pd.DataFrame(rows)
+
+
+def median_difference_ci(
+    a: np.ndarray, b: np.ndarray, n_boot: int = 4000, level: float = 0.95, rng: np.random.Generator | None = None
+) -> tuple[float, float, float]:
+    """(median(b) - median(a), low, high): percentile-bootstrap interval of the difference of medians,
+    A and B resampled independently (Efron & Tibshirani 1993, ch. 13; the two-sample case of ch. 16).
+
+    ``a`` (n,) and ``b`` (m,) are samples of one metric over seeds, in any unit; ``+inf`` marks a
+    failed measurement (the worst value), so a majority of failures makes that median infinite.
+    The interval ends use observed order statistics (no interpolation), so infinities stay exact;
+    a difference of two infinite medians counts as 0. With one value on each side the interval is
+    the point difference."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if len(a) == 0 or len(b) == 0:
+        return float("nan"), float("nan"), float("nan")
+    rng = rng or np.random.default_rng(0)
+    ma = np.median(a[rng.integers(0, len(a), size=(n_boot, len(a)))], axis=1)
+    mb = np.median(b[rng.integers(0, len(b), size=(n_boot, len(b)))], axis=1)
+    d = _difference(mb, ma)
+    q = (1 - level) / 2
+    point = float(_difference(np.median(b), np.median(a)))
+    return point, float(np.quantile(d, q, method="lower")), float(np.quantile(d, 1 - q, method="higher"))
+
+
+def _difference(x, y):
+    with np.errstate(invalid="ignore"):
+        d = np.asarray(x, float) - np.asarray(y, float)
+    return np.where(np.isnan(d), 0.0, d)
+
+
+def wilson_interval(successes: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (Wilson 1927; Agresti & Coull 1998).
+    Returns (low, high) in [0, 1]; (nan, nan) when ``n`` is 0."""
+    from scipy.stats import norm
+
+    if n <= 0:
+        return float("nan"), float("nan")
+    z = float(norm.ppf(1 - (1 - level) / 2))
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -94,14 +95,18 @@ class Values(_Strict):
 Distribution = Annotated[Uniform | Normal | TruncNormal | Choice | Values, Field(discriminator="kind")]
 
 
+INDEX = re.compile(r"^(?P<field>[^\[\]]+)\[(?P<index>[0-9]+)\]$")
+
+
 class Dispersion(_Strict):
-    path: str = Field(description="dotted scenario field, e.g. lighting.sun_phase_deg")
+    path: str = Field(description="dotted scenario field, e.g. lighting.sun_phase_deg; attitude.omega_dps[2]")
     dist: Distribution
 
     @field_validator("path")
     @classmethod
     def _known(cls, v: str) -> str:
-        if not field_exists(ScenarioSpec, v.split(".")):
+        m = INDEX.match(v)
+        if not field_exists(ScenarioSpec, (m["field"] if m else v).split(".")):
             raise ValueError(f"no scenario field '{v}'")
         return v
 
@@ -115,8 +120,10 @@ class SweepSpec(_Strict):
     variants: list[str] = Field(default_factory=lambda: ["default"], min_length=1)
     overrides: dict[str, Any] = Field(default_factory=dict, description="applied to every sample first")
     dispersions: list[Dispersion] = Field(default_factory=list)
-    design: Literal["lhs", "sobol", "factorial"] = "lhs"
-    samples: int = Field(1, ge=1, le=100_000, description="per scenario and variant (lhs, sobol)")
+    design: Literal["lhs", "sobol", "saltelli", "factorial"] = "lhs"
+    samples: int = Field(
+        1, ge=1, le=100_000, description="per scenario and variant (lhs, sobol); saltelli: N base samples, N*(d+2) rows"
+    )
     seed: int = Field(0, ge=0, lt=2**63)
 
     @model_validator(mode="after")
@@ -164,13 +171,25 @@ def load_sweep(path) -> SweepSpec:
         raise SpecError([f"sweep.{line}" for line in format_errors(e)]) from None
 
 
+def saltelli_problem(spec: SweepSpec) -> dict:
+    """SALib's problem of a sweep: one unit interval per dispersion (mapped by its inverse CDF)."""
+    names = [d.path for d in spec.dispersions]
+    return {"num_vars": len(names), "names": names, "bounds": [[0.0, 1.0]] * len(names)}
+
+
 def unit_points(spec: SweepSpec, n: int, rng: np.random.Generator) -> np.ndarray:
-    """(n, d) points of [0, 1)^d by the spec's design (lhs or sobol)."""
+    """(rows, d) points of [0, 1)^d by the spec's design: n rows for lhs and sobol; for saltelli
+    the n * (d + 2) rows of SALib's Saltelli design without second-order terms, in its order."""
     from scipy.stats import qmc
 
     d = len(spec.dispersions)
     if d == 0:
         return np.zeros((n, 0))
+    if spec.design == "saltelli":
+        from SALib.sample import sobol as saltelli
+
+        seed = int(rng.integers(0, 2**31))
+        return saltelli.sample(saltelli_problem(spec), n, calc_second_order=False, seed=seed)
     if spec.design == "sobol":
         import warnings
 
@@ -178,6 +197,38 @@ def unit_points(spec: SweepSpec, n: int, rng: np.random.Generator) -> np.ndarray
             warnings.simplefilter("ignore")  # balance properties need n = 2^m; any n is allowed
             return qmc.Sobol(d, scramble=True, seed=rng).random(n)
     return qmc.LatinHypercube(d, seed=rng).random(n)
+
+
+def _set_path(over: dict, path: str, value, base: dict) -> dict:
+    """``over`` with the field at ``path`` set; ``field[k]`` sets element k of a vector field, the
+    other elements taken from ``over`` or else from the resolved ``base`` scenario."""
+    m = INDEX.match(path)
+    if m is None:
+        return deep_merge(over, _nested(path, value))
+    parts = m["field"].split(".")
+    current = _get(over, parts)
+    vec = list(current if current is not None else _get(base, parts))
+    vec[int(m["index"])] = value
+    return deep_merge(over, _nested(m["field"], vec))
+
+
+def _check_indices(paths: list[str], bases: dict[str, dict]) -> None:
+    """An indexed path must name an element of a vector field (SpecError otherwise)."""
+    for p in paths:
+        m = INDEX.match(p)
+        for scenario, base in bases.items() if m else ():
+            vec = _get(base, m["field"].split("."))
+            if not isinstance(vec, list) or int(m["index"]) >= len(vec):
+                n = f"has {len(vec)} elements" if isinstance(vec, list) else "is not a vector"
+                raise SpecError([f"sweep.dispersions: {p}: no such element ({m['field']} of {scenario} {n})"])
+
+
+def _get(d: dict, parts: list[str]):
+    for k in parts:
+        if not isinstance(d, dict) or k not in d:
+            return None
+        d = d[k]
+    return d
 
 
 def _nested(path: str, value) -> dict:
@@ -204,8 +255,11 @@ def plan(spec: SweepSpec, validate=load_spec):
     else:
         u = unit_points(spec, spec.samples, np.random.default_rng(spec.seed))
         cols = [d.dist.ppf(u[:, j]) for j, d in enumerate(spec.dispersions)]
-        values = [[c[i] for c in cols] for i in range(spec.samples)]
+        values = [[c[i] for c in cols] for i in range(len(u))]
     blocks = [(s, v) for s in spec.scenarios for v in spec.variants]
+    indexed = any(INDEX.match(p) for p in paths)
+    bases = {s: load_spec(s, dict(spec.overrides)).model_dump(mode="json") if indexed else {} for s in spec.scenarios}
+    _check_indices(paths, bases)
     children = np.random.SeedSequence(spec.seed).spawn(len(blocks) * len(values))
     rows = []
     for b, (scenario, variant) in enumerate(blocks):
@@ -213,7 +267,7 @@ def plan(spec: SweepSpec, validate=load_spec):
             seed = int(children[b * len(values) + i].generate_state(1, np.uint64)[0] % 2**63)
             over = deep_merge(dict(spec.overrides), {"seed": seed})
             for p, v in zip(paths, vals, strict=True):
-                over = deep_merge(over, _nested(p, v))
+                over = _set_path(over, p, v, bases[scenario])
             row = {"scenario": scenario, "variant": variant, "index": i, "seed": seed}
             row |= dict(zip(paths, vals, strict=True))
             row["sample_id"] = content_hash({"scenario": scenario, "variant": variant, "overrides": over})

@@ -69,7 +69,7 @@ def _baseline(tmp_path: Path) -> Path:
 
 def test_gate_never_deletes_a_folder_it_did_not_write(tmp_path, capsys):
     """Row: `gate --runs DIR` removed DIR/<entry> (a user's thesis.txt)."""
-    user = tmp_path / "runs" / "medium"
+    user = tmp_path / "runs" / "medium-s0"
     user.mkdir(parents=True)
     (user / "thesis.txt").write_text("four years")
     code, _, err = _cli(
@@ -113,9 +113,9 @@ def test_suite_keys_that_leave_the_runs_root_are_rejected(tmp_path, capsys, key)
 def test_gate_follows_proxbench_runs(tmp_path, capsys, monkeypatch):
     """Row: `gate` ignored PROXBENCH_RUNS."""
     monkeypatch.setenv("PROXBENCH_RUNS", str(tmp_path / "elsewhere"))
-    (tmp_path / "elsewhere" / "gate-t" / "medium").mkdir(parents=True)
+    (tmp_path / "elsewhere" / "gate-t" / "medium-s0").mkdir(parents=True)
     code, _, err = _cli(capsys, "gate", "--suite", _suite(tmp_path), "--baseline", _baseline(tmp_path))
-    assert code == 2 and str(tmp_path / "elsewhere" / "gate-t" / "medium") in err
+    assert code == 2 and str(tmp_path / "elsewhere" / "gate-t" / "medium-s0") in err
 
 
 def test_report_never_overwrites_a_users_file(tmp_path, capsys):

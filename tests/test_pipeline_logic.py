@@ -296,6 +296,9 @@ def test_fault_injection_wraps_the_pipeline(model):
     d = np.linalg.norm(noisy[k][0].T_cam_target[:3, 3] - clean[k][0].T_cam_target[:3, 3])
     assert 0.01 < d < 1.0
     assert [e.status for e, _ in noisy] == [e.status for e, _ in clean]
+    biased = _run(world, model, faults=FaultInjection(pose_bias_m=(0.0, 0.02, 0.0)))
+    d = biased[k][0].T_cam_target[:3, 3] - clean[k][0].T_cam_target[:3, 3]
+    np.testing.assert_allclose(d, [0.0, 0.02, 0.0], atol=1e-12)  # exactly the bias, camera frame
     t0 = time.perf_counter()
     _run(world, model, faults=FaultInjection(delay_factor=3.0))
     slow = time.perf_counter() - t0

@@ -1,0 +1,111 @@
+"""The statistical gate: distributions over seeds, the bootstrap interval of the difference of
+medians, failures as the worst value, floors on every seed or on the median; Wilson intervals."""
+
+import math
+
+import numpy as np
+import pytest
+
+from harness.results_cli import entry_seeds
+from metrics.aggregate import median_difference_ci, wilson_interval
+from metrics.scorecard import FAILED, NOT_APPLICABLE, OK, Measurement, Scorecard
+from results.gate import EntryRuns, check_floors, evaluate, judge_samples, make_baseline
+
+
+def m(value, status=OK, better="lower", unit="m"):
+    return Measurement(None if status != OK else value, unit, better, status)
+
+
+def cards(values: dict[str, list], truth="t") -> list[Scorecard]:
+    n = len(next(iter(values.values())))
+    out = []
+    for i in range(n):
+        c = Scorecard(f"r{i}", inputs={"truth.parquet": f"{truth}{i}"})
+        for name, vs in values.items():
+            v = vs[i]
+            c.measurements[name] = v if isinstance(v, Measurement) else m(v)
+        out.append(c)
+    return out
+
+
+def test_one_value_each_side_gives_the_point_difference():
+    assert median_difference_ci([1.0], [1.5]) == (0.5, 0.5, 0.5)
+
+
+def test_interval_covers_the_true_difference_of_medians(rng):
+    """Coverage on seeded normal samples (n = 30 each): the 95 % interval holds the true shift."""
+    hits = 0
+    for k in range(200):
+        a, b = rng.normal(0, 1, 30), rng.normal(0.3, 1, 30)
+        _, lo, hi = median_difference_ci(a, b, n_boot=1000, rng=np.random.default_rng(k))
+        hits += lo <= 0.3 <= hi
+    assert 0.88 <= hits / 200 <= 0.99
+
+
+def test_failures_are_the_worst_value():
+    point, lo, _ = median_difference_ci([1.0, 1.0, 1.0], [math.inf, math.inf, 1.0])
+    assert point == math.inf and lo <= 0.0  # a majority fails; one bootstrap draw may not
+    assert median_difference_ci([math.inf], [math.inf])[0] == 0.0
+
+
+def test_wilson_interval_matches_published_values():
+    # Agresti & Coull (1998), Table 1 style checks; z = 1.96
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    assert wilson_interval(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    assert wilson_interval(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)
+    assert all(math.isnan(x) for x in wilson_interval(0, 0))
+
+
+def test_noise_over_seeds_is_within_noise_and_a_2cm_bias_is_worse(rng):
+    """t_err over 5 seeds of the same system: within noise; the same plus 2 cm: worse."""
+    a = [m(v) for v in rng.normal(0.010, 0.002, 5)]
+    b = [m(v) for v in rng.normal(0.010, 0.002, 5)]
+    biased = [m(v + 0.02) for v in rng.normal(0.010, 0.002, 5)]
+    assert judge_samples("t_err_m.p50[all]", a, b)["verdict"] == "within noise"
+    row = judge_samples("t_err_m.p50[all]", a, biased)
+    assert row["verdict"] == "worse" and row["ci_low"] > 0.01
+    # higher-is-better metrics are judged in their own direction
+    hi = [m(0.9, better="higher")] * 3
+    lo = [m(0.5, better="higher")] * 3
+    assert judge_samples("availability", hi, lo)["verdict"] == "worse"
+    assert judge_samples("availability", lo, hi)["verdict"] == "better"
+
+
+def test_failing_seeds_beyond_the_interval_are_newly_failing_one_is_not():
+    ok = [m(0.01)] * 5
+    assert judge_samples("t_err_m.p50[all]", ok, [m(0, FAILED)] * 5)["verdict"] == "newly failing"
+    # 2 of 3 failing is not significant at 95 % (a resample draws the good run twice 26 % of the time)
+    assert judge_samples("t_err_m.p50[all]", ok[:3], [m(0, FAILED)] * 2 + [m(0.01)])["verdict"] == "within noise"
+    assert judge_samples("t_err_m.p50[all]", ok, [m(0, FAILED), m(0.01), m(0.01)])["verdict"] == "within noise"
+    na = [m(0, NOT_APPLICABLE)] * 3
+    assert judge_samples("t_err_m.p50[all]", na, na)["verdict"] == "not applicable"
+
+
+def test_gate_over_seeds_end_to_end_in_memory(rng):
+    base = EntryRuns(cards({"t_err_m.p50[all]": list(rng.normal(0.01, 0.002, 4))}), [1, 2, 3, 4], {"s": 1})
+    same = EntryRuns(cards({"t_err_m.p50[all]": list(rng.normal(0.01, 0.002, 4))}), [5, 6, 7, 8], {"s": 1})
+    bias = EntryRuns(cards({"t_err_m.p50[all]": list(rng.normal(0.03, 0.002, 4))}), [5, 6, 7, 8], {"s": 1})
+    b = make_baseline({"e": base}, "m1", "s")
+    assert evaluate({"e": same}, b, "m1")[1] == 0
+    table, code = evaluate({"e": bias}, b, "m1")
+    assert code == 1 and list(table.loc[table["verdict"] == "worse", "metric"]) == ["t_err_m.p50[all]"]
+    # other seeds of a changed entry are not ranked against the baseline: that fails as nothing compared
+    changed = EntryRuns(same.cards, same.seeds, {"s": 2})
+    table, code = evaluate({"e": changed}, b, "m1")
+    assert code == 1 and table.attrs["nothing_compared"] == ["e"] and "entry changed" in table.attrs["reasons"]["e"]
+
+
+def test_floors_hold_on_every_seed_or_on_the_median():
+    runs = {"e": EntryRuns(cards({"flipped_frames": [0, 2, 0], "requirement.fraction[10-5 m]": [0.9, 0.7, 0.85]}))}
+    every = check_floors(runs, {"e": {"flipped_frames": {"max": 0}}})
+    assert list(every["verdict"]) == ["below floor"] and every["b"].iloc[0] == 2
+    med = check_floors(runs, {"e": {"requirement.fraction[10-5 m]": {"min": 0.8, "of": "median"}}})
+    assert list(med["verdict"]) == ["meets floor"] and med["b"].iloc[0] == pytest.approx(0.85)
+    with pytest.raises(ValueError, match="every, median"):
+        check_floors(runs, {"e": {"flipped_frames": {"max": 0, "of": "mean"}}})  # "'of': every, median"
+
+
+def test_seed_sets_are_disjoint_and_stable():
+    s0, s1 = entry_seeds("medium", 5, 0), entry_seeds("medium", 5, 1)
+    assert s0 == entry_seeds("medium", 5, 0) and not set(s0) & set(s1)
+    assert entry_seeds("short", 5, 0) != s0 and len(set(s0)) == 5
