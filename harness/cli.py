@@ -56,7 +56,12 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("paths", nargs="+", type=Path, help="sequence or run directories")
     q = sub.add_parser("query", help="SQL over the runs' frames and scorecards (DuckDB)")
     q.add_argument("sql")
-    q.add_argument("--runs", nargs="+", default=["runs"], help="run directories or globs (default: runs/)")
+    q.add_argument(
+        "--runs",
+        nargs="+",
+        default=["runs"],
+        help="run directories or globs (default: runs/), or sweep folders (tables samples, frames)",
+    )
     c = sub.add_parser("compare", help="per-metric verdicts of run B against run A")
     c.add_argument("a", type=Path)
     c.add_argument("b", type=Path)
@@ -70,7 +75,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     g.add_argument("--runs", type=Path, default=None, help="where the suite's runs go (default: runs/gate-SUITE)")
     g.add_argument("--cache", type=Path, help="cache root (default $PROXBENCH_CACHE or ./cache)")
-    r = sub.add_parser("report", help="one self-contained HTML page (and Markdown) for runs")
+    r = sub.add_parser("report", help="one self-contained HTML page (and Markdown) for runs, or for one sweep folder")
     r.add_argument("runs", nargs="+", help="run directories or globs")
     r.add_argument(
         "-o",

@@ -12,6 +12,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from harness.core.errors import UsageError
 from harness.core.fileio import SAFE_NAME, SAFE_NAME_MAX, atomic_write_bytes, check_safe_name
 from scenarios.library import SpecError, format_errors, read_yaml
 
@@ -30,8 +31,15 @@ def machine_id() -> str:
 
 
 def cmd_query(args) -> int:
-    from results.store import find_runs, query
+    from results.store import find_runs, query, query_tables
+    from results.sweep import SWEEP_JSON, sweep_tables
 
+    sweeps = [Path(p) for p in args.runs if (Path(p) / SWEEP_JSON).is_file()]
+    if sweeps:
+        if len(sweeps) != len(args.runs):
+            raise UsageError("query: give either sweep folders or runs, not both")
+        print(query_tables(args.sql, sweep_tables(sweeps)).to_string(index=False))
+        return 0
     runs = find_runs(args.runs)
     if not runs:
         raise FileNotFoundError(f"no scored runs under {' '.join(map(str, args.runs))}")
@@ -223,7 +231,14 @@ def cmd_gate(args) -> int:
 def cmd_report(args) -> int:
     from results.report import report_paths, write_report
     from results.store import find_runs
+    from results.sweep import SWEEP_JSON
 
+    if len(args.runs) == 1 and (Path(args.runs[0]) / SWEEP_JSON).is_file():
+        from results.sweep_report import write_sweep_report
+
+        html, md = write_sweep_report(Path(args.runs[0]), args.out)
+        print(f"report: {html.resolve()}\nsummary: {md.resolve()}")
+        return 0
     html, md = report_paths(args.out)
     runs = find_runs(args.runs)
     if not runs:

@@ -262,25 +262,40 @@ def write_report(runs: list[Path], out: Path) -> tuple[Path, Path]:
         f'<h2>{html.escape(t)}</h2><img class="fig" alt="{html.escape(t)}" src="data:image/png;base64,{b}">'
         for t, b in figs
     )
-    page = f"""<!doctype html>{REPORT_MARK}<html><head><meta charset="utf-8"><title>proxbench report</title>
-<style>body{{font-family:sans-serif;margin:2em;max-width:1200px}} img.fig{{max-width:100%}}
-table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:2px 8px}}</style></head><body>
-<h1>proxbench report</h1><table><tr><th>run</th><th>scenario</th><th>variant</th><th>commit</th><th>status</th></tr>
-{rows}</table>
-<pre>{html.escape(md)}</pre>{body}
-<script>
-window.addEventListener('load', () => {{
-  const imgs = [...document.querySelectorAll('img.fig')];
-  const ok = imgs.filter(i => i.complete && i.naturalWidth > 0).length;
-  document.body.setAttribute('data-figures', ok + '/' + imgs.length);
-}});
-</script></body></html>"""
+    head = (
+        "<h1>proxbench report</h1><table><tr><th>run</th><th>scenario</th><th>variant</th><th>commit</th>"
+        f"<th>status</th></tr>{rows}</table>"
+    )
+    page = html_page("proxbench report", f"{head}\n<pre>{html.escape(md)}</pre>{body}")
     atomic_write_bytes(out, page.encode())
     atomic_write_bytes(md_path, (MD_MARK + "\n\n" + md).encode())
     return out, md_path
 
 
 REPORT_MARK = "<!-- proxbench report -->"
+# after load: data-figures="decoded/all" on <body>, which the headless-Chromium test reads
+FIGURE_CHECK = """<script>
+window.addEventListener('load', () => {
+  const imgs = [...document.querySelectorAll('img.fig')];
+  const ok = imgs.filter(i => i.complete && i.naturalWidth > 0).length;
+  document.body.setAttribute('data-figures', ok + '/' + imgs.length);
+});
+</script>"""
+
+
+def html_page(title: str, content: str, max_width_px: int = 1200) -> str:
+    """A self-contained report page: the report mark, a small style sheet, the content and the
+    figure check."""
+    style = (
+        f"body{{font-family:sans-serif;margin:2em;max-width:{max_width_px}px}} img.fig{{max-width:100%}}"
+        " table{border-collapse:collapse} td,th{border:1px solid #ccc;padding:2px 8px}"
+    )
+    return (
+        f'<!doctype html>{REPORT_MARK}<html><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
+        f"<style>{style}</style></head><body>\n{content}\n{FIGURE_CHECK}</body></html>"
+    )
+
+
 MD_MARK = "# proxbench summary"
 
 

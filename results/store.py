@@ -117,7 +117,12 @@ class QueryError(UsageError):
 
 
 def query(sql: str, runs: list[Path]) -> pd.DataFrame:
-    """Run one SELECT over the views ``frames`` and ``scorecards`` of these runs (DuckDB, in memory).
+    """Run one SELECT over the views ``frames`` and ``scorecards`` of these runs (DuckDB, in memory)."""
+    return query_tables(sql, {"frames": load_runs(runs), "scorecards": load_scorecards(runs)})
+
+
+def query_tables(sql: str, tables: dict[str, pd.DataFrame]) -> pd.DataFrame:
+    """Run one SELECT over the named tables (DuckDB, in memory).
 
     Read-only over the store: anything but a single SELECT is refused, and after the views are
     registered DuckDB's external access is switched off and locked, so ``COPY``, ``ATTACH``,
@@ -133,13 +138,14 @@ def query(sql: str, runs: list[Path]) -> pd.DataFrame:
         got = ", ".join(kinds) or "nothing"
         raise QueryError(f"query: one SELECT statement only, read-only over the runs (got {got})")
     con = duckdb.connect(":memory:")
-    con.register("frames", load_runs(runs))
-    con.register("scorecards", load_scorecards(runs))
+    for name, df in tables.items():
+        con.register(name, df)
     con.execute("SET enable_external_access = false")
     con.execute("SET lock_configuration = true")
     try:
         return con.execute(sql).df()
     except duckdb.PermissionException:
-        raise QueryError("query: reads only the views frames and scorecards (no files, no other databases)") from None
+        views = ", ".join(tables)
+        raise QueryError(f"query: reads only the views {views} (no files, no other databases)") from None
     except duckdb.Error as e:
         raise QueryError(f"query: {' '.join(str(e).split())[:300]}") from None

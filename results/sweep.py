@@ -27,7 +27,9 @@ STATUS_PREFIX = "status."
 ERROR_QUANTITIES = ("t_err_m.p50", "t_err_pct.p50", "r_err_deg.p50")
 # failure modes: the fraction of samples where the count is above zero
 FAILURE_MODES = ("flipped_frames", "false_acquisitions", "divergences", "track_losses", "gross_error_frames")
-KEY_METRICS = ("t_err_pct.p50[all]", "r_err_deg.p50[all]", "availability", "gross_error_frames")
+# per sample, over the whole run: the SPEED score (ESA/Stanford 2019), APE translation and rotation
+# RMSE (evo), availability and the frames outside the requirement
+KEY_METRICS = ("speed2019.mean", "ape_t.rmse", "ape_r.rmse", "availability", "gross_error_frames")
 BANDS = [band_label(lo, hi) for hi, lo in ALL_BANDS_M]
 
 
@@ -49,6 +51,23 @@ def load_results(path: Path) -> tuple[pd.DataFrame, dict]:
     except (ValueError, UnicodeDecodeError):
         raise DamagedFileError(p / SWEEP_JSON, "not valid JSON") from None
     return read_parquet(p / RESULTS), meta
+
+
+def sweep_tables(folders: list[Path]) -> dict[str, pd.DataFrame]:
+    """The tables ``proxbench query`` sees over sweep folders: ``samples`` (results.parquet, one row
+    per sample) and ``frames`` (frames.parquet, per frame with its sample_id), with a ``sweep``
+    column naming the sweep."""
+    samples, frames = [], []
+    for f in folders:
+        res, meta = load_results(f)
+        name = meta["spec"]["name"]
+        samples.append(res.assign(sweep=name))
+        if (Path(f) / FRAMES).is_file():
+            frames.append(read_parquet(Path(f) / FRAMES).assign(sweep=name))
+    return {
+        "samples": pd.concat(samples, ignore_index=True),
+        "frames": pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["sample_id", "sweep"]),
+    }
 
 
 def dispersed_columns(meta: dict) -> list[str]:

@@ -54,6 +54,26 @@ def test_sweep_runs_once_and_resumes(tmp_path, capsys):
     assert "1 to run" in capsys.readouterr().err
     left = [p.name for p in (tmp_path / "sw" / "samples").iterdir()]
     assert sorted(left) == sorted(res["sample_id"])  # every sample once, no staging folder left
+    _results_side(tmp_path, capsys, res)
+
+
+def _results_side(tmp_path, capsys, res):
+    """Summary, query, report and a bit-identical rerun of one sample, on the real sweep."""
+    sw = str(tmp_path / "sw")
+    assert main(["sweep", "summary", sw]) == 0
+    out = capsys.readouterr().out
+    assert "medium_approach / default" in out and "requirement.pass" in out and "lighting.sun_phase_deg" in out
+    frames = pd.read_parquet(tmp_path / "sw" / "frames.parquet")
+    assert len(frames) == 3 * 6 and set(frames["sample_id"]) == set(res["sample_id"])
+    assert main(["query", "SELECT count(*) AS n FROM frames JOIN samples USING (sample_id)", "--runs", sw]) == 0
+    assert "18" in capsys.readouterr().out
+    assert main(["report", sw, "-o", str(tmp_path / "sweep.html")]) == 0
+    page = (tmp_path / "sweep.html").read_text()
+    assert "Worst samples" in page and "(no thumbnails" not in page  # thumbnails from the cached sequence
+    sid = res["sample_id"][0]
+    args = ["sweep", "rerun", sw, sid, "--cache", str(tmp_path / "cache")]
+    assert main(args) == 0
+    assert "bit-identical" in capsys.readouterr().out
 
 
 def _children(pid: int) -> list[int]:
