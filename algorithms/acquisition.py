@@ -57,6 +57,15 @@ class VoxelAcquisitionConfig(ComponentConfig):
     )
     shared_gate_fraction: float = Field(0.01, gt=0, description="verification: inlier gate = this x range")
     shared_gate_min_m: float = Field(0.03, gt=0, description="verification: the shared gate's floor")
+    max_rivals: int = Field(
+        0,
+        ge=0,
+        description="verification: runner-up poses handed on as alternatives for the caller to resolve over "
+        "frames (medium.rival_frames); the confidence then measures the margin over the others",
+    )
+    rival_ratio: float = Field(
+        0.8, gt=0, le=1, description="verification: an alternative scores at least this fraction of the winner"
+    )
     data_axes: int = Field(
         1,
         ge=1,
@@ -187,19 +196,32 @@ class VoxelAcquisition:
         if verified:
             with t("verify"):  # what the camera would see under each hypothesis
                 scores = self._verify(p, results, image)
+            with t("half_turns"):  # the winner turned half round about its likely symmetries, scored too
+                k = int(np.argmax(scores))
+                if results[k].T_cam_target is not None:
+                    turned = [self.icp.track(p, T) for T in self.half_turns(results[k].T_cam_target, p)]
+                    results, scores = results + turned, scores + self._verify(p, turned, image)
         else:
             scores = [r.inlier_fraction if r.T_cam_target is not None else -1.0 for r in results]
         k = int(np.argmax(scores))
         best = results[k]
         if best.T_cam_target is None:
             return PoseResult(status=Status.NO_ESTIMATE, reason=best.reason, stage_ms=t.ms)
-        conf = _confidence(results, scores, k, relative=verified)
+        rivals = _rivals(results, scores, k, self.cfg.rival_ratio, self.cfg.max_rivals) if verified else []
+        conf = _confidence(results, scores, k, relative=verified, handed_on=rivals)
         status, reason = Status.OK, ""
         if best.inlier_fraction < self.cfg.min_inlier_fraction:
             status, reason = Status.REJECTED, f"ICP inlier fraction {best.inlier_fraction:.2f} too low"
         elif conf < self.cfg.min_confidence:
             status, reason = Status.REJECTED, f"confidence {conf:.2f} below {self.cfg.min_confidence}"
-        return dataclasses.replace(best, status=status, reason=reason, confidence=conf, stage_ms=t.ms)
+        return dataclasses.replace(
+            best,
+            status=status,
+            reason=reason,
+            confidence=conf,
+            stage_ms=t.ms,
+            alternatives=tuple(results[i].T_cam_target for i in rivals),
+        )
 
     def _hypotheses(self, p: np.ndarray, c_data: np.ndarray, R_data: np.ndarray) -> list[tuple[np.ndarray, float]]:
         """Pose hypotheses from the correlation peaks: the same number for each sign of the major
@@ -228,35 +250,57 @@ class VoxelAcquisition:
                 out.append((se3.make_T(R, t), float(score[j])))
         return out
 
+    def half_turns(self, T_cam_target: np.ndarray, points: np.ndarray) -> list[np.ndarray]:
+        """The pose turned 180 deg about the line of sight through the points' centroid (camera
+        frame) and about each of the model's principal axes through its centroid (target frame):
+        the turns under which one view of a near-symmetric target fits its points almost as well."""
+        c = points.mean(axis=0)
+        u = c / np.linalg.norm(c)
+        out = [_half_turn(u, c) @ T_cam_target]
+        m = self.templates.c_model
+        for axis in self.templates.R_canon_target:
+            out.append(T_cam_target @ _half_turn(axis, m))
+        return out
+
     def _verify(self, p: np.ndarray, results: list[PoseResult], image: np.ndarray) -> list[float]:
-        """Per hypothesis: inlier fraction under one shared, range-scaled gate times the IoU of its
-        silhouette with the lit pixels (-1 for a hypothesis without a pose)."""
+        """Per hypothesis: ``score_poses`` (-1 for a hypothesis without a pose)."""
+        poses = [r.T_cam_target for r in results if r.T_cam_target is not None]
+        it = iter(self.score_poses(p, poses, image))
+        return [next(it) if r.T_cam_target is not None else -1.0 for r in results]
+
+    def score_poses(self, points: np.ndarray, poses: list[np.ndarray], image: np.ndarray) -> list[float]:
+        """What the camera would see under each pose (4, 4): the fraction of the points (N, 3),
+        camera frame, within one shared, range-scaled gate of the model, times the IoU of the
+        model's silhouette with the left image's lit pixels. Needs ``verify: silhouette``."""
+        p = cloud_points(points)
         range_m = float(np.median(p[:, 2]))
         gate = max(self.cfg.shared_gate_min_m, self.cfg.shared_gate_fraction * range_m)
         lit = self.scorer.lit(image, range_m)
         out = []
-        for r in results:
-            if r.T_cam_target is None:
-                out.append(-1.0)
-                continue
-            p_target = se3.transform_points(se3.invert(r.T_cam_target), p)
+        for T in poses:
+            p_target = se3.transform_points(se3.invert(T), p)
             q, _, inside = self.icp.grid.lookup(p_target)
-            d = np.linalg.norm(q - p_target, axis=1)
-            frac = float(np.mean(inside & (d < gate)))
-            out.append(frac * self.scorer.iou(r.T_cam_target, lit))
+            frac = float(np.mean(inside & (np.linalg.norm(q - p_target, axis=1) < gate)))
+            out.append(frac * self.scorer.iou(T, lit))
         return out
 
 
-def _confidence(results: list[PoseResult], scores: list[float], k: int, relative: bool = False) -> float:
+def _confidence(
+    results: list[PoseResult], scores: list[float], k: int, relative: bool = False, handed_on: list[int] = ()
+) -> float:
     """The winner's score scaled down when another hypothesis that ends at a different pose scores
     almost as well: full at a margin of 0.2 (``relative``: of 20 % of the winner's score, and the
-    winner's ICP inlier fraction in place of its score), half at none."""
+    winner's ICP inlier fraction in place of its score), half at none. Hypotheses ``handed_on`` to
+    the caller as alternatives, and those near them, are not counted as rivals: the caller resolves
+    them."""
     best = results[k]
-    rivals = [
-        scores[i]
-        for i, r in enumerate(results)
-        if i != k and r.T_cam_target is not None and _pose_distance(r.T_cam_target, best.T_cam_target) > 0.1
-    ]
+    kept = [results[j].T_cam_target for j in handed_on]
+
+    def rival(r: PoseResult) -> bool:
+        far = [_pose_distance(r.T_cam_target, U) > 0.1 for U in [best.T_cam_target, *kept]]
+        return all(far)
+
+    rivals = [scores[i] for i, r in enumerate(results) if i != k and r.T_cam_target is not None and rival(r)]
     if not rivals:
         margin = 1.0
     elif relative:
@@ -265,6 +309,31 @@ def _confidence(results: list[PoseResult], scores: list[float], k: int, relative
         margin = float(np.clip((scores[k] - max(rivals)) / 0.2, 0.0, 1.0))
     base = best.inlier_fraction if relative else scores[k]
     return float(base * (0.5 + 0.5 * margin))
+
+
+def _half_turn(axis: np.ndarray, through: np.ndarray) -> np.ndarray:
+    """(4, 4): 180 deg about the unit ``axis`` through the point ``through``."""
+    a = np.asarray(axis, float) / np.linalg.norm(axis)
+    R = 2.0 * np.outer(a, a) - np.eye(3)
+    return se3.make_T(R, through - R @ through)
+
+
+RIVAL_DISTANCE = 0.3  # m + rad: alternatives this far from the winner and from each other
+
+
+def _rivals(results: list[PoseResult], scores: list[float], k: int, ratio: float, n: int) -> list[int]:
+    """Indices of the runner-up poses, best first: distinct from the winner and from each other,
+    scoring at least ``ratio`` of the winner."""
+    out: list[int] = []
+    for i in (int(j) for j in np.argsort(scores)[::-1]):
+        T = results[i].T_cam_target
+        if len(out) == n or scores[i] < ratio * scores[k]:
+            break
+        if i == k or T is None:
+            continue
+        if all(_pose_distance(T, results[j].T_cam_target) > RIVAL_DISTANCE for j in [k, *out]):
+            out.append(i)
+    return out
 
 
 def _pose_distance(T1: np.ndarray, T2: np.ndarray) -> float:

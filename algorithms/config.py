@@ -26,6 +26,15 @@ class MediumRangeSettings(BaseModel):
     max_jump_m: float = Field(0.5, gt=0, description="a track further than this from the prediction is rejected")
     max_jump_deg: float = Field(10.0, gt=0)
     require_safe: bool = Field(True, description="acquire only when the motion is within the limits")
+    rival_frames: int = Field(
+        0,
+        ge=0,
+        description="frames over which acquisition's rival hypotheses are tracked beside the winner and scored "
+        "against the image before one is output (0: the winner at once, as the seed)",
+    )
+    rival_margin: float = Field(
+        0.05, gt=0, description="a hypothesis whose mean image score leads every rival by this is output early"
+    )
 
 
 class VariantSpec(BaseModel):

@@ -3,9 +3,20 @@
 Modes follow the seed's Figure 5: ``motion`` (accumulate points and check the motion is safe),
 ``acquire`` (pose from the model with no prior; retried until confident), ``track`` (ICP from the
 predicted pose). Repeated rejected tracks send it back to ``motion``.
+
+With ``rival_frames`` (proxbench's default), acquisition's rival hypotheses (a near-symmetric
+target turned half round fits one view's points almost as well as the truth) are tracked beside
+the winner for up to that many frames, each with its own predictor, and scored every frame against
+the image (``score_poses``); no pose is output until one hypothesis' mean score leads every rival
+by ``rival_margin`` or the frames run out, when the leader is kept. One frame rarely separates the
+truth from the half turn (measured: 0.005-0.06 in the shared-gate inlier fraction on the CI's
+medium approaches); a few frames do.
 """
 
 from __future__ import annotations
+
+import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -16,6 +27,20 @@ from harness.core import se3
 from harness.core.camera import StereoRig
 from harness.core.estimates import PoseEstimate, PoseResult, SparseCloud, Status
 from harness.core.types import StereoFrame, TargetModel
+
+
+@dataclass
+class Hypothesis:
+    """A pose hypothesis tracked while the rivals are scored: its predictor, latest pose, score sum."""
+
+    predictor: object
+    T_cam_target: np.ndarray
+    total: float = 0.0
+    n: int = 0
+
+    @property
+    def mean(self) -> float:
+        return self.total / max(self.n, 1)
 
 
 class MediumRange:
@@ -35,15 +60,27 @@ class MediumRange:
             intrinsics=rig.left,
         )
         self.predictor = build(PREDICTORS, variant.predictor.name, variant.predictor.config)
+        if getattr(self.acquirer.cfg, "max_rivals", 0) and not self.cfg.rival_frames:
+            raise ValueError(
+                "acquisition.config.max_rivals hands on rival hypotheses, which need medium.rival_frames > 0"
+            )
         self.mode = "motion"
         self.lost = 0
         self.motion_unsafe = False
         self.last_cloud: SparseCloud | None = None
         self.prev_t_s: float | None = None
+        self.hyps: list[Hypothesis] = []  # [winner, rivals...] while deciding
+        self.deciding = 0
 
-    def reset(self) -> None:
+    def reset(self, keep_stereo: bool = False) -> None:
+        """Back to motion estimation. ``keep_stereo`` (after a lost track): the stereo keeps its
+        disparity window, since the target is still where the last frames put it; a cold window
+        settled at about 3.6x the true disparity after a loss (16-29 % gross mismatches, measured
+        in ../shared/notes/medium-flip-diagnosis.md)."""
         self.mode, self.lost = "motion", 0
-        self.stereo.reset()
+        self.hyps, self.deciding = [], 0
+        if not keep_stereo:
+            self.stereo.reset()
         self.motion.reset()
         self.predictor.reset()
 
@@ -98,13 +135,67 @@ class MediumRange:
         res = self.tracker.track(cloud, acq.T_cam_target)
         _add(ms, "tracking", res.stage_ms)
         T = res.T_cam_target if res.ok else acq.T_cam_target
-        # the predictor starts with the model-free motion's velocity, not at rest
-        self.predictor.reset()
-        if mot.T_cur_prev is not None and self.prev_t_s is not None:
-            self.predictor.update(self.prev_t_s, se3.invert(mot.T_cur_prev) @ T)
-        self.predictor.update(frame.t_s, T)
+        self._seed(self.predictor, frame.t_s, T, mot.T_cur_prev)
         self.mode, self.lost = "track", 0
+        if self.cfg.rival_frames and acq.alternatives:
+            # rival hypotheses: tracked beside the winner and scored on the image until one leads
+            self._begin_rivals(frame, cloud, T, acq.alternatives, mot.T_cur_prev)
+            return self._decide(frame, cloud, ms, acq.confidence, "acquisition", res)
         return self._estimate(frame, Status.OK, ms, T, acq.confidence, source="acquisition", res=res)
+
+    def _seed(self, predictor, t_s: float, T: np.ndarray, T_cur_prev: np.ndarray | None) -> None:
+        """Start a predictor at ``T`` with the model-free motion's velocity, not at rest."""
+        predictor.reset()
+        if T_cur_prev is not None and self.prev_t_s is not None:
+            predictor.update(self.prev_t_s, se3.invert(T_cur_prev) @ T)
+        predictor.update(t_s, T)
+
+    def _begin_rivals(self, frame, cloud, T: np.ndarray, alternatives, T_cur_prev) -> None:
+        self.hyps = [Hypothesis(self.predictor, T)]
+        for T_alt in alternatives:
+            res = self.tracker.track(cloud, T_alt)
+            pred = build(PREDICTORS, self.v.predictor.name, self.v.predictor.config)
+            T_h = res.T_cam_target if res.ok else T_alt
+            self._seed(pred, frame.t_s, T_h, T_cur_prev)
+            self.hyps.append(Hypothesis(pred, T_h))
+        self.deciding = self.cfg.rival_frames
+
+    def _track_rivals(self, frame, cloud, ms: dict[str, float]) -> None:
+        """Each rival tracked from its own prediction (a rejected track keeps the prediction)."""
+        for h in self.hyps[1:]:
+            T_pred = h.predictor.predict(frame.t_s)
+            res = self.tracker.track(cloud, T_pred)
+            _add(ms, "rivals", res.stage_ms)
+            h.T_cam_target = T_pred
+            if res.ok and self._within_jump(T_pred, res.T_cam_target):
+                h.T_cam_target = res.T_cam_target
+                h.predictor.update(frame.t_s, res.T_cam_target)
+
+    def _decide(self, frame, cloud, ms, conf: float, source: str, res: PoseResult | None) -> PoseEstimate:
+        """Score every hypothesis on this frame; output the leader once it leads every rival by
+        ``rival_margin`` (or the frames run out), else no pose yet."""
+        t0 = time.perf_counter()
+        scores = self.acquirer.score_poses(cloud, [h.T_cam_target for h in self.hyps], frame.left)
+        ms["rivals.verify"] = ms.get("rivals.verify", 0.0) + (time.perf_counter() - t0) * 1e3
+        for h, s in zip(self.hyps, scores, strict=True):
+            h.total, h.n = h.total + s, h.n + 1
+        means = np.array([h.mean for h in self.hyps])
+        lead = int(np.argmax(means))
+        gap = means[lead] - np.max(np.delete(means, lead))
+        self.deciding -= 1
+        if gap < self.cfg.rival_margin and self.deciding > 0:
+            why = f"deciding between {len(self.hyps)} hypotheses (lead {gap:.3f}, {self.deciding} frames left)"
+            return self._estimate(frame, Status.REJECTED, ms, reason=why, conf=conf)
+        winner = self.hyps[lead]
+        self.predictor, self.hyps, self.deciding = winner.predictor, [], 0
+        return self._estimate(frame, Status.OK, ms, winner.T_cam_target, conf, source=source, res=res)
+
+    def _within_jump(self, T_pred: np.ndarray, T: np.ndarray) -> bool:
+        dt_m = np.linalg.norm(T[:3, 3] - T_pred[:3, 3])
+        return (
+            dt_m <= self.cfg.max_jump_m
+            and se3.rotation_angle_deg(T_pred[:3, :3].T @ T[:3, :3]) <= self.cfg.max_jump_deg
+        )
 
     def _track(self, frame: StereoFrame, cloud: SparseCloud, ms: dict[str, float]) -> PoseEstimate:
         # predicted pose from the velocity tracker, refined by ICP against the model
@@ -120,10 +211,16 @@ class MediumRange:
             else:
                 self.lost = 0
                 self.predictor.update(frame.t_s, res.T_cam_target)
+                if self.hyps:  # still deciding between hypotheses
+                    self.hyps[0].T_cam_target = res.T_cam_target
+                    self._track_rivals(frame, cloud, ms)
+                    return self._decide(frame, cloud, ms, res.confidence, "tracking", res)
                 return self._estimate(frame, Status.OK, ms, res.T_cam_target, res.confidence, "tracking", res)
+        if self.hyps:
+            self.hyps[0].T_cam_target = T_pred
         self.lost += 1
         if self.lost >= self.cfg.max_lost:
-            self.reset()
+            self.reset(keep_stereo=True)
             return self._estimate(frame, Status.LOST, ms, reason=f"tracking: {why}; re-acquiring")
         return self._estimate(frame, Status.REJECTED, ms, reason=f"tracking: {why}")
 

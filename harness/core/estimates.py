@@ -75,12 +75,15 @@ class SparseCloud(Outcome):
 
 @dataclass(frozen=True)
 class PoseResult(Outcome):
-    """A pose from one module: ``T_cam_target`` maps target-frame points into the camera frame."""
+    """A pose from one module: ``T_cam_target`` maps target-frame points into the camera frame;
+    ``alternatives`` are rival poses (4, 4) that the module could not rule out (acquisition's
+    runner-up hypotheses), best first."""
 
     T_cam_target: np.ndarray | None = None
     rms_m: float = float("nan")
     inlier_fraction: float = float("nan")
     iterations: int = 0
+    alternatives: tuple = ()
 
 
 @dataclass(frozen=True)
