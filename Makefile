@@ -7,7 +7,7 @@ STAMP   := $(VENV)/.installed
 DEMO_SCENARIO ?= full_approach
 DEMO_ARGS     ?= --frames 160 --spp 8
 
-.PHONY: setup llvm chromium demo test test-fast gate lint format bench bench-gate fuzz kill9 coverage clean
+.PHONY: setup llvm chromium demo test test-fast gate lint format bench bench-gate bench-gate-stats bench-sweep fuzz kill9 coverage clean
 
 setup: $(STAMP) llvm
 
@@ -68,6 +68,15 @@ kill9: setup
 # reruns of the unchanged gate (idle, both cores loaded) and a 2x slowdown: the latency ratio's spread
 bench-gate: setup
 	$(BIN)/python benchmarks/gate_latency.py
+
+# the statistical gate on 20 fresh seed sets (two at a time), with both cores busy, and with a 2 cm bias
+bench-gate-stats: setup
+	$(BIN)/python benchmarks/gate_stats.py
+
+# sweep engine overhead and worker layout (smoke sweep), and summary/query time on 1000 samples
+bench-sweep: setup
+	$(BIN)/python benchmarks/sweep_overhead.py
+	$(BIN)/python benchmarks/sweep_results.py
 
 clean:
 	rm -rf $(VENV) cache runs .pytest_cache .ruff_cache

@@ -61,7 +61,7 @@ class VoxelAcquisitionConfig(ComponentConfig):
         0,
         ge=0,
         description="verification: runner-up poses handed on as alternatives for the caller to resolve over "
-        "frames (medium.rival_frames); the confidence then measures the margin over the others",
+        "frames (medium.rival_frames)",
     )
     rival_ratio: float = Field(
         0.8, gt=0, le=1, description="verification: an alternative scores at least this fraction of the winner"
@@ -208,7 +208,7 @@ class VoxelAcquisition:
         if best.T_cam_target is None:
             return PoseResult(status=Status.NO_ESTIMATE, reason=best.reason, stage_ms=t.ms)
         rivals = _rivals(results, scores, k, self.cfg.rival_ratio, self.cfg.max_rivals) if verified else []
-        conf = _confidence(results, scores, k, relative=verified, handed_on=rivals)
+        conf = _confidence(results, scores, k, relative=verified)
         status, reason = Status.OK, ""
         if best.inlier_fraction < self.cfg.min_inlier_fraction:
             status, reason = Status.REJECTED, f"ICP inlier fraction {best.inlier_fraction:.2f} too low"
@@ -285,22 +285,19 @@ class VoxelAcquisition:
         return out
 
 
-def _confidence(
-    results: list[PoseResult], scores: list[float], k: int, relative: bool = False, handed_on: list[int] = ()
-) -> float:
+def _confidence(results: list[PoseResult], scores: list[float], k: int, relative: bool = False) -> float:
     """The winner's score scaled down when another hypothesis that ends at a different pose scores
     almost as well: full at a margin of 0.2 (``relative``: of 20 % of the winner's score, and the
-    winner's ICP inlier fraction in place of its score), half at none. Hypotheses ``handed_on`` to
-    the caller as alternatives, and those near them, are not counted as rivals: the caller resolves
-    them."""
+    winner's ICP inlier fraction in place of its score), half at none. Rivals handed on as
+    alternatives count too: a low margin means more data is needed before tracking starts (measured:
+    discounting them accepted poor far-range acquisitions that lost track, e.g. 0.90 -> 0.68 of
+    frames with a pose on one CI medium approach)."""
     best = results[k]
-    kept = [results[j].T_cam_target for j in handed_on]
-
-    def rival(r: PoseResult) -> bool:
-        far = [_pose_distance(r.T_cam_target, U) > 0.1 for U in [best.T_cam_target, *kept]]
-        return all(far)
-
-    rivals = [scores[i] for i, r in enumerate(results) if i != k and r.T_cam_target is not None and rival(r)]
+    rivals = [
+        scores[i]
+        for i, r in enumerate(results)
+        if i != k and r.T_cam_target is not None and _pose_distance(r.T_cam_target, best.T_cam_target) > 0.1
+    ]
     if not rivals:
         margin = 1.0
     elif relative:

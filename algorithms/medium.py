@@ -60,7 +60,7 @@ class MediumRange:
             intrinsics=rig.left,
         )
         self.predictor = build(PREDICTORS, variant.predictor.name, variant.predictor.config)
-        if getattr(self.acquirer.cfg, "max_rivals", 0) and not self.cfg.rival_frames:
+        if variant.acquisition.config.get("max_rivals", 0) and not self.cfg.rival_frames:
             raise ValueError(
                 "acquisition.config.max_rivals hands on rival hypotheses, which need medium.rival_frames > 0"
             )

@@ -108,3 +108,23 @@ def test_noise_only_is_not_accepted(acquirer, rng):
     """A random blob has no model in it: acquisition must not report a confident pose."""
     r = acquirer.acquire(rng.normal(size=(2000, 3)) * 2.0 + [0, 0, 12.0])
     assert r.status is not Status.OK
+
+
+def test_half_turns_are_rotations_about_the_stated_axes(acquirer, rng):
+    """Each half turn is a proper rotation of 180 deg that is its own inverse; the line-of-sight one
+    keeps the points' centroid fixed."""
+    from algorithms.acquisition import _half_turn
+    from harness.core import se3
+
+    T = se3.make_T(se3.so3_exp(rng.normal(size=3)), [0.3, -0.2, 12.0])
+    pts = rng.normal(size=(200, 3)) + np.array([0.3, -0.2, 12.0])
+    turns = acquirer.half_turns(T, pts)
+    assert len(turns) == 4
+    for U in turns:
+        D = U @ se3.invert(T)
+        assert np.linalg.det(D[:3, :3]) == pytest.approx(1.0)
+        assert se3.rotation_angle_deg(D[:3, :3]) == pytest.approx(180.0, abs=1e-4)  # arccos near -1
+    H = _half_turn(np.array([0.0, 0.0, 2.0]), np.array([1.0, 2.0, 3.0]))
+    np.testing.assert_allclose(H @ H, np.eye(4), atol=1e-12)
+    c = pts.mean(axis=0)
+    np.testing.assert_allclose(se3.transform_points(turns[0] @ se3.invert(T), c[None])[0], c, atol=1e-9)

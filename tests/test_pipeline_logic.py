@@ -148,7 +148,7 @@ FAKE = {stage: StageChoice(name=f"fake_{stage}") for stage in ("stereo", "motion
 
 
 def _variant(**over) -> VariantSpec:
-    return VariantSpec(name="fake", targets=StageChoice(name="fake_targets"), **FAKE, **over)
+    return VariantSpec(name="fake", targets=StageChoice(name="fake_targets"), **(FAKE | over))
 
 
 @pytest.fixture(scope="module")
@@ -305,3 +305,68 @@ def test_fault_injection_wraps_the_pipeline(model):
     t0 = time.perf_counter()
     _run(world, model)
     assert slow > time.perf_counter() - t0  # slower, never a timing figure
+
+
+class _RivalCfg(ComponentConfig):
+    max_rivals: int = 1
+
+
+@ACQUISITION.register("fake_acq_rivals")
+class FakeRivalAcquisition:
+    """Acquisition whose winner is the half turn, with the truth handed on as the rival; the image
+    scores the truth a little higher every frame (0.90 against 0.87, below the early margin)."""
+
+    Config = _RivalCfg
+
+    def __init__(self, config: _RivalCfg, model):
+        self.cfg = config
+
+    def acquire(self, points, image=None) -> PoseResult:
+        i = WORLD.current
+        WORLD.acquired.append(i)
+        T = WORLD.T(i)
+        return PoseResult(status=Status.OK, confidence=0.9, T_cam_target=T @ FLIP, alternatives=(T,))
+
+    def score_poses(self, points, poses, image) -> list[float]:
+        return [0.87 if _flipped(T) else 0.90 for T in poses]
+
+
+def _flipped(T) -> bool:
+    return se3.rotation_angle_deg(T[:3, :3].T @ WORLD.T(WORLD.current)[:3, :3]) > 90
+
+
+@TRACKING.register("fake_tracking_follow")
+class FollowTracking(FakeTracking):
+    """Converges to whichever of the truth and its half turn is nearer the prediction."""
+
+    def track(self, cloud, T_pred) -> PoseResult:
+        i = WORLD.current
+        T = WORLD.T(i) @ FLIP if _flipped(T_pred) else WORLD.T(i)
+        return PoseResult(status=Status.OK, confidence=0.8, T_cam_target=T, rms_m=0.01, inlier_fraction=0.8)
+
+
+def test_rival_hypotheses_are_decided_on_the_image_over_frames(model):
+    """The half turn wins acquisition by a hair; tracked beside it for 4 frames, the truth's higher
+    image score decides, and no half-turned pose is ever output."""
+    from algorithms.config import MediumRangeSettings
+
+    world = World([15.0 - 0.1 * k for k in range(14)])
+    v = _variant(
+        acquisition=StageChoice(name="fake_acq_rivals", config={"max_rivals": 1}),
+        tracking=StageChoice(name="fake_tracking_follow"),
+        medium=MediumRangeSettings(rival_frames=4),
+    )
+    out = _run(world, model, v)
+    ok = [(k, e) for k, (e, _) in enumerate(out) if e.status is Status.OK]
+    assert ok and not any(_flipped_at(k, e.T_cam_target) for k, e in ok)
+    k_acq = WORLD.acquired[0]
+    deciding = [k for k, (e, _) in enumerate(out) if "deciding between 2 hypotheses" in e.reason]
+    assert deciding == list(range(k_acq, k_acq + 3))  # 3 frames without a pose, the 4th decides
+    assert ok[0][0] == k_acq + 3 and len(WORLD.acquired) == 1  # then tracking goes on, no re-acquisition
+    # without rival frames the winner is output at once: the half turn
+    with pytest.raises(ValueError, match="rival_frames"):
+        _run(world, model, v.model_copy(update={"medium": MediumRangeSettings(rival_frames=0)}))
+
+
+def _flipped_at(k: int, T) -> bool:
+    return se3.rotation_angle_deg(T[:3, :3].T @ WORLD.T(k)[:3, :3]) > 90

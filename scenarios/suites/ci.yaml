@@ -29,5 +29,5 @@ entries:
     seeds: 3
     floors:
       flipped_frames: {max: 0}
-      availability: {min: 0.85, of: median}
+      availability: {min: 0.8, of: median}  # 3 frames per acquisition decide between rival hypotheses
       "requirement.fraction[5-2 m]": {min: 0.8, of: median}
