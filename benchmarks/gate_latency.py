@@ -20,6 +20,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,6 +29,7 @@ sys.path.insert(0, str(ROOT))
 from algorithms.config import VARIANTS_DIR  # noqa: E402
 from harness.results_cli import load_suite  # noqa: E402
 from results.compare import LATENCY_RATIO_TOLERANCE  # noqa: E402
+from results.gate import baseline_runs  # noqa: E402
 
 BUSY = "while True:\n    pass\n"
 FIGS = ("latency.p50_ms[total]", "latency.p50_ms[calibration]", "latency_ratio.mean[total]")
@@ -90,13 +92,17 @@ def summarise(rows: list[tuple[str, int, dict]], base: dict) -> None:
     """Per entry: the ratio now / baseline, min and max for each kind of rerun; then the verdict counts."""
     print(f"\ncalibrated latency now / baseline per entry (gate tolerance +{LATENCY_RATIO_TOLERANCE:.0%}):")
     print(f"{'entry':<8} {'baseline':>8} " + " ".join(f"{k + ' min/max':>16}" for k in KINDS))
-    for key in sorted(base):
-        b = base[key]["measurements"].get(FIGS[2], {}).get("value")
+    for key, runs in sorted(baseline_runs(base).items()):
+        values = [c.measurements[FIGS[2]].value for c in runs.cards if FIGS[2] in c.measurements]
+        b = float(np.median([v for v in values if v])) if any(values) else None
         if not b:
             continue
         cells = []
         for kind in KINDS:
-            r = [f[key][2] / b for k, _, f in rows if k == kind and f.get(key, [None] * 3)[2]]
+            # each seed's run folder is <entry>-s<i>
+            r = [
+                x[2] / b for k, _, f in rows if k == kind for d, x in f.items() if d.rsplit("-s", 1)[0] == key and x[2]
+            ]
             cells.append(f"{min(r):.2f}/{max(r):.2f}" if r else "-")
         print(f"{key:<8} {b:>8.2f} " + " ".join(f"{c:>16}" for c in cells))
     ok = {k: sum(c == 0 for kk, c, _ in rows if kk == k) for k in KINDS}
@@ -117,7 +123,7 @@ def main() -> int:
     ap.add_argument("--slow", type=int, default=1)
     ap.add_argument("--cache", default=None)
     args = ap.parse_args()
-    base = json.loads(args.baseline.read_text())["entries"]
+    base = json.loads(args.baseline.read_text())
     suite = load_suite(args.suite)
     plan = ["idle"] * args.idle + ["loaded"] * args.loaded + ["slow"] * args.slow
     rows = []
