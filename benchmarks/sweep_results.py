@@ -21,8 +21,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from results.store import query_tables  # noqa: E402
-from results.sweep import load_results, sensitivity, summary, sweep_tables  # noqa: E402
+from results.sweep import load_results, sensitivity, summary  # noqa: E402
+from results.sweep_query import query_sweeps  # noqa: E402
 from scenarios.sweep import load_sweep  # noqa: E402
 from tests.sweep_fixtures import synthetic_sweep  # noqa: E402
 
@@ -70,7 +70,7 @@ def main() -> int:
             ("sweep summary (command)", best_of(lambda: cli("sweep", "summary", str(folder)))),
             ("sweep summary (in process)", best_of(in_process_summary)),
             ("query (command)", best_of(lambda: cli("query", SQL, "--runs", str(folder)))),
-            ("query (in process: load tables + SQL)", best_of(lambda: query_tables(SQL, sweep_tables([folder])))),
+            ("query (in process: load tables + SQL)", best_of(lambda: query_sweeps(SQL, [folder]).fetchall())),
         ]
         start = [sys.executable, "-c", "import harness.cli"]
         rows.append(("start-up (python -c 'import harness.cli')", best_of(lambda: subprocess.run(start, check=True))))

@@ -31,15 +31,16 @@ def machine_id() -> str:
 
 
 def cmd_query(args) -> int:
-    from results.store import find_runs, query, query_tables
-    from results.sweep import SWEEP_JSON, sweep_tables
+    from results.sweep_query import SWEEP_JSON, query_sweeps
 
     sweeps = [Path(p) for p in args.runs if (Path(p) / SWEEP_JSON).is_file()]
     if sweeps:
         if len(sweeps) != len(args.runs):
             raise UsageError("query: give either sweep folders or runs, not both")
-        print(query_tables(args.sql, sweep_tables(sweeps)).to_string(index=False))
+        query_sweeps(args.sql, sweeps).show(max_rows=100_000, max_width=100_000)
         return 0
+    from results.store import find_runs, query
+
     runs = find_runs(args.runs)
     if not runs:
         raise FileNotFoundError(f"no scored runs under {' '.join(map(str, args.runs))}")

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from harness.core.errors import UsageError
 from harness.core.fileio import DamagedFileError, read_parquet
 from harness.core.rundir import SCORECARD, is_partial, status_text, verify_run
 from metrics.scorecard import Scorecard
+from results.sweep_query import check_select, run_locked
 
 
 def find_runs(patterns: list[str | Path]) -> list[Path]:
@@ -112,40 +112,18 @@ def write_dataset(runs: list[Path], out_dir: Path) -> tuple[Path, Path]:
     return fp, sp
 
 
-class QueryError(UsageError):
-    """SQL that the store refuses or DuckDB cannot run."""
-
-
 def query(sql: str, runs: list[Path]) -> pd.DataFrame:
     """Run one SELECT over the views ``frames`` and ``scorecards`` of these runs (DuckDB, in memory)."""
     return query_tables(sql, {"frames": load_runs(runs), "scorecards": load_scorecards(runs)})
 
 
 def query_tables(sql: str, tables: dict[str, pd.DataFrame]) -> pd.DataFrame:
-    """Run one SELECT over the named tables (DuckDB, in memory).
-
-    Read-only over the store: anything but a single SELECT is refused, and after the views are
-    registered DuckDB's external access is switched off and locked, so ``COPY``, ``ATTACH``,
-    ``read_csv``, ``glob`` and friends cannot touch a file."""
+    """Run one SELECT over the named tables (DuckDB, in memory), read-only
+    (``results.sweep_query.check_select`` and ``run_locked``)."""
     import duckdb
 
-    try:
-        statements = duckdb.extract_statements(sql)
-    except duckdb.Error as e:
-        raise QueryError(f"query: {' '.join(str(e).split())}") from None
-    kinds = [st.type.name for st in statements]
-    if kinds != ["SELECT"]:
-        got = ", ".join(kinds) or "nothing"
-        raise QueryError(f"query: one SELECT statement only, read-only over the runs (got {got})")
+    check_select(sql)
     con = duckdb.connect(":memory:")
     for name, df in tables.items():
         con.register(name, df)
-    con.execute("SET enable_external_access = false")
-    con.execute("SET lock_configuration = true")
-    try:
-        return con.execute(sql).df()
-    except duckdb.PermissionException:
-        views = ", ".join(tables)
-        raise QueryError(f"query: reads only the views {views} (no files, no other databases)") from None
-    except duckdb.Error as e:
-        raise QueryError(f"query: {' '.join(str(e).split())[:300]}") from None
+    return run_locked(con, sql, ", ".join(tables)).df()

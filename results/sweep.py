@@ -53,23 +53,6 @@ def load_results(path: Path) -> tuple[pd.DataFrame, dict]:
     return read_parquet(p / RESULTS), meta
 
 
-def sweep_tables(folders: list[Path]) -> dict[str, pd.DataFrame]:
-    """The tables ``proxbench query`` sees over sweep folders: ``samples`` (results.parquet, one row
-    per sample) and ``frames`` (frames.parquet, per frame with its sample_id), with a ``sweep``
-    column naming the sweep."""
-    samples, frames = [], []
-    for f in folders:
-        res, meta = load_results(f)
-        name = meta["spec"]["name"]
-        samples.append(res.assign(sweep=name))
-        if (Path(f) / FRAMES).is_file():
-            frames.append(read_parquet(Path(f) / FRAMES).assign(sweep=name))
-    return {
-        "samples": pd.concat(samples, ignore_index=True),
-        "frames": pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["sample_id", "sweep"]),
-    }
-
-
 def dispersed_columns(meta: dict) -> list[str]:
     return [d["path"] for d in meta["spec"].get("dispersions", [])]
 

@@ -125,7 +125,7 @@ def test_sweep_summary_query_and_report_commands(tmp_path, capsys):
     assert "medium_approach / default" in out and "lighting.sun_phase_deg rho +" in out
     sql = "SELECT count(*) AS n, count(DISTINCT sample_id) AS s FROM frames JOIN samples USING (sample_id)"
     assert main(["query", sql, "--runs", str(tmp_path / "sw")]) == 0
-    assert re.search(r"2400\s+120", capsys.readouterr().out)
+    assert re.search(r"│\s+2400 │\s+120 │", capsys.readouterr().out)
     assert main(["report", str(tmp_path / "sw"), "-o", str(tmp_path / "sweep.html")]) == 0
     page = (tmp_path / "sweep.html").read_text()
     n_figs = len(re.findall(r'<img class="fig"', page))
