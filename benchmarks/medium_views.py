@@ -62,8 +62,8 @@ def main() -> int:
         f"\n{'scene':<28} {'avail':>5} {'1st m':>5} {'flip':>4} {'acq n':>5} {'acq s':>5}  "
         + "  ".join(f"{b + ' rot/t%/req':>22}" for b in bands)
     )
-    for key, root in roots.items():
-        r = summarise(root)
+    for key, paths in roots.items():
+        r = summarise(paths[0])
         cells = "  ".join(f"{' / '.join(fmt(v) for v in r[b]):>22}" for b in bands)
         print(
             f"{key:<28} {r['avail_after_first']:>5.2f} {r['first_pose_m']:>5.1f} {r['flipped']:>4.0f} "

@@ -76,7 +76,12 @@ class SuiteEntry(BaseModel):
     scenario: str
     variant: str = "default"
     overrides: dict[str, Any] = Field(default_factory=dict)
-    seeds: int = Field(1, ge=1, le=64, description="runs per entry, each on its own scenario seed")
+    seeds: int | None = Field(
+        None,
+        ge=1,
+        le=64,
+        description="runs per entry, each on a drawn scenario seed (none: one run, the scenario's own)",
+    )
     floors: dict[str, Bound] = Field(default_factory=dict)
 
 
@@ -124,13 +129,15 @@ def run_folder(runs_root: Path, key: str, i: int) -> Path:
     return runs_root / f"{key}-s{i}"
 
 
-def suite_runs(suite: dict, seed_set: int = 0) -> list[tuple[str, int, int, dict]]:
-    """(entry key, seed index, seed, entry) of every run of the suite."""
-    return [
-        (key, i, seed, e)
-        for key, e in suite["entries"].items()
-        for i, seed in enumerate(entry_seeds(key, e.get("seeds", 1), seed_set))
-    ]
+def suite_runs(suite: dict, seed_set: int = 0) -> list[tuple[str, int, int | None, dict]]:
+    """(entry key, seed index, seed, entry) of every run of the suite. An entry without ``seeds``
+    runs once on its scenario's own seed (``None``) in seed set 0, on a drawn one in other sets."""
+    out = []
+    for key, e in suite["entries"].items():
+        n = e.get("seeds")
+        seeds = [None] if n is None and seed_set == 0 else entry_seeds(key, n or 1, seed_set)
+        out += [(key, i, seed, e) for i, seed in enumerate(seeds)]
+    return out
 
 
 def run_suite(suite: dict, runs_root: Path, cache: Path, seed_set: int = 0) -> dict[str, list[Path]]:
@@ -149,7 +156,7 @@ def run_suite(suite: dict, runs_root: Path, cache: Path, seed_set: int = 0) -> d
     out: dict[str, list[Path]] = {}
     for key, i, seed, e in plan:
         t0 = time.perf_counter()
-        over = dict(e.get("overrides", {})) | {"seed": seed}
+        over = dict(e.get("overrides", {})) | ({} if seed is None else {"seed": seed})
         entry = prepare_entry(e["scenario"], over, e.get("variant", "default"), cache)
         final = run_folder(runs_root, key, i)
         staging = final.with_name(f".{final.name}.staging")
@@ -162,7 +169,8 @@ def run_suite(suite: dict, runs_root: Path, cache: Path, seed_set: int = 0) -> d
         out.setdefault(key, []).append(final)
         n = r.sequence.n_frames if r.sequence else len(r.frames)
         print(
-            f"  {key} [{i + 1}/{e.get('seeds', 1)}]: {e['scenario']} / {entry.variant.name}, seed {seed}, "
+            f"  {key} [{i + 1}/{e.get('seeds') or 1}]: {e['scenario']} / {entry.variant.name}, "
+            f"seed {entry.scenario.spec.seed}, "
             f"{n} frames, {time.perf_counter() - t0:.0f} s",
             file=sys.stderr,
         )

@@ -109,3 +109,12 @@ def test_seed_sets_are_disjoint_and_stable():
     s0, s1 = entry_seeds("medium", 5, 0), entry_seeds("medium", 5, 1)
     assert s0 == entry_seeds("medium", 5, 0) and not set(s0) & set(s1)
     assert entry_seeds("short", 5, 0) != s0 and len(set(s0)) == 5
+
+
+def test_an_entry_without_seeds_runs_its_scenarios_own_seed_in_set_0():
+    from harness.results_cli import suite_runs
+
+    suite = {"entries": {"a": {"scenario": "x"}, "b": {"scenario": "y", "seeds": 2}}}
+    runs = suite_runs(suite)
+    assert [(k, i, s is None) for k, i, s, _ in runs] == [("a", 0, True), ("b", 0, False), ("b", 1, False)]
+    assert all(s is not None for _, _, s, _ in suite_runs(suite, seed_set=3))  # fresh seeds elsewhere
