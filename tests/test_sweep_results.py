@@ -135,6 +135,13 @@ def test_sweep_summary_query_and_report_commands(tmp_path, capsys):
         assert not console, console
         m = re.search(r'data-figures="(\d+)/(\d+)"', dom)
         assert m and m.group(1) == m.group(2) == str(n_figs)
+    refused = {
+        "DROP TABLE samples": "one SELECT statement only",
+        "SELECT * FROM read_csv('/etc/passwd')": "reads only the views samples, frames",
+    }
+    for bad, why in refused.items():
+        assert main(["query", bad, "--runs", str(tmp_path / "sw")]) == 2
+        assert why in capsys.readouterr().err
     # not a sweep folder: one line, exit 2
     assert main(["sweep", "summary", str(tmp_path)]) == 2
     assert "is not a sweep folder" in capsys.readouterr().err
