@@ -268,20 +268,22 @@ class VoxelAcquisition:
         it = iter(self.score_poses(p, poses, image))
         return [next(it) if r.T_cam_target is not None else -1.0 for r in results]
 
-    def score_poses(self, points: np.ndarray, poses: list[np.ndarray], image: np.ndarray) -> list[float]:
+    def score_poses(
+        self, points: np.ndarray, poses: list[np.ndarray], image: np.ndarray | None, silhouette: bool = True
+    ) -> list[float]:
         """What the camera would see under each pose (4, 4): the fraction of the points (N, 3),
-        camera frame, within one shared, range-scaled gate of the model, times the IoU of the
-        model's silhouette with the left image's lit pixels. Needs ``verify: silhouette``."""
+        camera frame, within one shared, range-scaled gate of the model, times (``silhouette``)
+        the IoU of the model's silhouette with the left image's lit pixels (``verify: silhouette``)."""
         p = cloud_points(points)
         range_m = float(np.median(p[:, 2]))
         gate = max(self.cfg.shared_gate_min_m, self.cfg.shared_gate_fraction * range_m)
-        lit = self.scorer.lit(image, range_m)
+        lit = self.scorer.lit(image, range_m) if silhouette else None
         out = []
         for T in poses:
             p_target = se3.transform_points(se3.invert(T), p)
             q, _, inside = self.icp.grid.lookup(p_target)
             frac = float(np.mean(inside & (np.linalg.norm(q - p_target, axis=1) < gate)))
-            out.append(frac * self.scorer.iou(T, lit))
+            out.append(frac * self.scorer.iou(T, lit) if silhouette else frac)
         return out
 
 

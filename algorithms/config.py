@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -33,7 +33,12 @@ class MediumRangeSettings(BaseModel):
         "against the image before one is output (0: the winner at once, as the seed)",
     )
     rival_margin: float = Field(
-        0.05, gt=0, description="a hypothesis whose mean image score leads every rival by this is output early"
+        0.05, gt=0, description="a hypothesis whose mean score leads every rival by this is output early"
+    )
+    rival_score: Literal["inliers", "inliers_x_silhouette"] = Field(
+        "inliers",
+        description="what rivals are scored by each frame: the shared-gate inlier fraction, or that times the "
+        "silhouette IoU (acquisition's own ranking)",
     )
 
 

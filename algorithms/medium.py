@@ -175,7 +175,8 @@ class MediumRange:
         """Score every hypothesis on this frame; output the leader once it leads every rival by
         ``rival_margin`` (or the frames run out), else no pose yet."""
         t0 = time.perf_counter()
-        scores = self.acquirer.score_poses(cloud, [h.T_cam_target for h in self.hyps], frame.left)
+        image_term = self.cfg.rival_score == "inliers_x_silhouette"
+        scores = self.acquirer.score_poses(cloud, [h.T_cam_target for h in self.hyps], frame.left, image_term)
         ms["rivals.verify"] = ms.get("rivals.verify", 0.0) + (time.perf_counter() - t0) * 1e3
         for h, s in zip(self.hyps, scores, strict=True):
             h.total, h.n = h.total + s, h.n + 1

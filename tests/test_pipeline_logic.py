@@ -327,7 +327,7 @@ class FakeRivalAcquisition:
         T = WORLD.T(i)
         return PoseResult(status=Status.OK, confidence=0.9, T_cam_target=T @ FLIP, alternatives=(T,))
 
-    def score_poses(self, points, poses, image) -> list[float]:
+    def score_poses(self, points, poses, image, silhouette=True) -> list[float]:
         return [0.87 if _flipped(T) else 0.90 for T in poses]
 
 
