@@ -40,6 +40,12 @@ def kruskal_effect(groups: list[np.ndarray]) -> tuple[float, float, int]:
     return float(h / (n - 1)), float(p), n
 
 
+def saltelli_problem(names: list[str]) -> dict:
+    """SALib's problem for a sweep's dispersions: one unit interval per parameter (the sweep maps
+    each through its distribution's inverse CDF)."""
+    return {"num_vars": len(names), "names": list(names), "bounds": [[0.0, 1.0]] * len(names)}
+
+
 def sobol_first_order(problem: dict, y: np.ndarray, seed: int = 0) -> pd.DataFrame:
     """First-order and total Sobol indices (S1, S1_conf, ST, ST_conf) per parameter from the outputs
     ``y`` of a Saltelli design made by ``SALib.sample.sobol.sample(problem, N,

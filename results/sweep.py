@@ -150,12 +150,11 @@ def sensitivity(results: pd.DataFrame, params: list[str], metrics=KEY_METRICS) -
 def sobol_table(results: pd.DataFrame, meta: dict, metrics=KEY_METRICS) -> pd.DataFrame:
     """First-order and total Sobol indices of the key metrics for a Saltelli design (SALib), per
     scenario and variant; empty for other designs or when a sample of the design did not finish."""
-    from metrics.sensitivity import sobol_first_order
-    from scenarios.sweep import SweepSpec, saltelli_problem
+    from metrics.sensitivity import saltelli_problem, sobol_first_order
 
-    spec = SweepSpec.model_validate(meta["spec"])
-    if spec.design != "saltelli":
+    if meta["spec"].get("design") != "saltelli":
         return pd.DataFrame()
+    problem = saltelli_problem([d["path"] for d in meta["spec"]["dispersions"]])
     parts = []
     for (scenario, variant), g in results.groupby(["scenario", "variant"], sort=True):
         g = g.sort_values("index")
@@ -163,7 +162,7 @@ def sobol_table(results: pd.DataFrame, meta: dict, metrics=KEY_METRICS) -> pd.Da
             y = pd.to_numeric(g.get(metric), errors="coerce").to_numpy(float) if metric in g else None
             if y is None or (g["result"] != "finished").any() or not np.isfinite(y).all():
                 continue
-            t = sobol_first_order(saltelli_problem(spec), y)
+            t = sobol_first_order(problem, y)
             parts.append(t.assign(scenario=scenario, variant=variant, metric=metric))
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
 

@@ -172,7 +172,9 @@ def load_sweep(path) -> SweepSpec:
 
 
 def saltelli_problem(spec: SweepSpec) -> dict:
-    """SALib's problem of a sweep: one unit interval per dispersion (mapped by its inverse CDF)."""
+    """SALib's problem of a sweep: one unit interval per dispersion (mapped by its inverse CDF);
+    ``metrics.sensitivity.saltelli_problem`` makes the same from the names (scoring does not import
+    scenarios)."""
     names = [d.path for d in spec.dispersions]
     return {"num_vars": len(names), "names": names, "bounds": [[0.0, 1.0]] * len(names)}
 

@@ -16,6 +16,7 @@ import pytest
 from harness import render_job
 from harness.cli import main
 from harness.core.fileio import DamagedFileError
+from harness.runner import estimate_poses as pose_stack
 from renderers.sequence import render_sequence
 from renderers.sequence_io import SequenceReader
 
@@ -213,5 +214,5 @@ def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch,
     assert len(b) == 10 and json.loads((killed / "run.json").read_text())["status"] == "finished"
     cols = ["frame", "status", "mode", "source", "confidence", "reason"]
     pd.testing.assert_frame_equal(a[cols], b[cols])
-    assert np.array_equal(np.stack(a["T_cam_target"]), np.stack(b["T_cam_target"]), equal_nan=True)
+    assert np.array_equal(pose_stack(a), pose_stack(b), equal_nan=True)  # frames without a pose are NaN
     assert main(["verify", str(killed)]) == 0
