@@ -103,9 +103,15 @@ def not_comparable_reason(a: EntryRuns, b: EntryRuns) -> str:
             if ca.inputs.get("truth.parquet") != cb.inputs.get("truth.parquet"):
                 return "different input (truth) hashes"
         return ""
-    if a.spec and b.spec and a.spec != b.spec:  # other seeds: the same entry definition
-        return "the suite entry changed since the baseline (scenario, variant or overrides)"
+    if a.spec and b.spec and _inputs(a.spec) != _inputs(b.spec):  # other seeds: the same scenario inputs
+        return "the suite entry's scenario, overrides or seeds changed since the baseline"
     return ""
+
+
+def _inputs(spec: dict) -> dict:
+    """What an entry's seeds are drawn for: scenario, overrides and number of seeds. The variant is
+    the system under test: another variant (or injected faults) is what the gate compares."""
+    return {k: spec.get(k) for k in ("scenario", "overrides", "seeds")}
 
 
 def _worse_value(m: Measurement) -> float:

@@ -82,17 +82,22 @@ def test_failing_seeds_beyond_the_interval_are_newly_failing_one_is_not():
 
 
 def test_gate_over_seeds_end_to_end_in_memory(rng):
-    base = EntryRuns(cards({"t_err_m.p50[all]": list(rng.normal(0.01, 0.002, 4))}), [1, 2, 3, 4], {"s": 1})
-    same = EntryRuns(cards({"t_err_m.p50[all]": list(rng.normal(0.01, 0.002, 4))}), [5, 6, 7, 8], {"s": 1})
-    bias = EntryRuns(cards({"t_err_m.p50[all]": list(rng.normal(0.03, 0.002, 4))}), [5, 6, 7, 8], {"s": 1})
+    spec = {"scenario": None, "variant": "default"}
+    base = EntryRuns(cards({"t_err_m.p50[all]": list(rng.normal(0.01, 0.002, 4))}), [1, 2, 3, 4], spec)
+    same = EntryRuns(cards({"t_err_m.p50[all]": list(rng.normal(0.01, 0.002, 4))}), [5, 6, 7, 8], spec)
+    bias = EntryRuns(cards({"t_err_m.p50[all]": list(rng.normal(0.03, 0.002, 4))}), [5, 6, 7, 8], spec)
     b = make_baseline({"e": base}, "m1", "s")
     assert evaluate({"e": same}, b, "m1")[1] == 0
     table, code = evaluate({"e": bias}, b, "m1")
     assert code == 1 and list(table.loc[table["verdict"] == "worse", "metric"]) == ["t_err_m.p50[all]"]
-    # other seeds of a changed entry are not ranked against the baseline: that fails as nothing compared
-    changed = EntryRuns(same.cards, same.seeds, {"s": 2})
+    # other seeds of a changed scenario are not ranked against the baseline: that fails as nothing compared
+    changed = EntryRuns(same.cards, same.seeds, {"scenario": "other"})
     table, code = evaluate({"e": changed}, b, "m1")
-    assert code == 1 and table.attrs["nothing_compared"] == ["e"] and "entry changed" in table.attrs["reasons"]["e"]
+    assert code == 1 and table.attrs["nothing_compared"] == ["e"] and "changed" in table.attrs["reasons"]["e"]
+    # another variant (the system under test, here with an injected bias) is compared, and caught
+    other_variant = EntryRuns(bias.cards, bias.seeds, {"scenario": None, "variant": "biased"})
+    table, code = evaluate({"e": other_variant}, b, "m1")
+    assert code == 1 and "worse" in set(table["verdict"]) and not table.attrs["nothing_compared"]
 
 
 def test_floors_hold_on_every_seed_or_on_the_median():
