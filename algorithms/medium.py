@@ -205,9 +205,8 @@ class MediumRange:
         _add(ms, "tracking", res.stage_ms)
         why = res.reason
         if res.ok:
-            jump = se3.invert(T_pred) @ res.T_cam_target
-            dt_m, dr = np.linalg.norm(res.T_cam_target[:3, 3] - T_pred[:3, 3]), se3.rotation_angle_deg(jump[:3, :3])
-            if dt_m > self.cfg.max_jump_m or dr > self.cfg.max_jump_deg:
+            dt_m, dr = _jump(T_pred, res.T_cam_target)
+            if not self._within_jump(T_pred, res.T_cam_target):
                 why = f"jump of {dt_m:.2f} m / {dr:.1f} deg from the prediction"
             else:
                 self.lost = 0
@@ -246,6 +245,11 @@ class MediumRange:
             stage_ms=ms,
             extras=ex,
         )
+
+
+def _jump(T_pred: np.ndarray, T: np.ndarray) -> tuple[float, float]:
+    """(metres, degrees) between a prediction and a tracked pose."""
+    return float(np.linalg.norm(T[:3, 3] - T_pred[:3, 3])), se3.rotation_angle_deg(T_pred[:3, :3].T @ T[:3, :3])
 
 
 def _add(ms: dict[str, float], prefix: str, stage_ms: dict[str, float]) -> None:

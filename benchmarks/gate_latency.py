@@ -45,19 +45,25 @@ def stop_load(procs: list[subprocess.Popen]) -> None:
         p.wait()
 
 
-def slow_suite(suite: dict, tmp: Path) -> Path:
-    """The same suite with every entry's variant slowed down 2x by a per-frame sleep."""
+def faulty_suite(suite: dict, tmp: Path, tag: str, faults: dict) -> Path:
+    """The same suite with every entry's variant given the ``fault_injection`` settings ``faults``
+    (variant files ``<entry>-<tag>.yaml`` and the suite ``<tag>.yaml`` under ``tmp``)."""
     out = json.loads(json.dumps(suite))
     for key, e in out["entries"].items():
         name = e.get("variant", "default")
         src = Path(name) if Path(name).suffix else VARIANTS_DIR / f"{name}.yaml"
         v = yaml.safe_load(src.read_text()) or {}
-        v["name"] = f"{src.stem}-slow"
-        v.setdefault("fault_injection", {})["delay_factor"] = 2.0
-        (tmp / f"{key}-slow.yaml").write_text(yaml.safe_dump(v))
-        e["variant"] = str(tmp / f"{key}-slow.yaml")
-    (tmp / "slow.yaml").write_text(yaml.safe_dump(out))
-    return tmp / "slow.yaml"
+        v["name"] = f"{src.stem}-{tag}"
+        v.setdefault("fault_injection", {}).update(faults)
+        (tmp / f"{key}-{tag}.yaml").write_text(yaml.safe_dump(v))
+        e["variant"] = str(tmp / f"{key}-{tag}.yaml")
+    (tmp / f"{tag}.yaml").write_text(yaml.safe_dump(out))
+    return tmp / f"{tag}.yaml"
+
+
+def slow_suite(suite: dict, tmp: Path) -> Path:
+    """The same suite with every entry's variant slowed down 2x by a per-frame sleep."""
+    return faulty_suite(suite, tmp, "slow", {"delay_factor": 2.0})
 
 
 def gate_once(suite_arg: str, baseline: Path, runs: Path, cache: str | None) -> tuple[int, str, dict]:

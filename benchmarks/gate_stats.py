@@ -22,12 +22,11 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from algorithms.config import VARIANTS_DIR  # noqa: E402
+from benchmarks.gate_latency import faulty_suite  # noqa: E402
 from harness.results_cli import load_suite  # noqa: E402
 
 BUSY = "while True:\n    pass\n"
@@ -35,17 +34,7 @@ BUSY = "while True:\n    pass\n"
 
 def biased_suite(suite: dict, work: Path, bias_m: float) -> Path:
     """The same suite with every entry's variant given a constant camera-frame bias of ``bias_m``."""
-    out = json.loads(json.dumps(suite))
-    for key, e in out["entries"].items():
-        name = e.get("variant", "default")
-        src = Path(name) if Path(name).suffix else VARIANTS_DIR / f"{name}.yaml"
-        v = yaml.safe_load(src.read_text()) or {}
-        v["name"] = f"{src.stem}-biased"
-        v.setdefault("fault_injection", {})["pose_bias_m"] = [bias_m, 0.0, 0.0]
-        (work / f"{key}-biased.yaml").write_text(yaml.safe_dump(v))
-        e["variant"] = str(work / f"{key}-biased.yaml")
-    (work / "biased.yaml").write_text(yaml.safe_dump(out))
-    return work / "biased.yaml"
+    return faulty_suite(suite, work, "biased", {"pose_bias_m": [bias_m, 0.0, 0.0]})
 
 
 def gate(suite: str, baseline: Path, seed_set: int, runs: Path, cache: str | None, load: int = 0) -> dict:
