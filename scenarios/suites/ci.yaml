@@ -12,7 +12,7 @@ entries:
     floors:
       flipped_frames: {max: 0}
       availability: {min: 0.8, of: median}
-      # 9 of 12 frames (0.75) is the median over fresh seeds at this resolution; flipped poses give ~0
+      # over 36 fresh-seed runs at this resolution: median 0.83, p25 0.75, p10 0.54; flipped poses give ~0
       "requirement.fraction[10-5 m]": {min: 0.6, of: median}
   short:
     scenario: short_capture
