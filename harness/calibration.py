@@ -107,3 +107,48 @@ def single_threaded() -> Iterator[None]:
         yield
     finally:
         cv2.setNumThreads(before)
+
+
+class BetweenFrames:
+    """Python's cyclic garbage collector, run between frames instead of inside them.
+
+    A gen-2 collection walks the whole heap (pandas, pydantic, mitsuba's bindings: 60-70 ms here)
+    and lands in whichever frame happens to allocate when it is due: in a 10-frame gate run it
+    lifted one frame from 11 to 71 ms and the run's mean latency ratio by 20 %, more than a 2x
+    slowdown moved it (measured with ``gc.callbacks``). As ``timeit`` and pyperf do, the collector
+    is off while a frame is timed. The heap that exists before the first frame is frozen
+    (``gc.freeze``: it is the harness's, not the pipeline's), and what the frames allocate is
+    collected after each frame on CPython's own schedule (gen 0 every frame, gen 1 every 10th,
+    gen 2 every 100th); ``collect()`` returns its duration in ms, which the runner records as the
+    ``gc`` stage, beside the frame time, never inside it."""
+
+    SCHEDULE = ((100, 2), (10, 1), (1, 0))
+
+    def __init__(self) -> None:
+        self.frames = 0
+
+    def collect(self) -> float:
+        import gc
+
+        self.frames += 1
+        gen = next(g for every, g in self.SCHEDULE if self.frames % every == 0)
+        t0 = time.perf_counter()
+        gc.collect(gen)
+        return (time.perf_counter() - t0) * 1e3
+
+
+@contextlib.contextmanager
+def gc_between_frames() -> Iterator[BetweenFrames]:
+    """The block's frames run with the collector off and the earlier heap frozen (both restored)."""
+    import gc
+
+    was_enabled = gc.isenabled()
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        yield BetweenFrames()
+    finally:
+        gc.unfreeze()
+        if was_enabled:
+            gc.enable()

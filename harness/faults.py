@@ -18,18 +18,26 @@ from harness.core import se3
 
 class FaultInjection(BaseModel):
     """Noise added to every output pose, a constant translation bias in the camera frame, and a
-    per-frame sleep that stretches each frame's time by ``delay_factor``."""
+    per-frame busy wait that stretches each frame's time by ``delay_factor``."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
     pose_noise_m: float = Field(0.0, ge=0)
     pose_noise_deg: float = Field(0.0, ge=0)
     pose_bias_m: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="added to t_cam_target")
-    delay_factor: float = Field(1.0, ge=1, le=100, description="2: each frame sleeps as long as it worked")
+    delay_factor: float = Field(1.0, ge=1, le=100, description="2: each frame spins as long as it worked")
     seed: int = Field(0, ge=0, lt=2**63)
 
     @property
     def active(self) -> bool:
         return self.pose_noise_m > 0 or self.pose_noise_deg > 0 or self.delay_factor > 1 or any(self.pose_bias_m)
+
+
+def _spin(until_s: float) -> None:
+    """Busy-wait until ``time.perf_counter()`` reaches ``until_s``. A slowdown is extra work, so the
+    fault keeps the core busy: a ``time.sleep`` idles it, and the calibration chunk timed after the
+    frame then ran 1.4x slower on a cooled core (measured), hiding half of a 2x slowdown."""
+    while time.perf_counter() < until_s:
+        pass
 
 
 class FaultyPipeline:
@@ -44,7 +52,7 @@ class FaultyPipeline:
         t0 = time.perf_counter()
         est = self._noisy(self.pipeline.step(frame))
         if self.faults.delay_factor > 1:
-            time.sleep((self.faults.delay_factor - 1) * (time.perf_counter() - t0))
+            _spin(self.faults.delay_factor * (time.perf_counter() - t0) + t0)
         return est
 
     def _noisy(self, est):

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from harness.calibration import WORKLOAD_VERSION, CalibrationWorkload, single_threaded
+from harness.calibration import WORKLOAD_VERSION, CalibrationWorkload, gc_between_frames, single_threaded
 from harness.core import checkpoint
 from harness.core.errors import UsageError
 from harness.core.estimates import PoseEstimate, Status
@@ -43,6 +43,7 @@ from harness.core.seqlayout import SequenceReader
 
 CHECKPOINT_S = 3.0  # at most this much pipeline work is lost to a crash or a kill
 CALIBRATION_STAGE = "calibration"
+GC_STAGE = "gc"  # Python's garbage collection, run between frames (harness.calibration.BetweenFrames)
 
 
 def estimate_rows(ests: list[PoseEstimate]) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -66,6 +67,8 @@ def estimate_rows(ests: list[PoseEstimate]) -> tuple[pd.DataFrame, pd.DataFrame]
         times.append({"frame": e.index, "stage": "total", "ms": float(e.extras.get("total_ms", np.nan))})
         if "calibration_ms" in e.extras:  # the calibration chunk timed right after this frame (not pipeline work)
             times.append({"frame": e.index, "stage": CALIBRATION_STAGE, "ms": float(e.extras["calibration_ms"])})
+        if "gc_ms" in e.extras:
+            times.append({"frame": e.index, "stage": GC_STAGE, "ms": float(e.extras["gc_ms"])})
     timings = pd.DataFrame(times, columns=["frame", "stage", "ms"])
     return pd.DataFrame(rows), timings
 
@@ -148,18 +151,24 @@ def _frame_loop(seq, pipeline, idx, paths: RunPaths, ests: list[PoseEstimate], b
     if calibration is not None:
         calibration.warm_up()
     last = time.perf_counter()
-    for i in idx[len(ests) :]:
-        frame = seq.frame(i)  # images only: the pipeline never sees the truth
-        t0 = time.perf_counter()
-        est = pipeline.step(frame)
-        est.extras["total_ms"] = (time.perf_counter() - t0) * 1e3
-        if calibration is not None:
-            est.extras["calibration_ms"] = calibration.run_ms()
-        ests.append(est)
-        bar.update(1)
-        if time.perf_counter() - last >= CHECKPOINT_S and len(ests) < len(idx):
-            _checkpoint(paths, ests, pipeline, info)
-            last = time.perf_counter()
+    with gc_between_frames() as gc_pause:
+        for i in idx[len(ests) :]:
+            _frame(seq.frame(i), pipeline, ests, calibration, gc_pause)  # images only: never the truth
+            bar.update(1)
+            if time.perf_counter() - last >= CHECKPOINT_S and len(ests) < len(idx):
+                _checkpoint(paths, ests, pipeline, info)
+                last = time.perf_counter()
+
+
+def _frame(frame, pipeline, ests: list[PoseEstimate], calibration, gc_pause) -> None:
+    """One timed step; then, untimed by it, the garbage collection and the calibration chunk."""
+    t0 = time.perf_counter()
+    est = pipeline.step(frame)
+    est.extras["total_ms"] = (time.perf_counter() - t0) * 1e3
+    est.extras["gc_ms"] = gc_pause.collect()
+    if calibration is not None:
+        est.extras["calibration_ms"] = calibration.run_ms()
+    ests.append(est)
 
 
 def _checkpoint(paths: RunPaths, ests: list[PoseEstimate], pipeline, info: dict) -> None:

@@ -69,3 +69,22 @@ def test_a_run_without_calibration_has_no_ratio(rng):
     frames, T_est, T_true, tim = run_tables(rng)
     sc = build_scorecard("r", frames, T_est, T_true, tim)
     assert sc.measurements["latency_ratio.mean[total]"].status == "not_applicable"
+
+
+def test_the_collector_is_off_inside_frames_and_runs_between_them_on_cpythons_schedule(monkeypatch):
+    import gc
+
+    from harness.calibration import BetweenFrames, gc_between_frames
+
+    assert gc.isenabled()
+    gens = []
+    with gc_between_frames() as pause:
+        assert not gc.isenabled() and gc.get_freeze_count() > 0
+        monkeypatch.setattr(gc, "collect", lambda g=2: gens.append(g) or 0)
+        ms = [pause.collect() for _ in range(200)]
+        monkeypatch.undo()
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    assert all(m >= 0 for m in ms)
+    assert gens.count(2) == 2 and gens.count(1) == 18 and gens.count(0) == 180
+    assert gens[99] == 2 and gens[9] == 1 and gens[0] == 0
+    assert isinstance(pause, BetweenFrames)
