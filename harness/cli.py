@@ -84,7 +84,21 @@ def _parser() -> argparse.ArgumentParser:
         default=Path("report.html"),
         help="HTML page (X or X.html), X.md beside it; never replaces a file that is no report",
     )
+    _interop_parsers(sub)
     return p
+
+
+def _interop_parsers(sub) -> None:
+    e = sub.add_parser("export", help="a sequence or a run in another format (BOP, SPEED+, TUM for evo, CSV)")
+    e.add_argument("source", type=Path, help="a sequence folder, or a run folder (its sequence and estimates)")
+    e.add_argument("--format", required=True, choices=["bop", "speedplus", "tum", "csv"])
+    e.add_argument("--out", type=Path, required=True)
+    s = sub.add_parser("score", help="score another estimator's poses for a sequence: writes a run folder")
+    s.add_argument("sequence", type=Path, help="the sequence folder the estimates are for")
+    s.add_argument("--estimates", type=Path, required=True)
+    s.add_argument("--format", default="csv", choices=["csv", "tum", "bop", "kelvins"])
+    s.add_argument("--runs", type=Path, default=None, help="where the run folder goes (default: runs/)")
+    s.add_argument("--run-id", default=None, help="the run folder's name (default: SEQUENCE-external-TIME)")
 
 
 def _sweep_parsers(sub) -> None:
@@ -248,6 +262,7 @@ VERBS = {
     "rescore": cmd_rescore,
     "verify": cmd_verify,
     "sweep": _lazy_verb("harness.sweep_cli", "sweep"),
+    **{name: _lazy_verb("harness.interop.cli", name) for name in ("export", "score")},
     **{name: _lazy_verb("harness.results_cli", name) for name in ("query", "compare", "gate", "report")},
 }
 

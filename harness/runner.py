@@ -97,7 +97,7 @@ def run_sequence(
         info = read_run_info(paths.root)
         ests, pipeline = _load_checkpoint(paths, pipeline, info, idx)
     else:
-        info, ests = _start_run(paths, seq, sequence_root, config, idx, calibration), []
+        info, ests = start_run_folder(paths, seq, sequence_root, config, idx, calibration), []
     bar = progress_bar(len(idx), progress, "pipeline")
     bar.update(len(ests))
     timing_mode = single_threaded() if calibration is not None else contextlib.nullcontext()
@@ -117,7 +117,8 @@ def run_sequence(
     return paths
 
 
-def _start_run(paths: RunPaths, seq: SequenceReader, sequence_root: Path, config: dict, idx, calibration) -> dict:
+def start_run_folder(paths: RunPaths, seq: SequenceReader, sequence_root: Path, config: dict, idx, calibration=None):
+    """Create the run folder (it must not exist) with its config and a ``running`` run.json."""
     paths.root.mkdir(parents=True, exist_ok=False)
     atomic_write_bytes(paths / CONFIG, yaml.safe_dump(config, sort_keys=False).encode())
     info = {
@@ -169,6 +170,15 @@ def _frame(frame, pipeline, ests: list[PoseEstimate], calibration, gc_pause) -> 
     if calibration is not None:
         est.extras["calibration_ms"] = calibration.run_ms()
     ests.append(est)
+
+
+def finish_external(paths: RunPaths, ests: list[PoseEstimate], info: dict) -> None:
+    """Write the estimates of another estimator (``harness.interop``) and mark the run finished."""
+    info["status"] = FINISHED
+    info["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    _write(paths, ests)
+    info["frames_done"] = len(ests)
+    write_run_info(paths.root, info)
 
 
 def _checkpoint(paths: RunPaths, ests: list[PoseEstimate], pipeline, info: dict) -> None:

@@ -1,0 +1,42 @@
+"""The ``export`` and ``score`` verbs."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from harness.core.errors import UsageError
+from harness.core.fileio import check_safe_name
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from harness.interop.export import export
+
+    for line in export(args.source, args.format, args.out):
+        print(f"wrote: {line}")
+    return 0
+
+
+def cmd_score(args: argparse.Namespace) -> int:
+    from harness.interop.external_run import score_external
+    from harness.run_job import default_runs_root, format_summary, writable_dir
+    from harness.runner import read_parquet
+
+    run_id = args.run_id or f"{args.sequence.name}-external-{time.strftime('%Y%m%dT%H%M%S')}"
+    try:
+        check_safe_name(run_id, "run-id")
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    root = writable_dir(args.runs or default_runs_root(), "runs") / run_id
+    if root.exists():
+        raise UsageError(f"score: {root} exists; choose another --run-id")
+    paths = score_external(args.sequence, args.estimates, args.format, root)
+    frames = read_parquet(paths / "frames_scored.parquet")
+    import pandas as pd
+
+    bands = pd.read_csv(paths / "pose_bands.csv")
+    print(f"run:      {paths.root.resolve()}  ({len(frames)} frames, {int(frames['has_estimate'].sum())} with a pose)")
+    print(format_summary(frames, bands))
+    print(f"scorecard: {paths.scorecard}", file=sys.stderr)
+    return 0
