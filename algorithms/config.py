@@ -92,17 +92,8 @@ STAGE_REGISTRIES = ("stereo", "motion", "acquisition", "tracking", "predictor", 
 def check_components(variant: VariantSpec) -> None:
     """Every stage's component exists and its config validates (UnknownNameError or
     ValidationError), without building anything."""
-    from algorithms import base
-    from algorithms.components import check_config
+    from algorithms.components import REGISTRIES, check_config
 
-    regs = {
-        "stereo": base.STEREO,
-        "motion": base.MOTION,
-        "acquisition": base.ACQUISITION,
-        "tracking": base.TRACKING,
-        "predictor": base.PREDICTORS,
-        "targets": base.TARGETS,
-    }
     for stage in STAGE_REGISTRIES:
         choice = getattr(variant, stage)
-        check_config(regs[stage], choice.name, choice.config)
+        check_config(REGISTRIES[stage], choice.name, choice.config)

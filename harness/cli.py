@@ -89,6 +89,9 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _interop_parsers(sub) -> None:
+    co = sub.add_parser("components", help="the registered components (built-in and plug-in) and their configs")
+    co.add_argument("action", choices=["list"])
+    co.add_argument("--fields", action="store_true", help="also each config field's default and description")
     e = sub.add_parser("export", help="a sequence or a run in another format (BOP, SPEED+, TUM for evo, CSV)")
     e.add_argument("source", type=Path, help="a sequence folder, or a run folder (its sequence and estimates)")
     e.add_argument("--format", required=True, choices=["bop", "speedplus", "tum", "csv"])
@@ -262,7 +265,7 @@ VERBS = {
     "rescore": cmd_rescore,
     "verify": cmd_verify,
     "sweep": _lazy_verb("harness.sweep_cli", "sweep"),
-    **{name: _lazy_verb("harness.interop.cli", name) for name in ("export", "score")},
+    **{name: _lazy_verb("harness.interop.cli", name) for name in ("export", "score", "components")},
     **{name: _lazy_verb("harness.results_cli", name) for name in ("query", "compare", "gate", "report")},
 }
 

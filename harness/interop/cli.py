@@ -40,3 +40,19 @@ def cmd_score(args: argparse.Namespace) -> int:
     print(format_summary(frames, bands))
     print(f"scorecard: {paths.scorecard}", file=sys.stderr)
     return 0
+
+
+def cmd_components(args: argparse.Namespace) -> int:
+    from algorithms.components import describe
+    from algorithms.plugins import FAILED, LOADED
+
+    for row in describe():
+        print(f"{row['section']:<12} {row['name']:<22} {row['module']}")
+        if args.fields:
+            for k, (default, desc) in row["fields"].items():
+                print(f"{'':<14}{k} = {default!r}" + (f"  # {desc}" if desc else ""))
+    for name, module in LOADED.items():
+        print(f"plug-in {name}: {module}")
+    for name, err in FAILED.items():
+        print(f"plug-in {name}: FAILED to load ({err})")
+    return 0
