@@ -48,6 +48,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--resume", type=Path, metavar="RUN", help="continue a killed run from its last checkpoint")
     run.add_argument("--dry-run", action="store_true", help="validate the scenario and variant; write nothing")
     run.add_argument("--no-progress", action="store_true")
+    run.add_argument(
+        "--estimator",
+        metavar="CMD",
+        help="run this command as the estimator instead of the pipeline (JSON lines: harness/interop/protocol.py)",
+    )
+    run.add_argument("--estimator-timeout-s", type=float, default=30.0, help="per-frame reply timeout")
 
     rs = sub.add_parser("rescore", help="score a run again from its files (no render, no pipeline)")
     rs.add_argument("runs", nargs="+", type=Path, help="run directories")
@@ -92,9 +98,9 @@ def _interop_parsers(sub) -> None:
     co = sub.add_parser("components", help="the registered components (built-in and plug-in) and their configs")
     co.add_argument("action", choices=["list"])
     co.add_argument("--fields", action="store_true", help="also each config field's default and description")
-    e = sub.add_parser("export", help="a sequence or a run in another format (BOP, SPEED+, TUM for evo, CSV)")
+    e = sub.add_parser("export", help="a sequence or a run in another format (BOP, SPEED+, TUM for evo, CSV, rosbag2)")
     e.add_argument("source", type=Path, help="a sequence folder, or a run folder (its sequence and estimates)")
-    e.add_argument("--format", required=True, choices=["bop", "speedplus", "tum", "csv"])
+    e.add_argument("--format", required=True, choices=["bop", "speedplus", "tum", "csv", "rosbag2"])
     e.add_argument("--out", type=Path, required=True)
     s = sub.add_parser("score", help="score another estimator's poses for a sequence: writes a run folder")
     s.add_argument("sequence", type=Path, help="the sequence folder the estimates are for")

@@ -93,6 +93,13 @@ def with_faults(pipeline, faults):
     return FaultyPipeline(pipeline, faults) if faults is not None and faults.active else pipeline
 
 
+def prepare_external(scenario: str, overrides: dict, command: str, timeout_s: float) -> Entry:
+    """An entry whose pipeline is another process (``harness.interop.protocol``)."""
+    from harness.interop.protocol import ExternalProcessPipeline
+
+    return Entry(render_job.prepare(scenario, overrides), None, ExternalProcessPipeline(command, timeout_s))
+
+
 def run_entry(
     entry: Entry,
     run_root: Path,
@@ -115,14 +122,21 @@ def run_entry(
         on_sequence(seq)
     config = {
         "scenario": entry.scenario.spec.name,
-        "variant": entry.variant.model_dump(mode="json"),
+        "variant": None if entry.variant is None else entry.variant.model_dump(mode="json"),
         "sequence": str(seq.path),
     } | (config_extra or {})
+    if hasattr(entry.pipeline, "bind"):  # an external estimator: it is sent the sequence's paths
+        entry.pipeline.bind(seq.path, entry.scenario.spec.target.model_dump(mode="json"))
+        config["estimator"] = {"kind": "external process", "command": entry.pipeline.command}
     if entry.faults is not None and entry.faults.active:
         config["fault_injection"] = entry.faults.model_dump(mode="json")
     t0 = time.perf_counter()
     cal = CalibrationWorkload() if calibration else None
-    paths = run_sequence(seq.path, entry.pipeline, run_root, config, progress, calibration=cal)
+    try:
+        paths = run_sequence(seq.path, entry.pipeline, run_root, config, progress, calibration=cal)
+    finally:
+        if hasattr(entry.pipeline, "close"):
+            entry.pipeline.close()
     dt = time.perf_counter() - t0
     copy_model(paths.root, SequenceReader(seq.path))
     frames, bands = score_run(paths.root)
@@ -143,6 +157,8 @@ def resume_entry(run_root: Path, cache: Path, *, progress: bool = True) -> Resul
     root = Path(run_root)
     info = read_run_info(root)
     cfg = yaml.safe_load((root / CONFIG).read_text())
+    if isinstance(cfg, dict) and cfg.get("estimator"):
+        raise UsageError(f"{root}: a run of an external estimator cannot be resumed (its state is its own)")
     seq = SequenceReader(Path(info["sequence"]))
     try:
         variant = VariantSpec.model_validate(cfg["variant"])

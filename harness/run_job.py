@@ -45,7 +45,7 @@ def resume_and_report(args: argparse.Namespace) -> int:
 
 
 def run_and_report(args: argparse.Namespace) -> int:
-    from harness.experiment import prepare_entry, run_entry
+    from harness.experiment import prepare_entry, prepare_external, run_entry
 
     if args.resume is not None:
         if args.scenario is not None:
@@ -55,11 +55,11 @@ def run_and_report(args: argparse.Namespace) -> int:
         raise SpecError(["run: a scenario (library name or YAML path) is required, or --resume RUN"])
     if args.frames is not None and args.frames < 1:
         raise SpecError([f"frames: must be at least 1 (got {args.frames})"])
-    variant = load_variant_or_fail(args.variant)
+    variant_name = "external" if args.estimator else load_variant_or_fail(args.variant).name
     overrides = render_job.cli_overrides(args.frames, args.spp, args.resolution)
     sc = render_job.prepare(args.scenario, overrides)
     cache = args.cache or render_job.default_cache_root()
-    run_id = args.run_id or f"{sc.spec.name}-{variant.name}-{time.strftime('%Y%m%dT%H%M%S')}"
+    run_id = args.run_id or f"{sc.spec.name}-{variant_name}-{time.strftime('%Y%m%dT%H%M%S')}"
     try:
         check_safe_name(run_id, "run-id")
     except ValueError as e:
@@ -67,12 +67,15 @@ def run_and_report(args: argparse.Namespace) -> int:
     if args.dry_run:
         print(render_job.plan_line(sc, cache), file=sys.stderr)
         where = (args.runs or default_runs_root()) / run_id
-        print(f"run: {variant.name} into {where} (dry run: nothing written)", file=sys.stderr)
+        print(f"run: {variant_name} into {where} (dry run: nothing written)", file=sys.stderr)
         return 0
     root = writable_dir(args.runs or default_runs_root(), "runs") / run_id
     if root.exists():
         raise UsageError(f"run: {root} exists; choose another --run-id (or --resume {root})")
-    entry = prepare_entry(args.scenario, overrides, args.variant, cache)
+    if args.estimator:
+        entry = prepare_external(args.scenario, overrides, args.estimator, args.estimator_timeout_s)
+    else:
+        entry = prepare_entry(args.scenario, overrides, args.variant, cache)
     print(f"run:      {root.resolve()}  (written as the pipeline goes)", file=sys.stderr)
 
     def said(res) -> None:

@@ -193,3 +193,45 @@ def test_tum_round_trip_and_segments(rng, tmp_path):
     frames = np.array([0, 1, 2, 5, 6, 9])
     assert [len(s) for s in tum.segments(frames)] == [3, 2, 1]
     assert tum.write_segments(tmp_path, frames, t_s[:6], T[:6], T[:6]) == 2  # a lone frame has no pair
+
+
+@pytest.mark.skipif(importlib.util.find_spec("rosbags") is None, reason="rosbags (the ros extra) not installed")
+def test_rosbag2_export_opens_with_rosbags_and_matches_the_sequence(run, tmp_path):
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    seq = _seq(run)
+    export(run, "rosbag2", tmp_path)
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    stamps = [round(t * 1e9) for t in seq.frames_df["t_s"]]
+    with Reader(tmp_path / "bag") as bag:
+        counts = {c.topic: c.msgcount for c in bag.connections}
+        n = len(seq)
+        assert counts == {
+            "/stereo/left/image_raw": n,
+            "/stereo/right/image_raw": n,
+            "/stereo/left/camera_info": n,
+            "/stereo/right/camera_info": n,
+            "/truth/pose": n,
+            "/tf": n,
+            "/tf_static": 1,
+        }
+        poses = [c for c in bag.connections if c.topic == "/truth/pose"]
+        got = []
+        for k, (_, t, raw) in enumerate(bag.messages(connections=poses)):
+            msg = ts.deserialize_cdr(raw, "geometry_msgs/msg/PoseStamped")
+            assert t == stamps[k] and msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == stamps[k]
+            p, q = msg.pose.position, msg.pose.orientation
+            got.append(se3.make_T(se3.quat_to_rotmat([q.w, q.x, q.y, q.z]), [p.x, p.y, p.z]))
+        truth = np.stack([np.asarray(v, float).reshape(4, 4) for v in seq.truth_df["T_left_target"]])
+        np.testing.assert_allclose(np.stack(got), truth, atol=1e-12)
+        imgs = [c for c in bag.connections if c.topic == "/stereo/right/image_raw"]
+        _, _, raw = next(iter(bag.messages(connections=imgs)))
+        img = ts.deserialize_cdr(raw, "sensor_msgs/msg/Image")
+        png = cv2.imread(str(seq.root / "right" / "000000.png"), cv2.IMREAD_UNCHANGED)
+        assert img.encoding == "mono16" and np.array_equal(img.data.view("<u2").reshape(png.shape), png)
+        infos = [c for c in bag.connections if c.topic == "/stereo/right/camera_info"]
+        _, _, raw = next(iter(bag.messages(connections=infos)))
+        P = ts.deserialize_cdr(raw, "sensor_msgs/msg/CameraInfo").p.reshape(3, 4)
+        baseline_m = np.linalg.norm(np.asarray(seq.rig.T_left_right)[:3, 3])
+        assert P[0, 3] == pytest.approx(-seq.rig.right.fx_px * baseline_m, rel=1e-9)

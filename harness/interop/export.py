@@ -1,4 +1,4 @@
-"""``proxbench export SOURCE --format bop|speedplus|tum|csv --out DIR``: a sequence (truth and images)
+"""``proxbench export SOURCE --format bop|speedplus|tum|csv|rosbag2 --out DIR``: a sequence (truth and images)
 or a run (its sequence, plus the run's estimates in the format's results file)."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from harness.core.seqlayout import SequenceReader
 from harness.interop import bop, speedplus, tum
 from harness.interop.estimates_io import CSV_POSE
 
-EXPORT_FORMATS = ("bop", "speedplus", "tum", "csv")
+EXPORT_FORMATS = ("bop", "speedplus", "tum", "csv", "rosbag2")
 
 
 def export(source: Path, fmt: str, out: Path) -> list[str]:
@@ -29,7 +29,7 @@ def export(source: Path, fmt: str, out: Path) -> list[str]:
         source = Path(read_run_info(run)["sequence"])
     seq = SequenceReader(source)
     out.mkdir(parents=True, exist_ok=True)
-    said = {"bop": _bop, "speedplus": _speedplus, "tum": _tum, "csv": _csv}[fmt](seq, run, out)
+    said = {"bop": _bop, "speedplus": _speedplus, "tum": _tum, "csv": _csv, "rosbag2": _rosbag2}[fmt](seq, run, out)
     return said
 
 
@@ -86,6 +86,12 @@ def _speedplus(seq: SequenceReader, run, out: Path) -> list[str]:
         frames, T, _ = run_poses(run)
         wrote.append(str(speedplus.write_submission(out / "submission.csv", frames, T)))
     return wrote
+
+
+def _rosbag2(seq: SequenceReader, run, out: Path) -> list[str]:
+    from harness.interop.rosbag import export_rosbag2
+
+    return [str(export_rosbag2(seq, out))]
 
 
 def _csv(seq: SequenceReader, run, out: Path) -> list[str]:
