@@ -102,6 +102,12 @@ def _interop_parsers(sub) -> None:
     e.add_argument("source", type=Path, help="a sequence folder, or a run folder (its sequence and estimates)")
     e.add_argument("--format", required=True, choices=["bop", "speedplus", "tum", "csv", "rosbag2"])
     e.add_argument("--out", type=Path, required=True)
+    ib = sub.add_parser("import-bop", help="a BOP scene (scene_gt.json, scene_camera.json) as a truth-only sequence")
+    ib.add_argument("scene", type=Path, help="a scene folder, e.g. DATASET/test/000001")
+    ib.add_argument("--out", type=Path, required=True, help="the sequence folder to write")
+    ib.add_argument("--obj-id", type=int, default=1)
+    ib.add_argument("--fps", type=float, default=1.0, help="t_s = im_id / fps (BOP has no timestamps)")
+    ib.add_argument("--image-size", help="WIDTHxHEIGHT when the scene has no images")
     s = sub.add_parser("score", help="score another estimator's poses for a sequence: writes a run folder")
     s.add_argument("sequence", type=Path, help="the sequence folder the estimates are for")
     s.add_argument("--estimates", type=Path, required=True)
@@ -272,6 +278,7 @@ VERBS = {
     "verify": cmd_verify,
     "sweep": _lazy_verb("harness.sweep_cli", "sweep"),
     **{name: _lazy_verb("harness.interop.cli", name) for name in ("export", "score", "components")},
+    "import-bop": _lazy_verb("harness.interop.cli", "import_bop"),
     **{name: _lazy_verb("harness.results_cli", name) for name in ("query", "compare", "gate", "report")},
 }
 

@@ -235,3 +235,63 @@ def test_rosbag2_export_opens_with_rosbags_and_matches_the_sequence(run, tmp_pat
         P = ts.deserialize_cdr(raw, "sensor_msgs/msg/CameraInfo").p.reshape(3, 4)
         baseline_m = np.linalg.norm(np.asarray(seq.rig.T_left_right)[:3, 3])
         assert P[0, 3] == pytest.approx(-seq.rig.right.fx_px * baseline_m, rel=1e-9)
+
+
+def test_a_bop_scene_imported_back_scores_the_bop_results_as_the_run(run, tmp_path):
+    """Export to BOP, import the left split as a truth-only sequence, score the BOP19 results file:
+    the range-free figures are the run's (ADD too: models_eval holds the scoring points)."""
+    export(run, "bop", tmp_path / "bop")
+    seq_dir = tmp_path / "imported"
+    assert main(["import-bop", str(tmp_path / "bop" / "test_left" / "000000"), "--out", str(seq_dir)]) == 0
+    seq, orig = SequenceReader(seq_dir), _seq(run)
+    truth = np.stack([np.asarray(v, float).reshape(4, 4) for v in seq.truth_df["T_left_target"]])
+    ours = np.stack([np.asarray(v, float).reshape(4, 4) for v in orig.truth_df["T_left_target"]])
+    np.testing.assert_allclose(truth, ours, rtol=0, atol=1e-15)
+    assert np.array_equal(seq.rig.left.K, orig.rig.left.K)
+    assert np.allclose(seq.model()["scoring_points_m"], orig.model()["scoring_points_m"], rtol=0, atol=1e-15)
+    paths = score_external(seq_dir, tmp_path / "bop" / "proxbench_estimates-test.csv", "bop", tmp_path / "scored")
+    a, b = _card(run), _card(paths.root)
+    for name in ("count.ok", "ape_t.rmse", "ape_r.rmse", "rpe_t.rmse", "speed2019.mean", "add.mean", "adi.mean"):
+        assert b.value(name) == pytest.approx(a.value(name), rel=1e-9), name
+    bad = tmp_path / "bad.csv"
+    text = (tmp_path / "bop" / "proxbench_estimates-test.csv").read_text().splitlines()
+    fields = text[1].split(",")
+    bad.write_text("\n".join([text[0], ",".join([fields[0], "9999", *fields[2:]])]) + "\n")
+    with pytest.raises(UsageError, match="image id 9999 is not in the scene"):
+        score_external(seq_dir, bad, "bop", tmp_path / "scored2")
+
+
+def _read_ascii_ply_vertices(path) -> np.ndarray:
+    lines = path.read_text().splitlines()
+    n = int(next(x for x in lines if x.startswith("element vertex")).split()[-1])
+    start = lines.index("end_header") + 1
+    return np.array([[float(v) for v in x.split()[:3]] for x in lines[start : start + n]])
+
+
+def test_bop_errors_on_the_exported_files_are_our_scorecard(run, tmp_path):
+    """bop_toolkit's pose_error definitions (re, te, add, adi; mm), evaluated on the exported
+    scene_gt.json, results CSV and models_eval points only, give the run's scorecard."""
+    from scipy.spatial import cKDTree
+
+    export(run, "bop", tmp_path)
+    gts = json.loads((tmp_path / "test_left" / "000000" / "scene_gt.json").read_text())
+    pts = _read_ascii_ply_vertices(tmp_path / "models_eval" / "obj_000001.ply")
+    re_deg, te_mm, add_mm, adi_mm = [], [], [], []
+    for line in (tmp_path / "proxbench_estimates-test.csv").read_text().splitlines()[1:]:
+        _, im, _, _, R, t, _ = line.split(",")
+        R_e, t_e = np.array(R.split(), float).reshape(3, 3), np.array(t.split(), float)
+        g = gts[im][0]
+        R_g, t_g = np.array(g["cam_R_m2c"]).reshape(3, 3), np.array(g["cam_t_m2c"])
+        c = np.clip(0.5 * (np.trace(R_e @ np.linalg.inv(R_g)) - 1.0), -1.0, 1.0)
+        re_deg.append(math.degrees(math.acos(c)))
+        te_mm.append(np.linalg.norm(t_g - t_e))
+        pe, pg = pts @ R_e.T + t_e, pts @ R_g.T + t_g
+        add_mm.append(np.linalg.norm(pe - pg, axis=1).mean())
+        adi_mm.append(cKDTree(pe).query(pg, k=1)[0].mean())
+    card = _card(run)
+    rms = lambda x: math.sqrt(np.mean(np.square(x)))  # noqa: E731
+    assert len(re_deg) == card.value("count.ok") >= 3
+    assert rms(re_deg) == pytest.approx(card.value("ape_r.rmse"), rel=1e-6, abs=1e-9)
+    assert rms(te_mm) / 1000 == pytest.approx(card.value("ape_t.rmse"), rel=1e-9)
+    assert np.mean(add_mm) / 1000 == pytest.approx(card.value("add.mean"), rel=1e-9)
+    assert np.mean(adi_mm) / 1000 == pytest.approx(card.value("adi.mean"), rel=1e-9)

@@ -5,7 +5,8 @@ Export: one BOP dataset per sequence, one split per camera (``test_left``, ``tes
 frame (proxbench's: not re-centred on its bounding box, so that poses stay ``T_cam_target``):
 
 - ``models/obj_000001.ply`` (ASCII, mm, vertex normals) and ``models/models_info.json`` (diameter,
-  bounding box, no symmetries: the mockups have none);
+  bounding box, no symmetries: the mockups have none); ``models_eval/obj_000001.ply``: the points
+  proxbench's ADD averages over (mm), so that bop_toolkit's errors on them equal ours;
 - ``scene_camera.json``: ``cam_K`` (row-major), ``depth_scale`` (mm per depth unit);
   ``scene_gt.json``: ``cam_R_m2c`` (row-major) and ``cam_t_m2c`` (mm) = T_eye_target;
 - ``scene_gt_info.json``: ``bbox_obj`` from the projected model vertices (it may leave the image,
@@ -42,6 +43,7 @@ def export_bop(seq: SequenceReader, out: Path) -> Path:
     out = Path(out)
     model = seq.model()
     _write_models(out / "models", model["vertices_m"], model["faces"])
+    _write_eval_points(out / "models_eval", model["scoring_points_m"])
     for eye in EYES:
         _write_split(seq, eye, split_dir(out, eye), model["vertices_m"])
     (out / "dataset_info.md").write_text(_INFO.format(name=seq.root.name, bits=seq.bit_depth))
@@ -148,6 +150,17 @@ def _write_models(d: Path, verts_m: np.ndarray, faces: np.ndarray) -> None:
         **{f"size_{a}": float(size[k]) for k, a in enumerate("xyz")},
     }
     (d / "models_info.json").write_text(json.dumps({str(OBJ_ID): info}, indent=1))
+
+
+def _write_eval_points(d: Path, points_m: np.ndarray) -> None:
+    """``models_eval/``: the points proxbench's ADD / ADD-S average over, as a vertex-only PLY (mm),
+    so that bop_toolkit's ``pose_error.add(R_e, t_e, R_g, t_g, pts)`` on them is our ``add`` x 1000."""
+    d.mkdir(parents=True, exist_ok=True)
+    pts = np.asarray(points_m, float) * 1000.0
+    props = "".join(f"property double {a}\n" for a in "xyz")
+    head = f"ply\nformat ascii 1.0\nelement vertex {len(pts)}\n{props}end_header\n"
+    body = "\n".join(" ".join(f"{v:.17g}" for v in p) for p in pts)
+    (d / f"obj_{OBJ_ID:06d}.ply").write_text(head + body + "\n")
 
 
 def read_scene(scene_dir: Path, obj_id: int = OBJ_ID) -> dict[str, np.ndarray]:

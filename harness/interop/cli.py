@@ -56,3 +56,17 @@ def cmd_components(args: argparse.Namespace) -> int:
     for name, err in FAILED.items():
         print(f"plug-in {name}: FAILED to load ({err})")
     return 0
+
+
+def cmd_import_bop(args: argparse.Namespace) -> int:
+    from harness.interop.bop_import import import_bop_scene
+
+    size = None
+    if args.image_size:
+        try:
+            size = tuple(int(v) for v in args.image_size.lower().split("x"))
+        except ValueError:
+            raise UsageError(f"--image-size: WIDTHxHEIGHT (got '{args.image_size}')") from None
+    out = import_bop_scene(args.scene, args.out, args.obj_id, args.fps, size)
+    print(f"sequence: {out.resolve()} (truth only: score estimates with proxbench score {out} --estimates FILE)")
+    return 0

@@ -46,8 +46,9 @@ class ExternalEstimates:
         self.reason = self.reason or [""] * n
 
 
-def read_estimates(path: Path, fmt: str, frames_t_s: np.ndarray) -> ExternalEstimates:
-    """Estimates in ``fmt`` (one of FORMATS) for a sequence whose frame i is at ``frames_t_s[i]``."""
+def read_estimates(path: Path, fmt: str, frames_t_s: np.ndarray, im_ids=None) -> ExternalEstimates:
+    """Estimates in ``fmt`` (one of FORMATS) for a sequence whose frame i is at ``frames_t_s[i]``;
+    ``im_ids[i]``: the BOP image id of frame i (a sequence imported from BOP; default: i)."""
     path = Path(path)
     if not path.is_file():
         raise UsageError(f"estimates: {path} is not a file")
@@ -55,6 +56,8 @@ def read_estimates(path: Path, fmt: str, frames_t_s: np.ndarray) -> ExternalEsti
     if fmt not in readers:
         raise UsageError(f"estimates: unknown format '{fmt}' (known: {', '.join(FORMATS)})")
     est = readers[fmt](path, np.asarray(frames_t_s, float))
+    if fmt == "bop" and im_ids is not None:
+        est.frames = _frames_of_im_ids(est.frames, im_ids, path)
     _check(est, len(frames_t_s), path)
     est.source = f"{fmt}:{path.name}"
     return est
@@ -76,6 +79,14 @@ def _check(est: ExternalEstimates, n_frames: int, path: Path) -> None:
             f"{path}: frame {int(f[k])} is {np.linalg.norm(t[k]):.0f} m away: translations are in metres "
             "(millimetres are only for the BOP format)"
         )
+
+
+def _frames_of_im_ids(ids: np.ndarray, im_ids, path: Path) -> np.ndarray:
+    frame_of = {int(i): k for k, i in enumerate(im_ids)}
+    missing = [int(i) for i in ids if int(i) not in frame_of]
+    if missing:
+        raise UsageError(f"{path}: image id {missing[0]} is not in the scene (ids {im_ids[0]}..{im_ids[-1]})")
+    return np.array([frame_of[int(i)] for i in ids], int)
 
 
 def _pose(q_wxyz, t_m, where: str) -> np.ndarray:

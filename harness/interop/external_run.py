@@ -50,7 +50,7 @@ def score_external(sequence_root: Path, estimates: Path, fmt: str, run_root: Pat
 
     seq = SequenceReader(sequence_root)
     t_s = seq.frames_df["t_s"].to_numpy(float)
-    est = read_estimates(estimates, fmt, t_s)
+    est = read_estimates(estimates, fmt, t_s, (seq.manifest.get("bop") or {}).get("im_ids"))
     config = {
         "estimator": {"kind": "external", "format": fmt, "file": str(Path(estimates).resolve())},
         "sequence": str(Path(sequence_root).resolve()),
