@@ -95,10 +95,9 @@ def _pose(q_wxyz, t_m, where: str) -> np.ndarray:
 
 def _read_csv(path: Path, _t_s: np.ndarray) -> ExternalEstimates:
     with path.open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    if not rows:
-        raise UsageError(f"{path}: no rows")
-    missing = [c for c in CSV_POSE if c not in rows[0]]
+        reader = csv.DictReader(fh)
+        rows = list(reader)
+    missing = [c for c in CSV_POSE if c not in (reader.fieldnames or [])]
     if missing:
         raise UsageError(f"{path}: missing columns {missing} (needs {', '.join(CSV_POSE)})")
     frames, Ts, status, reason, conf, lat, mode = [], [], [], [], [], [], {}
@@ -139,9 +138,10 @@ def _read_bop(path: Path, _t_s: np.ndarray) -> ExternalEstimates:
     """BOP19 results: ``scene_id,im_id,obj_id,score,R,t,time``; R row-major, t in mm, time in s
     (-1: unknown). The best-scoring estimate per image is taken."""
     with path.open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
+        reader = csv.DictReader(fh)
+        rows = list(reader)
     need = ("scene_id", "im_id", "obj_id", "score", "R", "t", "time")
-    if not rows or any(c not in rows[0] for c in need):
+    if any(c not in (reader.fieldnames or []) for c in need):
         raise UsageError(f"{path}: a BOP19 results file has the columns {','.join(need)}")
     best: dict[int, tuple] = {}
     for n, r in enumerate(rows, 2):
