@@ -7,7 +7,7 @@ STAMP   := $(VENV)/.installed
 DEMO_SCENARIO ?= full_approach
 DEMO_ARGS     ?= --frames 160 --spp 8
 
-.PHONY: setup llvm chromium demo test test-fast gate lint format bench bench-gate bench-gate-stats bench-sweep fuzz kill9 coverage clean
+.PHONY: setup llvm chromium demo test test-fast gate lint format bench bench-gate bench-gate-stats bench-sweep bench-interop fuzz kill9 coverage clean
 
 setup: $(STAMP) llvm
 
@@ -77,6 +77,10 @@ bench-gate-stats: setup
 bench-sweep: setup
 	$(BIN)/python benchmarks/sweep_overhead.py
 	$(BIN)/python benchmarks/sweep_results.py
+
+# the external-estimator protocol's own cost per frame (an echo estimator)
+bench-interop: setup
+	$(BIN)/python benchmarks/protocol_overhead.py
 
 clean:
 	rm -rf $(VENV) cache runs .pytest_cache .ruff_cache
