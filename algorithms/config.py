@@ -35,6 +35,14 @@ class MediumRangeSettings(BaseModel):
     rival_margin: float = Field(
         0.05, gt=0, description="a hypothesis whose mean score leads every rival by this is output early"
     )
+    lateral_starts: int = Field(
+        0,
+        ge=0,
+        le=8,
+        description="tracking: extra ICP starts offset across the line of sight (4: +-x, +-y; 8: and the "
+        "diagonals), the best fit kept (0: the prediction only, as the seed)",
+    )
+    lateral_step_frac: float = Field(0.004, gt=0, description="those starts' offset, as a fraction of the range")
     rival_score: Literal["inliers", "inliers_x_silhouette"] = Field(
         "inliers",
         description="what rivals are scored by each frame: the shared-gate inlier fraction, or that times the "

@@ -28,6 +28,8 @@ from harness.core.camera import StereoRig
 from harness.core.estimates import PoseEstimate, PoseResult, SparseCloud, Status
 from harness.core.types import StereoFrame, TargetModel
 
+LATERAL_STARTS = ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (-1, -1), (1, -1), (-1, 1))  # camera x, y
+
 
 @dataclass
 class Hypothesis:
@@ -64,6 +66,8 @@ class MediumRange:
             raise ValueError(
                 "acquisition.config.max_rivals hands on rival hypotheses, which need medium.rival_frames > 0"
             )
+        if self.cfg.lateral_starts and not hasattr(self.tracker, "fit_cost"):
+            raise ValueError(f"medium.lateral_starts needs a tracker with fit_cost ('{variant.tracking.name}' has none)")
         self.mode = "motion"
         self.lost = 0
         self.motion_unsafe = False
@@ -201,8 +205,7 @@ class MediumRange:
     def _track(self, frame: StereoFrame, cloud: SparseCloud, ms: dict[str, float]) -> PoseEstimate:
         # predicted pose from the velocity tracker, refined by ICP against the model
         T_pred = self.predictor.predict(frame.t_s)
-        res = self.tracker.track(cloud, T_pred)
-        _add(ms, "tracking", res.stage_ms)
+        res = self._track_from(cloud, T_pred, ms)
         why = res.reason
         if res.ok:
             dt_m, dr = _jump(T_pred, res.T_cam_target)
@@ -223,6 +226,36 @@ class MediumRange:
             self.reset(keep_stereo=True)
             return self._estimate(frame, Status.LOST, ms, reason=f"tracking: {why}; re-acquiring")
         return self._estimate(frame, Status.REJECTED, ms, reason=f"tracking: {why}")
+
+    def _track_from(self, cloud: SparseCloud, T_pred: np.ndarray, ms: dict[str, float]) -> PoseResult:
+        """ICP from the prediction and, with ``lateral_starts``, from starts offset across the line
+        of sight; the best fit over all points (``fit_cost``) is kept. A flat face or a panel seen
+        face on barely constrains a sideways slide: ICP from the prediction stays wherever the
+        track drifted to (measured on full_approach: 5-6 cm sideways at 10-2.6 m, while the truth
+        fitted the same points better), and a start beyond the barrier finds the better fit."""
+        res = self.tracker.track(cloud, T_pred)
+        _add(ms, "tracking", res.stage_ms)
+        if not self.cfg.lateral_starts or not res.ok:
+            return res
+        fit_ms = 0.0
+        t0 = time.perf_counter()
+        best, best_cost = res, self.tracker.fit_cost(cloud, res.T_cam_target)
+        fit_ms += (time.perf_counter() - t0) * 1e3
+        step_m = self.cfg.lateral_step_frac * float(np.linalg.norm(T_pred[:3, 3]))
+        for dx, dy in LATERAL_STARTS[: self.cfg.lateral_starts]:
+            T0 = T_pred.copy()
+            T0[:3, 3] += step_m * np.array([dx, dy, 0.0])
+            r = self.tracker.track(cloud, T0)
+            _add(ms, "lateral", r.stage_ms)
+            if not r.ok:
+                continue
+            t0 = time.perf_counter()
+            c = self.tracker.fit_cost(cloud, r.T_cam_target)
+            fit_ms += (time.perf_counter() - t0) * 1e3
+            if c < best_cost:
+                best, best_cost = r, c
+        ms["lateral.fit"] = ms.get("lateral.fit", 0.0) + fit_ms
+        return best
 
     def _estimate(
         self, frame, status, ms, T=None, conf=0.0, source="", res: PoseResult | None = None, reason="", extras=None

@@ -34,6 +34,9 @@ class GridICPConfig(ComponentConfig):
     grid_tol_factor: float = Field(10.0, ge=1, description="the grid phase stops at this times the tolerance")
     min_inlier_fraction: float = Field(0.3, ge=0, le=1)
     max_points: int = Field(4000, ge=MIN_POINTS, description="subsample the data beyond this")
+    fit_trunc_frac: float = Field(
+        0.002, gt=0, description="fit_cost: residuals truncated at this fraction of the range (at least min_gate_m)"
+    )
 
 
 @TRACKING.register("grid_icp")
@@ -70,6 +73,21 @@ class GridICP:
                 T_target_cam, it2 = self._iterate(p_cam, T_target_cam, closest, self.cfg.exact_iterations, 1.0)
                 it += it2
             return self._result(p_cam, T_target_cam, it, t, closest)
+
+    def fit_cost(self, cloud: SparseCloud | np.ndarray, T_cam_target: np.ndarray) -> float:
+        """How well the model at ``T_cam_target`` explains the cloud, over all its points: the mean
+        squared distance to the model, each truncated at ``fit_trunc_frac`` of the range (m^2;
+        lower is better). Unlike the inlier fraction, no gate adapts to the pose being judged, so
+        two poses are compared on the same points."""
+        p_cam = cloud_points(cloud)
+        if len(p_cam) == 0:
+            return float("inf")
+        T = se3.invert(T_cam_target)
+        p = p_cam @ T[:3, :3].T + T[:3, 3]
+        q, _, inside, _ = self.grid.exact_fast(p)  # exact: the grid's samples are coarser than the truncation
+        r = np.where(inside, np.linalg.norm(q - p, axis=1), np.inf)
+        trunc = max(self.cfg.min_gate_m, self.cfg.fit_trunc_frac * float(np.linalg.norm(T_cam_target[:3, 3])))
+        return float(np.mean(np.minimum(r, trunc) ** 2))
 
     def _exact_closest(self):
         """Exact closest points: the first call searches the cell's candidate faces, later calls

@@ -370,3 +370,49 @@ def test_rival_hypotheses_are_decided_on_the_image_over_frames(model):
 
 def _flipped_at(k: int, T) -> bool:
     return se3.rotation_angle_deg(T[:3, :3].T @ WORLD.T(k)[:3, :3]) > 90
+
+
+@TRACKING.register("fake_tracking_sticky")
+class StickyTracking(FakeTracking):
+    """ICP that stays where it starts unless the start is within 2 cm sideways of the truth (a
+    flat face that does not constrain a slide); ``fit_cost`` is the squared distance to the truth."""
+
+    def track(self, cloud, T_pred) -> PoseResult:
+        i = WORLD.current
+        T = WORLD.T(i)
+        if np.linalg.norm(T_pred[:2, 3] - T[:2, 3]) > 0.02:
+            T = se3.make_T(T[:3, :3], np.r_[T_pred[:2, 3], T[2, 3]])  # range right, sideways stuck
+        return PoseResult(status=Status.OK, confidence=0.8, T_cam_target=T, rms_m=0.01, inlier_fraction=0.8)
+
+    def fit_cost(self, cloud, T) -> float:
+        return float(np.sum((T[:3, 3] - WORLD.T(WORLD.current)[:3, 3]) ** 2))
+
+
+@pytest.mark.parametrize("starts", [0, 4])
+def test_lateral_starts_pull_a_stuck_track_back_to_the_better_fit(model, starts):
+    """A track 5 cm off sideways stays there from the prediction; with lateral starts (4 cm steps
+    at 10 m) the fit nearest the truth is kept every frame until the slide is gone."""
+    from algorithms.config import MediumRangeSettings
+
+    world = World([10.0] * 12)
+    v = _variant(
+        tracking=StageChoice(name="fake_tracking_sticky"),
+        medium=MediumRangeSettings(lateral_starts=starts, lateral_step_frac=0.004),
+    )
+    global WORLD
+    WORLD = dataclasses.replace(world, T_target_interface=model.T_target_interface)
+    rig = StereoRig.parallel(CameraIntrinsics.from_hfov(64, 48, 40.0), 0.3)
+    p = Pipeline(v, rig, model)
+    med = p.medium
+    errs = []
+    T_pred = se3.make_T(np.eye(3), [0.05, 0.0, 0.0]) @ WORLD.T(0)
+    for i in range(4):
+        WORLD.current = i
+        ms: dict = {}
+        res = med._track_from(SparseCloud(status=Status.OK, points_cam_m=np.zeros((50, 3))), T_pred, ms)
+        errs.append(float(np.linalg.norm(res.T_cam_target[:3, 3] - WORLD.T(i)[:3, 3])))
+        T_pred = res.T_cam_target
+    if starts:
+        assert errs[0] < 0.05 and errs[-1] < 0.02 and "lateral.fit" in ms
+    else:
+        assert errs == pytest.approx([0.05] * 4)
