@@ -67,7 +67,7 @@ class MediumRange:
                 "acquisition.config.max_rivals hands on rival hypotheses, which need medium.rival_frames > 0"
             )
         if self.cfg.lateral_starts and not hasattr(self.tracker, "fit_cost"):
-            raise ValueError(f"medium.lateral_starts needs a tracker with fit_cost ('{variant.tracking.name}' has none)")
+            raise ValueError(f"medium.lateral_starts needs a tracker with fit_cost ('{variant.tracking.name}': none)")
         self.mode = "motion"
         self.lost = 0
         self.motion_unsafe = False
