@@ -171,7 +171,7 @@ class MediumRange:
             res = self.tracker.track(cloud, T_pred)
             _add(ms, "rivals", res.stage_ms)
             h.T_cam_target = T_pred
-            if res.ok and self._within_jump(T_pred, res.T_cam_target):
+            if res.ok:  # no jump gate while deciding: a coarse hypothesis converges by more than it
                 h.T_cam_target = res.T_cam_target
                 h.predictor.update(frame.t_s, res.T_cam_target)
 
@@ -196,6 +196,11 @@ class MediumRange:
         return self._estimate(frame, Status.OK, ms, winner.T_cam_target, conf, source=source, res=res)
 
     def _within_jump(self, T_pred: np.ndarray, T: np.ndarray) -> bool:
+        """The track is within the jump gate of its prediction; always, while hypotheses are being
+        decided: acquisition's hypotheses are coarse (one 20 deg off, the nearest to the truth, was
+        held back by the 10 deg gate and lost to a half turn: seed set 6 of the CI suite)."""
+        if self.hyps:
+            return True
         dt_m = np.linalg.norm(T[:3, 3] - T_pred[:3, 3])
         return (
             dt_m <= self.cfg.max_jump_m

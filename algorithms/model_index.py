@@ -254,18 +254,32 @@ def default_cache_dir() -> Path:
 
 
 def cached_npz(path: Path, load: Callable[[Any], T], build: Callable[[], T], arrays: Callable[[T], dict]) -> T:
-    """``load(np.load(path))`` when the cache file is good, else ``build()``, saved atomically."""
-    if path.is_file():
-        try:
-            return mark_static(load(np.load(path)), path.stem)
-        except (OSError, KeyError, ValueError, EOFError):
-            pass  # a damaged cache file is rebuilt, never trusted
-    obj = build()
+    """``load(np.load(path))`` when the cache file is good, else ``build()``, saved atomically.
+
+    Processes that share the cache (a sweep's workers, two runs) build a missing file once: the
+    builder holds a file lock beside it, and the others wait and load what it wrote."""
+    from filelock import FileLock
+
+    if (obj := _load_good(path, load)) is not None:
+        return obj
     path.parent.mkdir(parents=True, exist_ok=True)
-    buf = io.BytesIO()
-    np.savez(buf, **arrays(obj))
-    atomic_write_bytes(path, buf.getvalue())
+    with FileLock(str(path.with_name(path.name + ".lock"))):
+        if (obj := _load_good(path, load)) is not None:
+            return obj
+        obj = build()
+        buf = io.BytesIO()
+        np.savez(buf, **arrays(obj))
+        atomic_write_bytes(path, buf.getvalue())
     return mark_static(obj, path.stem)
+
+
+def _load_good(path: Path, load: Callable[[Any], T]) -> T | None:
+    if not path.is_file():
+        return None
+    try:
+        return mark_static(load(np.load(path)), path.stem)
+    except (OSError, KeyError, ValueError, EOFError):
+        return None  # a damaged cache file is rebuilt, never trusted
 
 
 def load_or_build_grid(
