@@ -16,7 +16,7 @@ medium approaches); a few frames do.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -37,12 +37,16 @@ class Hypothesis:
 
     predictor: object
     T_cam_target: np.ndarray
-    total: float = 0.0
-    n: int = 0
+    scores: list[float] = field(default_factory=list)
 
     @property
-    def mean(self) -> float:
-        return self.total / max(self.n, 1)
+    def n(self) -> int:
+        return len(self.scores)
+
+    def mean(self, window: int = 0) -> float:
+        """Mean score over the last ``window`` scored frames (0: all of them)."""
+        s = self.scores[-window:] if window else self.scores
+        return float(np.mean(s)) if s else 0.0
 
 
 class MediumRange:
@@ -74,7 +78,6 @@ class MediumRange:
         self.last_cloud: SparseCloud | None = None
         self.prev_t_s: float | None = None
         self.hyps: list[Hypothesis] = []  # [winner, rivals...] while deciding
-        self.deciding = 0
 
     def reset(self, keep_stereo: bool = False) -> None:
         """Back to motion estimation. ``keep_stereo`` (after a lost track): the stereo keeps its
@@ -82,7 +85,7 @@ class MediumRange:
         settled at about 3.6x the true disparity after a loss (16-29 % gross mismatches, measured
         in ../shared/notes/medium-flip-diagnosis.md)."""
         self.mode, self.lost = "motion", 0
-        self.hyps, self.deciding = [], 0
+        self.hyps = []
         if not keep_stereo:
             self.stereo.reset()
         self.motion.reset()
@@ -162,7 +165,6 @@ class MediumRange:
             T_h = res.T_cam_target if res.ok else T_alt
             self._seed(pred, frame.t_s, T_h, T_cur_prev)
             self.hyps.append(Hypothesis(pred, T_h))
-        self.deciding = self.cfg.rival_frames
 
     def _track_rivals(self, frame, cloud, ms: dict[str, float]) -> None:
         """Each rival tracked from its own prediction (a rejected track keeps the prediction)."""
@@ -183,17 +185,32 @@ class MediumRange:
         scores = self.acquirer.score_poses(cloud, [h.T_cam_target for h in self.hyps], frame.left, image_term)
         ms["rivals.verify"] = ms.get("rivals.verify", 0.0) + (time.perf_counter() - t0) * 1e3
         for h, s in zip(self.hyps, scores, strict=True):
-            h.total, h.n = h.total + s, h.n + 1
-        means = np.array([h.mean for h in self.hyps])
+            h.scores.append(float(s))
+        means = np.array([h.mean(self.cfg.rival_window) for h in self.hyps])
         lead = int(np.argmax(means))
         gap = means[lead] - np.max(np.delete(means, lead))
-        self.deciding -= 1
-        if gap < self.cfg.rival_margin and self.deciding > 0:
-            why = f"deciding between {len(self.hyps)} hypotheses (lead {gap:.3f}, {self.deciding} frames left)"
+        if not self._decided(gap, self.hyps[0].n):
+            left = self.rival_frames_max - self.hyps[0].n
+            why = f"deciding between {len(self.hyps)} hypotheses (lead {gap:.3f}, at most {left} frames left)"
             return self._estimate(frame, Status.REJECTED, ms, reason=why, conf=conf)
         winner = self.hyps[lead]
-        self.predictor, self.hyps, self.deciding = winner.predictor, [], 0
+        self.predictor, self.hyps = winner.predictor, []
         return self._estimate(frame, Status.OK, ms, winner.T_cam_target, conf, source=source, res=res)
+
+    @property
+    def rival_frames_max(self) -> int:
+        return max(self.cfg.rival_frames, self.cfg.rival_frames_max)
+
+    def _decided(self, gap: float, n_scored: int) -> bool:
+        """A lead of ``rival_margin`` decides at once; after ``rival_frames`` a lead of
+        ``rival_settle_margin`` does; after ``rival_frames_max`` the leader is taken whatever its lead.
+        On near-symmetric views the truth and its half turn differ by 0.005-0.02 per frame in the
+        shared-gate inlier fraction; a coarse hypothesis scores low until it has converged, so the
+        window keeps only the recent frames (seed set 6 of the CI suite: the truth led on 6 of the
+        7 frames after it converged, by 0.004-0.02, and lost on the mean over all frames)."""
+        if gap >= self.cfg.rival_margin or n_scored >= self.rival_frames_max:
+            return True
+        return n_scored >= self.cfg.rival_frames and gap >= self.cfg.rival_settle_margin
 
     def _within_jump(self, T_pred: np.ndarray, T: np.ndarray) -> bool:
         """The track is within the jump gate of its prediction; always, while hypotheses are being
