@@ -35,14 +35,8 @@ class MediumRangeSettings(BaseModel):
     rival_margin: float = Field(
         0.05, gt=0, description="a hypothesis whose mean score leads every rival by this is output early"
     )
-    rival_frames_max: int = Field(
-        0,
-        ge=0,
-        description="while no hypothesis leads by rival_settle_margin, rivals are tracked up to this many "
-        "frames (0: rival_frames)",
-    )
-    rival_settle_margin: float = Field(
-        0.0, ge=0, description="after rival_frames, a lead of this decides (0: any lead, as with rival_frames alone)"
+    rival_statistic: Literal["mean", "paired_median"] = Field(
+        "mean", description="the lead: mean score over the window, or the median of per-frame score differences"
     )
     rival_window: int = Field(
         0, ge=0, description="the lead is judged on the mean of the last this many frames (0: all)"

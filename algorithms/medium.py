@@ -7,8 +7,9 @@ predicted pose). Repeated rejected tracks send it back to ``motion``.
 With ``rival_frames`` (proxbench's default), acquisition's rival hypotheses (a near-symmetric
 target turned half round fits one view's points almost as well as the truth) are tracked beside
 the winner for up to that many frames, each with its own predictor, and scored every frame against
-the image (``score_poses``); no pose is output until one hypothesis' mean score leads every rival
-by ``rival_margin`` or the frames run out, when the leader is kept. One frame rarely separates the
+the image (``score_poses``); no pose is output until one hypothesis leads every rival by
+``rival_margin`` or the frames run out, when the leader is kept. The lead (``rival_statistic``):
+the gap of mean scores, or the median of the per-frame differences to each distinct rival. One frame rarely separates the
 truth from the half turn (measured: 0.005-0.06 in the shared-gate inlier fraction on the CI's
 medium approaches); a few frames do.
 """
@@ -186,31 +187,37 @@ class MediumRange:
         ms["rivals.verify"] = ms.get("rivals.verify", 0.0) + (time.perf_counter() - t0) * 1e3
         for h, s in zip(self.hyps, scores, strict=True):
             h.scores.append(float(s))
-        means = np.array([h.mean(self.cfg.rival_window) for h in self.hyps])
-        lead = int(np.argmax(means))
-        gap = means[lead] - np.max(np.delete(means, lead))
+        lead, gap = self._leader()
         if not self._decided(gap, self.hyps[0].n):
-            left = self.rival_frames_max - self.hyps[0].n
-            why = f"deciding between {len(self.hyps)} hypotheses (lead {gap:.3f}, at most {left} frames left)"
+            left = self.cfg.rival_frames - self.hyps[0].n
+            why = f"deciding between {len(self.hyps)} hypotheses (lead {gap:.3f}, {left} frames left)"
             return self._estimate(frame, Status.REJECTED, ms, reason=why, conf=conf)
         winner = self.hyps[lead]
         self.predictor, self.hyps = winner.predictor, []
         return self._estimate(frame, Status.OK, ms, winner.T_cam_target, conf, source=source, res=res)
 
-    @property
-    def rival_frames_max(self) -> int:
-        return max(self.cfg.rival_frames, self.cfg.rival_frames_max)
+    def _leader(self) -> tuple[int, float]:
+        """(index of the leading hypothesis, its lead). ``mean``: the highest mean score over the
+        window, led by its gap to the next. ``paired_median``: the hypothesis whose per-frame score
+        beats each distinct rival's by the largest median (the rival nearest to it in the worst
+        case), which one bad frame of a converging hypothesis does not swing; rivals within 5 deg
+        and 5 % of the range of it are the same hypothesis and are not compared."""
+        w = self.cfg.rival_window
+        if self.cfg.rival_statistic == "mean":
+            means = np.array([h.mean(w) for h in self.hyps])
+            lead = int(np.argmax(means))
+            return lead, float(means[lead] - np.max(np.delete(means, lead)))
+        S = np.array([h.scores[-w:] if w else h.scores for h in self.hyps])
+        worst = []
+        for i, h in enumerate(self.hyps):
+            d = [np.median(S[i] - S[j]) for j, r in enumerate(self.hyps) if j != i and not _same(h, r)]
+            worst.append(min(d) if d else np.inf)
+        lead = int(np.argmax(worst))
+        return lead, float(worst[lead])
 
     def _decided(self, gap: float, n_scored: int) -> bool:
-        """A lead of ``rival_margin`` decides at once; after ``rival_frames`` a lead of
-        ``rival_settle_margin`` does; after ``rival_frames_max`` the leader is taken whatever its lead.
-        On near-symmetric views the truth and its half turn differ by 0.005-0.02 per frame in the
-        shared-gate inlier fraction; a coarse hypothesis scores low until it has converged, so the
-        window keeps only the recent frames (seed set 6 of the CI suite: the truth led on 6 of the
-        7 frames after it converged, by 0.004-0.02, and lost on the mean over all frames)."""
-        if gap >= self.cfg.rival_margin or n_scored >= self.rival_frames_max:
-            return True
-        return n_scored >= self.cfg.rival_frames and gap >= self.cfg.rival_settle_margin
+        """A lead of ``rival_margin`` decides at once; after ``rival_frames`` the leader is taken."""
+        return gap >= self.cfg.rival_margin or n_scored >= self.cfg.rival_frames
 
     def _within_jump(self, T_pred: np.ndarray, T: np.ndarray) -> bool:
         """The track is within the jump gate of its prediction; always, while hypotheses are being
@@ -300,6 +307,12 @@ class MediumRange:
             stage_ms=ms,
             extras=ex,
         )
+
+
+def _same(a: Hypothesis, b: Hypothesis) -> bool:
+    """Two hypotheses that have converged to one pose (5 deg, 5 % of the range)."""
+    dt_m, dr = _jump(a.T_cam_target, b.T_cam_target)
+    return dr < 5.0 and dt_m < 0.05 * float(np.linalg.norm(a.T_cam_target[:3, 3]))
 
 
 def _jump(T_pred: np.ndarray, T: np.ndarray) -> tuple[float, float]:

@@ -416,3 +416,42 @@ def test_lateral_starts_pull_a_stuck_track_back_to_the_better_fit(model, starts)
         assert errs[0] < 0.05 and errs[-1] < 0.02 and "lateral.fit" in ms
     else:
         assert errs == pytest.approx([0.05] * 4)
+
+
+# scored frames after acquisition, as measured on seed set 6 of the CI suite (medium entry): the
+# truth's hypothesis starts 20 deg off and scores low until it has converged; the half turn leads
+# on the mean of the first four frames, the truth on the last four
+TRUTH_SCORES = [0.565, 0.662, 0.587, 0.729, 0.739, 0.765, 0.786, 0.827, 0.806, 0.868]
+FLIP_SCORES = [0.559, 0.659, 0.662, 0.723, 0.718, 0.746, 0.778, 0.810, 0.809, 0.856]
+
+
+@ACQUISITION.register("fake_acq_scripted_rivals")
+class ScriptedRivalAcquisition(FakeRivalAcquisition):
+    def acquire(self, points, image=None) -> PoseResult:
+        self.k = 0
+        return super().acquire(points, image)
+
+    def score_poses(self, points, poses, image, silhouette=True) -> list[float]:
+        k = min(self.k, len(TRUTH_SCORES) - 1)
+        self.k += 1
+        return [FLIP_SCORES[k] if _flipped(T) else TRUTH_SCORES[k] for T in poses]
+
+
+@pytest.mark.parametrize("statistic", ["mean", "paired_median"])
+def test_the_paired_median_decides_for_the_truth_that_one_bad_frame_costs_the_mean(model, statistic):
+    """On the fourth scored frame the mean of all frames picks the half turn (the truth's one bad
+    frame while it converged: 0.587 against 0.662); the median of the per-frame differences
+    picks the truth, which led on three of the four frames."""
+    from algorithms.config import MediumRangeSettings
+
+    world = World([16.0 - 0.1 * k for k in range(20)])
+    v = _variant(
+        acquisition=StageChoice(name="fake_acq_scripted_rivals", config={"max_rivals": 1}),
+        tracking=StageChoice(name="fake_tracking_follow"),
+        medium=MediumRangeSettings(rival_frames=4, rival_statistic=statistic),
+    )
+    out = _run(world, model, v)
+    ok = [(k, e) for k, (e, _) in enumerate(out) if e.status is Status.OK]
+    flipped = statistic == "mean"
+    assert ok and all(_flipped_at(k, e.T_cam_target) == flipped for k, e in ok)
+    assert ok[0][0] == WORLD.acquired[0] + 3  # the fourth scored frame decides, either way
