@@ -6,4 +6,4 @@ acquisition:
   config: {data_axes: 3, verify: silhouette, max_rivals: 5, max_points: 2000, icp_points: 1000, icp_iterations: 30, icp_exact_iterations: 0}
 tracking: {name: grid_icp, config: {error: point_to_plane, point_weight: 0.1, max_iterations: 100}}
 predictor: {name: constant_velocity}
-medium: {rival_frames: 4, rival_statistic: paired_median}
+medium: {rival_frames: 4}
