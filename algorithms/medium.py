@@ -9,8 +9,8 @@ target turned half round fits one view's points almost as well as the truth) are
 the winner for up to that many frames, each with its own predictor, and scored every frame against
 the image (``score_poses``); no pose is output until one hypothesis leads every rival by
 ``rival_margin`` or the frames run out, when the leader is kept. The lead (``rival_statistic``):
-the gap of mean scores, or the median of the per-frame differences to each distinct rival. One frame rarely separates the
-truth from the half turn (measured: 0.005-0.06 in the shared-gate inlier fraction on the CI's
+the gap of mean scores, or the median of the per-frame differences to each distinct rival. One
+frame rarely separates the truth from the half turn (measured: 0.005-0.06 in the shared-gate inlier fraction on the CI's
 medium approaches); a few frames do.
 """
 

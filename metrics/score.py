@@ -98,6 +98,7 @@ def _scores(sc, T_est, T_true, ok, points):
             (Key("rpe_t", "rmse"), "m"),
             (Key("add", "mean"), "m"),
             (Key("adi", "mean"), "m"),
+            (Key("mssd", "mean"), "m"),
         ):
             sc.add(name, None, unit, "lower", 0)
         return
@@ -114,9 +115,10 @@ def _scores(sc, T_est, T_true, ok, points):
     if points is not None:
         sc.add(Key("add", "mean"), float(np.mean(speed.add(e, t, points))), "m", "lower", n)
         sc.add(Key("adi", "mean"), float(np.mean(speed.adi(e, t, points))), "m", "lower", n)  # ADD-S, beside ADD
+        sc.add(Key("mssd", "mean"), float(np.mean(speed.mssd(e, t, points))), "m", "lower", n)  # BOP19
     else:
-        sc.na(Key("add", "mean"), "m", "lower")
-        sc.na(Key("adi", "mean"), "m", "lower")
+        for name in ("add", "adi", "mssd"):
+            sc.na(Key(name, "mean"), "m", "lower")
 
 
 def _failures(sc, status, mode, t_s, range_m, ok, within):

@@ -43,6 +43,18 @@ def add(T_est: np.ndarray, T_true: np.ndarray, points_m: np.ndarray) -> np.ndarr
     return np.linalg.norm(pe - pt, axis=-1).mean(axis=-1)
 
 
+def mssd(
+    T_est: np.ndarray, T_true: np.ndarray, points_m: np.ndarray, symmetries: np.ndarray | None = None
+) -> np.ndarray:
+    """MSSD (BOP Challenge 2019, Hodan et al. 2020): the largest |T_est p - T_true S p| over the
+    model points, minimised over the symmetries S (identity only without ``symmetries``), (N,) m."""
+    syms = np.eye(4)[None] if symmetries is None else np.asarray(symmetries)
+    pe = _apply(T_est, points_m)
+    return np.min(
+        [np.linalg.norm(pe - _apply(np.asarray(T_true) @ S, points_m), axis=-1).max(axis=-1) for S in syms], axis=0
+    )
+
+
 def adi(
     T_est: np.ndarray, T_true: np.ndarray, points_m: np.ndarray, symmetries: np.ndarray | None = None
 ) -> np.ndarray:

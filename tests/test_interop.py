@@ -269,14 +269,14 @@ def _read_ascii_ply_vertices(path) -> np.ndarray:
 
 
 def test_bop_errors_on_the_exported_files_are_our_scorecard(run, tmp_path):
-    """bop_toolkit's pose_error definitions (re, te, add, adi; mm), evaluated on the exported
+    """bop_toolkit's pose_error definitions (re, te, add, adi, mssd; mm), evaluated on the exported
     scene_gt.json, results CSV and models_eval points only, give the run's scorecard."""
     from scipy.spatial import cKDTree
 
     export(run, "bop", tmp_path)
     gts = json.loads((tmp_path / "test_left" / "000000" / "scene_gt.json").read_text())
     pts = _read_ascii_ply_vertices(tmp_path / "models_eval" / "obj_000001.ply")
-    re_deg, te_mm, add_mm, adi_mm = [], [], [], []
+    re_deg, te_mm, add_mm, adi_mm, mssd_mm = [], [], [], [], []
     for line in (tmp_path / "proxbench_estimates-test.csv").read_text().splitlines()[1:]:
         _, im, _, _, R, t, _ = line.split(",")
         R_e, t_e = np.array(R.split(), float).reshape(3, 3), np.array(t.split(), float)
@@ -288,6 +288,7 @@ def test_bop_errors_on_the_exported_files_are_our_scorecard(run, tmp_path):
         pe, pg = pts @ R_e.T + t_e, pts @ R_g.T + t_g
         add_mm.append(np.linalg.norm(pe - pg, axis=1).mean())
         adi_mm.append(cKDTree(pe).query(pg, k=1)[0].mean())
+        mssd_mm.append(np.linalg.norm(pe - pg, axis=1).max())  # no symmetries: the identity only
     card = _card(run)
     rms = lambda x: math.sqrt(np.mean(np.square(x)))  # noqa: E731
     assert len(re_deg) == card.value("count.ok") >= 3
@@ -295,3 +296,4 @@ def test_bop_errors_on_the_exported_files_are_our_scorecard(run, tmp_path):
     assert rms(te_mm) / 1000 == pytest.approx(card.value("ape_t.rmse"), rel=1e-9)
     assert np.mean(add_mm) / 1000 == pytest.approx(card.value("add.mean"), rel=1e-9)
     assert np.mean(adi_mm) / 1000 == pytest.approx(card.value("adi.mean"), rel=1e-9)
+    assert np.mean(mssd_mm) / 1000 == pytest.approx(card.value("mssd.mean"), rel=1e-9)

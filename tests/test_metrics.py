@@ -206,3 +206,16 @@ def test_measurements_carry_their_qualifiers_as_fields(rng):
     back = Scorecard.from_json(card.to_json())
     assert back.measurements == card.measurements
     assert Key("rate", "deadline_miss_fraction", phase="short").name == "rate.deadline_miss_fraction[short]"
+
+
+def test_mssd_by_hand_and_with_a_symmetry(rng):
+    pts = rng.normal(size=(200, 3))
+    T = se3.make_T(se3.random_rotation(rng), [0.1, -0.2, 5.0])
+    assert speed.mssd(T[None], T[None], pts)[0] == 0.0
+    shifted = se3.make_T(np.eye(3), [0.03, 0.0, 0.0]) @ T
+    assert speed.mssd(shifted[None], T[None], pts)[0] == pytest.approx(0.03, abs=1e-12)
+    half = se3.make_T(se3.so3_exp([0.0, 0.0, np.pi]), np.zeros(3))  # a 180 deg turn about z
+    turned = T @ half
+    assert speed.mssd(turned[None], T[None], pts)[0] > 0.5  # the largest point error, not the mean
+    assert speed.mssd(turned[None], T[None], pts, np.stack([np.eye(4), half]))[0] == pytest.approx(0.0, abs=1e-12)
+    assert speed.mssd(turned[None], T[None], pts)[0] >= speed.add(turned[None], T[None], pts)[0]
