@@ -134,9 +134,9 @@ def test_scoring_an_exported_run_gives_its_own_scorecard(run, tmp_path, export_f
     seq_root = json.loads((run / "run.json").read_text())["sequence"]
     paths = score_external(seq_root, tmp_path / "x" / file, score_fmt, tmp_path / "scored")
     a, b = _card(run), _card(paths.root)
-    skip = MODE_FREE + (() if score_fmt == "csv" else MODE_BOUND)
+    skip = () if score_fmt == "csv" else MODE_FREE + MODE_BOUND  # the CSV carries everything
     names = [m for m in a.measurements if not m.startswith(skip)]
-    assert len(names) > 40
+    assert len(names) > (90 if score_fmt == "csv" else 40)
     for name in names:
         ma, mb = a.measurements[name], b.measurements[name]
         assert ma.status == mb.status, name

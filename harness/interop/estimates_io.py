@@ -9,6 +9,7 @@ naming the line. Frames the file does not mention are ``no_estimate`` when the r
 from __future__ import annotations
 
 import csv
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,7 +22,7 @@ from harness.interop.tum import quat_wxyz_checked, read_tum
 
 FORMATS = ("csv", "tum", "bop", "kelvins")
 CSV_POSE = ("frame", "qw", "qx", "qy", "qz", "tx_m", "ty_m", "tz_m")
-CSV_OPTIONAL = ("status", "reason", "confidence", "latency_ms", "mode")
+CSV_OPTIONAL = ("status", "reason", "confidence", "latency_ms", "mode", "stage_ms")  # stage_ms: JSON {stage: ms}
 STATUSES = {s.value for s in Status}
 TIME_MATCH_S = 1e-6  # a TUM timestamp names the frame whose t_s is this close
 MAX_RANGE_M = 1000.0  # beyond this a translation is taken for millimetres given as metres
@@ -38,6 +39,7 @@ class ExternalEstimates:
     confidence: np.ndarray | None = None
     latency_ms: np.ndarray | None = None
     modes: dict[int, str] | None = None  # frame -> the supervisor's mode, where the file gives it
+    stage_ms: list[dict[str, float]] | None = None  # per listed frame: its stages' times, where given
     source: str = ""
 
     def __post_init__(self) -> None:
@@ -100,7 +102,7 @@ def _read_csv(path: Path, _t_s: np.ndarray) -> ExternalEstimates:
     missing = [c for c in CSV_POSE if c not in (reader.fieldnames or [])]
     if missing:
         raise UsageError(f"{path}: missing columns {missing} (needs {', '.join(CSV_POSE)})")
-    frames, Ts, status, reason, conf, lat, mode = [], [], [], [], [], [], {}
+    frames, Ts, status, reason, conf, lat, mode, stages = [], [], [], [], [], [], {}, []
     for n, r in enumerate(rows, 2):
         st = (r.get("status") or "ok").strip()
         frames.append(_int(r["frame"], f"{path}:{n}"))
@@ -115,12 +117,22 @@ def _read_csv(path: Path, _t_s: np.ndarray) -> ExternalEstimates:
         lat.append(_num(r.get("latency_ms") or "nan", f"{path}:{n}"))
         if r.get("mode"):
             mode[frames[-1]] = r["mode"]
+        stages.append(_stages(r.get("stage_ms") or "{}", f"{path}:{n}"))
     if st_bad := sorted(set(status) - STATUSES):
         raise UsageError(f"{path}: unknown status {st_bad} (known: {', '.join(sorted(STATUSES))})")
     out = ExternalEstimates(np.array(frames, int), np.array(Ts).reshape(-1, 4, 4), status, reason)
     out.confidence, out.latency_ms = np.array(conf), np.array(lat)
     out.modes = mode or None
+    out.stage_ms = stages if any(stages) else None
     return out
+
+
+def _stages(text: str, where: str) -> dict[str, float]:
+    try:
+        d = json.loads(text)
+        return {str(k): float(v) for k, v in d.items()}
+    except (ValueError, TypeError, AttributeError):
+        raise UsageError(f"{where}: stage_ms is not a JSON object of stage: ms") from None
 
 
 def _read_tum(path: Path, t_s: np.ndarray) -> ExternalEstimates:

@@ -4,6 +4,7 @@ or a run (its sequence, plus the run's estimates in the format's results file)."
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -98,12 +99,17 @@ def _csv(seq: SequenceReader, run, out: Path) -> list[str]:
     if run is None:
         raise UsageError("export --format csv writes a run's estimates: give a run folder")
     from harness.core import se3
+    from harness.core.fileio import read_parquet
+    from harness.core.rundir import TIMINGS
     from harness.runner import estimate_poses, load_estimates
 
     est = load_estimates(run)
     T = estimate_poses(est)
+    tim = read_parquet(Path(run) / TIMINGS)
+    tim = tim[tim["stage"] != "total"]
+    stages = {int(f): dict(zip(g["stage"], g["ms"].astype(float), strict=True)) for f, g in tim.groupby("frame")}
     path = out / "estimates.csv"
-    cols = [*CSV_POSE, "status", "reason", "confidence", "latency_ms", "mode"]
+    cols = [*CSV_POSE, "status", "reason", "confidence", "latency_ms", "mode", "stage_ms"]
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
@@ -112,7 +118,8 @@ def _csv(seq: SequenceReader, run, out: Path) -> list[str]:
             q = se3.rotmat_to_quat(T[k][:3, :3]) if ok else [""] * 4
             t = T[k][:3, 3] if ok else [""] * 3
             lat = getattr(r, "x_total_ms", float("nan"))
-            w.writerow([r.frame, *(_g(v) for v in (*q, *t)), r.status, r.reason, _g(r.confidence), _g(lat), r.mode])
+            st = json.dumps(stages.get(int(r.frame), {}))
+            w.writerow([r.frame, *(_g(v) for v in (*q, *t)), r.status, r.reason, _g(r.confidence), _g(lat), r.mode, st])
     return [str(path)]
 
 

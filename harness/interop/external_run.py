@@ -5,7 +5,8 @@ config.yaml, estimates / timings / modes tables, then the scorecard), so ``repor
 ``query`` and ``gate`` treat it like any run. Every frame of the sequence gets a row: a frame the
 file does not mention is ``no_estimate`` (reason "not in the estimates file"); the mode is the
 file's where it gives one, else ``external``. Latency is recorded as the ``total`` stage where the
-file gives it (proxbench CSV ``latency_ms``, BOP19 ``time``), else the timing metrics are NaN.
+file gives it (proxbench CSV ``latency_ms``, BOP19 ``time``), else the timing metrics are NaN; the
+proxbench CSV's ``stage_ms`` (JSON) gives the other stages, so its round trip loses nothing.
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ def pose_estimates(est: ExternalEstimates, t_s: np.ndarray) -> list[PoseEstimate
         extras = {}
         if est.latency_ms is not None and np.isfinite(est.latency_ms[k]):
             extras["total_ms"] = float(est.latency_ms[k])
-        out.append(PoseEstimate(i, float(t), status, mode, T, conf, est.reason[k], est.source, extras=extras))
+        stages = est.stage_ms[k] if est.stage_ms is not None else {}
+        out.append(PoseEstimate(i, float(t), status, mode, T, conf, est.reason[k], est.source, stages, extras=extras))
     return out
 
 
