@@ -11,5 +11,7 @@ frame (x right, y down, z forward), metres:
   ``r_Vo2To_vbs`` is t_cam_target in metres, the VBS frame being the OpenCV camera frame.
   ``speedplus.py``.
 - proxbench CSV: ``frame, qw, qx, qy, qz, tx_m, ty_m, tz_m`` and optionally ``status, reason,
-  confidence, latency_ms``. ``estimates_io.py``.
+  confidence, latency_ms, mode, stage_ms`` (JSON ``{stage: ms}``). ``estimates_io.py``.
+- rosbag2 (``rosbags``): images, camera infos, truth poses and tf. ``rosbag.py``.
+- The external-estimator protocol (JSON lines over pipes): ``protocol.py``.
 """
