@@ -114,6 +114,13 @@ def _interop_parsers(sub) -> None:
     s.add_argument("--format", default="csv", choices=["csv", "tum", "bop", "kelvins"])
     s.add_argument("--runs", type=Path, default=None, help="where the run folder goes (default: runs/)")
     s.add_argument("--run-id", default=None, help="the run folder's name (default: SEQUENCE-external-TIME)")
+    s.add_argument(
+        "--frames-info",
+        type=Path,
+        default=None,
+        help="a proxbench CSV with each frame's status, mode and stage times for a TUM/BOP/Kelvins file "
+        "(default: proxbench_frames.csv beside the estimates, when there is one)",
+    )
 
 
 def _sweep_parsers(sub) -> None:

@@ -132,11 +132,12 @@ def test_evo_on_the_tum_export_gives_our_ape_and_rpe(run, tmp_path, rng):
 def test_scoring_an_exported_run_gives_its_own_scorecard(run, tmp_path, export_fmt, file, score_fmt):
     export(run, export_fmt, tmp_path / "x")
     seq_root = json.loads((run / "run.json").read_text())["sequence"]
-    paths = score_external(seq_root, tmp_path / "x" / file, score_fmt, tmp_path / "scored")
+    info = None if score_fmt == "csv" else tmp_path / "x" / "proxbench_frames.csv"
+    paths = score_external(seq_root, tmp_path / "x" / file, score_fmt, tmp_path / "scored", info)
     a, b = _card(run), _card(paths.root)
-    skip = () if score_fmt == "csv" else MODE_FREE + MODE_BOUND  # the CSV carries everything
+    skip = ()  # the CSV carries everything; the other formats with the proxbench_frames.csv beside them
     names = [m for m in a.measurements if not m.startswith(skip)]
-    assert len(names) > (90 if score_fmt == "csv" else 40)
+    assert len(names) > 90
     for name in names:
         ma, mb = a.measurements[name], b.measurements[name]
         assert ma.status == mb.status, name
@@ -144,8 +145,13 @@ def test_scoring_an_exported_run_gives_its_own_scorecard(run, tmp_path, export_f
             assert ma.value == mb.value, name
         else:
             assert mb.value == pytest.approx(ma.value, rel=1e-9, abs=1e-12), name
-    if score_fmt == "csv":  # the CSV carries the frame time: total latency scores as the run's
-        assert b.value("latency.p50_ms[total]") == pytest.approx(a.value("latency.p50_ms[total]"), rel=1e-12)
+    # without the frames file the format's own content only: poses score as the run's, kinds of
+    # missing poses, modes and stage times are not carried
+    bare = score_external(seq_root, tmp_path / "x" / file, score_fmt, tmp_path / "bare").root
+    c = _card(bare)
+    for name in (m for m in a.measurements if not m.startswith(MODE_FREE + MODE_BOUND)):
+        ma, mc = a.measurements[name], c.measurements[name]
+        assert ma.status == mc.status and (ma.value == mc.value or mc.value == pytest.approx(ma.value, rel=1e-9)), name
 
 
 def test_score_command_writes_a_run_that_rescore_and_verify_accept(run, tmp_path, capsys):
@@ -297,3 +303,19 @@ def test_bop_errors_on_the_exported_files_are_our_scorecard(run, tmp_path):
     assert np.mean(add_mm) / 1000 == pytest.approx(card.value("add.mean"), rel=1e-9)
     assert np.mean(adi_mm) / 1000 == pytest.approx(card.value("adi.mean"), rel=1e-9)
     assert np.mean(mssd_mm) / 1000 == pytest.approx(card.value("mssd.mean"), rel=1e-9)
+
+
+def test_a_frames_file_that_contradicts_the_estimates_fails(run, tmp_path, capsys):
+    export(run, "tum", tmp_path)
+    seq_root = json.loads((run / "run.json").read_text())["sequence"]
+    lines = (tmp_path / "proxbench_frames.csv").read_text().splitlines()
+    k = next(i for i, x in enumerate(lines[1:], 1) if ",ok," in x)
+    lines[k] = lines[k].replace(",ok,", ",rejected,", 1)
+    (tmp_path / "bad_frames.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(UsageError, match="has a pose in the estimates file but is 'rejected'"):
+        score_external(seq_root, tmp_path / "estimate.tum", "tum", tmp_path / "r1", tmp_path / "bad_frames.csv")
+    # the CLI finds proxbench_frames.csv beside the estimates by itself, and says so
+    args = ["score", seq_root, "--estimates", str(tmp_path / "estimate.tum"), "--format", "tum"]
+    assert main([*args, "--runs", str(tmp_path / "runs"), "--run-id", "ext"]) == 0
+    assert "from " + str(tmp_path / "proxbench_frames.csv") in capsys.readouterr().err
+    assert _card(tmp_path / "runs" / "ext").value("count.rejected") == _card(run).value("count.rejected")

@@ -19,6 +19,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_score(args: argparse.Namespace) -> int:
+    from harness.interop.estimates_io import FRAMES_INFO
     from harness.interop.external_run import score_external
     from harness.run_job import default_runs_root, format_summary, writable_dir
     from harness.runner import read_parquet
@@ -31,7 +32,11 @@ def cmd_score(args: argparse.Namespace) -> int:
     root = writable_dir(args.runs or default_runs_root(), "runs") / run_id
     if root.exists():
         raise UsageError(f"score: {root} exists; choose another --run-id")
-    paths = score_external(args.sequence, args.estimates, args.format, root)
+    info = args.frames_info
+    if info is None and args.format != "csv" and (args.estimates.parent / FRAMES_INFO).is_file():
+        info = args.estimates.parent / FRAMES_INFO
+        print(f"score: status kinds, modes and stage times from {info} (beside the estimates)", file=sys.stderr)
+    paths = score_external(args.sequence, args.estimates, args.format, root, info)
     frames = read_parquet(paths / "frames_scored.parquet")
     import pandas as pd
 

@@ -210,3 +210,29 @@ def _int(s: str, where: str) -> int:
     if v != int(v):
         raise UsageError(f"{where}: '{s}' is not a whole frame number")
     return int(v)
+
+
+FRAMES_INFO = "proxbench_frames.csv"  # written by ``export`` beside a run's TUM / BOP / Kelvins file
+
+
+def with_frames_info(est: ExternalEstimates, info: ExternalEstimates, path: Path) -> ExternalEstimates:
+    """The poses of ``est`` with what its format cannot carry taken from ``info`` (a proxbench CSV,
+    ``FRAMES_INFO``): each frame's status, reason, mode, confidence, latency and stage times. A frame
+    with a pose must be ``ok`` there and a frame without one must not be."""
+    pose_of = {int(f): k for k, f in enumerate(est.frames)}
+    for k, f in enumerate(info.frames):
+        has_pose = int(f) in pose_of
+        if has_pose != (info.status[k] == "ok"):
+            what = "has a pose" if has_pose else "has no pose"
+            raise UsageError(f"{path}: frame {int(f)} {what} in the estimates file but is '{info.status[k]}' here")
+    missing = sorted(set(pose_of) - {int(f) for f in info.frames})
+    if missing:
+        raise UsageError(f"{path}: frame {missing[0]} of the estimates file is not listed here")
+    T = np.array(
+        [est.T_cam_target[pose_of[int(f)]] if int(f) in pose_of else np.full((4, 4), np.nan) for f in info.frames]
+    )
+    out = ExternalEstimates(
+        info.frames, T.reshape(-1, 4, 4), info.status, info.reason, info.confidence, info.latency_ms
+    )
+    out.modes, out.stage_ms, out.source = info.modes, info.stage_ms, est.source
+    return out

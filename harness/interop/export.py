@@ -12,7 +12,7 @@ import numpy as np
 from harness.core.errors import UsageError
 from harness.core.seqlayout import SequenceReader
 from harness.interop import bop, speedplus, tum
-from harness.interop.estimates_io import CSV_POSE
+from harness.interop.estimates_io import CSV_POSE, FRAMES_INFO
 
 EXPORT_FORMATS = ("bop", "speedplus", "tum", "csv", "rosbag2")
 
@@ -63,6 +63,7 @@ def _tum(seq: SequenceReader, run, out: Path) -> list[str]:
         "evo's RPE pairs lines that are adjacent here, across those gaps: use segments/ (README.txt)",
     ]
     wrote.append(str(tum.write_tum(out / "estimate.tum", t_s[frames], T, head)))
+    wrote.append(_frames_info(run, out))
     n = tum.write_segments(out, frames, t_s[frames], T, _truth(seq)[frames])
     (out / "README.txt").write_text(_TUM_README.format(n=n))
     return [*wrote, f"{out / 'segments'} ({n} segments)"]
@@ -77,6 +78,7 @@ def _bop(seq: SequenceReader, run, out: Path) -> list[str]:
         conf = ok["confidence"].to_numpy(float)
         time_s = ok["x_total_ms"].to_numpy(float) / 1e3 if "x_total_ms" in ok else None
         wrote.append(str(bop.write_results_csv(out / "proxbench_estimates-test.csv", frames, T, conf, time_s)))
+        wrote.append(_frames_info(run, out))
     return wrote
 
 
@@ -86,6 +88,7 @@ def _speedplus(seq: SequenceReader, run, out: Path) -> list[str]:
     if run is not None:
         frames, T, _ = run_poses(run)
         wrote.append(str(speedplus.write_submission(out / "submission.csv", frames, T)))
+        wrote.append(_frames_info(run, out))
     return wrote
 
 
@@ -95,7 +98,12 @@ def _rosbag2(seq: SequenceReader, run, out: Path) -> list[str]:
     return [str(export_rosbag2(seq, out))]
 
 
-def _csv(seq: SequenceReader, run, out: Path) -> list[str]:
+def _frames_info(run, out: Path) -> str:
+    """``proxbench_frames.csv`` beside a run's TUM / BOP / Kelvins file: what the format cannot carry."""
+    return _csv(None, run, out, FRAMES_INFO)[0]
+
+
+def _csv(seq: SequenceReader | None, run, out: Path, name: str = "estimates.csv") -> list[str]:
     if run is None:
         raise UsageError("export --format csv writes a run's estimates: give a run folder")
     from harness.core import se3
@@ -108,7 +116,7 @@ def _csv(seq: SequenceReader, run, out: Path) -> list[str]:
     tim = read_parquet(Path(run) / TIMINGS)
     tim = tim[tim["stage"] != "total"]
     stages = {int(f): dict(zip(g["stage"], g["ms"].astype(float), strict=True)) for f, g in tim.groupby("frame")}
-    path = out / "estimates.csv"
+    path = out / name
     cols = [*CSV_POSE, "status", "reason", "confidence", "latency_ms", "mode", "stage_ms"]
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)

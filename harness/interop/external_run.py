@@ -19,7 +19,7 @@ from harness.core.estimates import PoseEstimate, Status
 from harness.core.fileio import file_sha256
 from harness.core.rundir import RunPaths
 from harness.core.seqlayout import SequenceReader
-from harness.interop.estimates_io import ExternalEstimates, read_estimates
+from harness.interop.estimates_io import ExternalEstimates, read_estimates, with_frames_info
 
 EXTERNAL_MODE = "external"
 NOT_IN_FILE = "not in the estimates file"
@@ -46,8 +46,12 @@ def pose_estimates(est: ExternalEstimates, t_s: np.ndarray) -> list[PoseEstimate
     return out
 
 
-def score_external(sequence_root: Path, estimates: Path, fmt: str, run_root: Path) -> RunPaths:
-    """Read ``estimates`` (``fmt``), write the run folder at ``run_root`` (must not exist), score it."""
+def score_external(
+    sequence_root: Path, estimates: Path, fmt: str, run_root: Path, frames_info: Path | None = None
+) -> RunPaths:
+    """Read ``estimates`` (``fmt``), write the run folder at ``run_root`` (must not exist), score it.
+    ``frames_info``: a proxbench CSV (``export`` writes ``proxbench_frames.csv`` beside a run's TUM,
+    BOP or Kelvins file) that supplies what those formats cannot carry; the poses stay the file's."""
     from harness.runner import copy_model, finish_external, score_run, start_run_folder
 
     seq = SequenceReader(sequence_root)
@@ -57,6 +61,9 @@ def score_external(sequence_root: Path, estimates: Path, fmt: str, run_root: Pat
         "estimator": {"kind": "external", "format": fmt, "file": str(Path(estimates).resolve())},
         "sequence": str(Path(sequence_root).resolve()),
     }
+    if frames_info is not None and fmt != "csv":
+        est = with_frames_info(est, read_estimates(frames_info, "csv", t_s), Path(frames_info))
+        config["estimator"]["frames_info"] = str(Path(frames_info).resolve())
     paths = RunPaths(Path(run_root))
     info = start_run_folder(paths, seq, sequence_root, config, list(range(len(seq))))
     info["inputs"]["estimates"] = file_sha256(Path(estimates))
