@@ -118,9 +118,9 @@ class BetweenFrames:
     slowdown moved it (measured with ``gc.callbacks``). As ``timeit`` and pyperf do, the collector
     is off while a frame is timed. The heap that exists before the first frame is frozen
     (``gc.freeze``: it is the harness's, not the pipeline's), and what the frames allocate is
-    collected after each frame on CPython's own schedule (gen 0 every frame, gen 1 every 10th,
-    gen 2 every 100th); ``collect()`` returns its duration in ms, which the runner records as the
-    ``gc`` stage, beside the frame time, never inside it."""
+    collected after each frame, the generations in the ratios of CPython's default thresholds
+    (gen 0 every frame, gen 1 every 10th, gen 2 every 100th); ``collect()`` returns its duration in
+    ms, which the runner records as the ``gc`` stage, beside the frame time, never inside it."""
 
     SCHEDULE = ((100, 2), (10, 1), (1, 0))
 

@@ -35,7 +35,8 @@ class FaultInjection(BaseModel):
 def _spin(until_s: float) -> None:
     """Busy-wait until ``time.perf_counter()`` reaches ``until_s``. A slowdown is extra work, so the
     fault keeps the core busy: a ``time.sleep`` idles it, and the calibration chunk timed after the
-    frame then ran 1.4x slower on a cooled core (measured), hiding half of a 2x slowdown."""
+    frame then ran slower. Over six 10-frame gate runs of one seed against an unfaulted run each, a
+    2x fault read 1.39-2.03x (mean 1.69) sleeping, 1.66-1.93x (mean 1.83) busy-waiting."""
     while time.perf_counter() < until_s:
         pass
 

@@ -176,9 +176,7 @@ def finish_external(paths: RunPaths, ests: list[PoseEstimate], info: dict) -> No
     """Write the estimates of another estimator (``harness.interop``) and mark the run finished."""
     info["status"] = FINISHED
     info["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-    _write(paths, ests)
-    info["frames_done"] = len(ests)
-    write_run_info(paths.root, info)
+    _record(paths, ests, info)
 
 
 def _checkpoint(paths: RunPaths, ests: list[PoseEstimate], pipeline, info: dict) -> None:
@@ -186,6 +184,11 @@ def _checkpoint(paths: RunPaths, ests: list[PoseEstimate], pipeline, info: dict)
     records every file's size and hash) last: a kill at any point leaves a run that resumes."""
     state = {"frames_done": len(ests), "estimates": ests, "pipeline": checkpoint.dumps(pipeline)}
     atomic_write_bytes(paths / CHECKPOINT, pickle.dumps(state, protocol=5))
+    _record(paths, ests, info)
+
+
+def _record(paths: RunPaths, ests: list[PoseEstimate], info: dict) -> None:
+    """The tables, then run.json (which records every file's size and hash) last."""
     _write(paths, ests)
     info["frames_done"] = len(ests)
     write_run_info(paths.root, info)

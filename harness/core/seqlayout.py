@@ -157,6 +157,11 @@ class SequenceReader:
             bit_depth=self.bit_depth,
         )
 
+    def poses(self, eye: str = "left") -> np.ndarray:
+        """The truth ``T_<eye>_target`` of every frame, (N, 4, 4), metres."""
+        col = self.truth_df[f"T_{eye}_target"]
+        return np.stack([np.asarray(v, float).reshape(4, 4) for v in col]) if len(col) else np.zeros((0, 4, 4))
+
     def truth(self, i: int) -> FrameTruth:
         return truth_from_row(self.truth_df.iloc[i])
 

@@ -30,8 +30,7 @@ def export(source: Path, fmt: str, out: Path) -> list[str]:
         source = Path(read_run_info(run)["sequence"])
     seq = SequenceReader(source)
     out.mkdir(parents=True, exist_ok=True)
-    said = {"bop": _bop, "speedplus": _speedplus, "tum": _tum, "csv": _csv, "rosbag2": _rosbag2}[fmt](seq, run, out)
-    return said
+    return {"bop": _bop, "speedplus": _speedplus, "tum": _tum, "csv": _csv, "rosbag2": _rosbag2}[fmt](seq, run, out)
 
 
 def run_poses(run: Path) -> tuple[np.ndarray, np.ndarray, object]:
@@ -43,16 +42,12 @@ def run_poses(run: Path) -> tuple[np.ndarray, np.ndarray, object]:
     return est["frame"].to_numpy()[ok], estimate_poses(est)[ok], est
 
 
-def _truth(seq: SequenceReader, eye: str = "left") -> np.ndarray:
-    return np.stack([np.asarray(v, float).reshape(4, 4) for v in seq.truth_df[f"T_{eye}_target"]])
-
-
 def _tum(seq: SequenceReader, run, out: Path) -> list[str]:
     t_s = seq.frames_df["t_s"].to_numpy(float)
     wrote = []
     for eye in ("left", "right"):
         head = [f"proxbench truth: T_{eye}_target (target frame in the {eye} camera's OpenCV frame, m)"]
-        wrote.append(str(tum.write_tum(out / f"truth_{eye}.tum", t_s, _truth(seq, eye), head)))
+        wrote.append(str(tum.write_tum(out / f"truth_{eye}.tum", t_s, seq.poses(eye), head)))
     if run is None:
         return wrote
     frames, T, _ = run_poses(run)
@@ -64,7 +59,7 @@ def _tum(seq: SequenceReader, run, out: Path) -> list[str]:
     ]
     wrote.append(str(tum.write_tum(out / "estimate.tum", t_s[frames], T, head)))
     wrote.append(_frames_info(run, out))
-    n = tum.write_segments(out, frames, t_s[frames], T, _truth(seq)[frames])
+    n = tum.write_segments(out, frames, t_s[frames], T, seq.poses()[frames])
     (out / "README.txt").write_text(_TUM_README.format(n=n))
     return [*wrote, f"{out / 'segments'} ({n} segments)"]
 

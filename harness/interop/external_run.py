@@ -20,8 +20,8 @@ from harness.core.fileio import file_sha256
 from harness.core.rundir import RunPaths
 from harness.core.seqlayout import SequenceReader
 from harness.interop.estimates_io import ExternalEstimates, read_estimates, with_frames_info
+from harness.interop.protocol import EXTERNAL_MODE
 
-EXTERNAL_MODE = "external"
 NOT_IN_FILE = "not in the estimates file"
 
 

@@ -47,7 +47,7 @@ def export_speedplus(seq: SequenceReader, out: Path) -> Path:
         "distCoeffs": list(cam.dist),
     }
     (out / "camera.json").write_text(json.dumps(camera, indent=1))
-    T = np.stack([np.asarray(v, float).reshape(4, 4) for v in seq.truth_df["T_left_target"]])
+    T = seq.poses("left")
     frames = seq.truth_df["frame"].to_numpy()
     for f in frames:
         shutil.copyfile(seq.root / image_relpath("left", int(f)), out / "images" / kelvins_filename(f))
