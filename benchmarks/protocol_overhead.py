@@ -5,7 +5,8 @@ stands in for the estimator, so that the time of a ``step`` is the protocol's al
 the pipe, the estimator's read and parse, JSON back, the reader thread and the queue. Frames are
 1024x768 stereo pairs named by path: the pixels never cross the pipe, so the figure does not
 depend on the image size (the estimator reads the images itself, as it would from a camera).
-Printed: p50, p95 and max ms per frame over ``--frames`` frames after ``--warmup``.
+Printed: p50, p95 and max ms per frame over ``--frames`` frames after ``--warmup``, and how many
+frames took over 2 ms.
 
     .venv/bin/python benchmarks/protocol_overhead.py [--frames 2000]
 """
@@ -56,6 +57,7 @@ def main() -> int:
     x = np.array(ms[args.warmup :])
     print(f"protocol overhead per frame ({len(x)} frames, echo estimator, 1024x768 by path):")
     print(f"  p50 {np.median(x):.3f} ms   p95 {np.percentile(x, 95):.3f} ms   max {x.max():.3f} ms   (target < 2 ms)")
+    print(f"  frames over 2 ms: {int((x > 2.0).sum())} of {len(x)}")
     return 0
 
 
