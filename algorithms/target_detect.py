@@ -61,22 +61,25 @@ def blobs(
     return uv, np.sqrt(cnt[ok] / np.pi)
 
 
+NOISE_FLOOR_8BIT = 16  # DN 3-4 of read noise in the log view (knee 8 DN): below it, noise blobs
+
+
 def blobs_multilevel(img8: np.ndarray, min_area: int = 4) -> tuple[np.ndarray, np.ndarray]:
-    """Blobs of a whole image at several thresholds (Otsu, then lower), merged: dim dots beside
-    bright glints survive. The image should be background-subtracted (``highpass``)."""
+    """Blobs of a whole image at several thresholds (Otsu, then lower, never under the noise
+    floor), merged: dim dots beside bright glints survive, and a dark image whose Otsu level falls
+    under the floor is searched at the floor. The image should be background-subtracted
+    (``highpass``)."""
     if int(img8.max()) < 24:
         return np.zeros((0, 2)), np.zeros(0)
     otsu, _ = cv2.threshold(img8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    uv, rad = [], []
-    for level in (otsu, otsu / 2, otsu / 4):
-        if level < 24:  # the noise floor of the 8-bit view
-            break
+    levels = [lv for lv in (otsu, otsu / 2, otsu / 4) if lv >= NOISE_FLOOR_8BIT] or [NOISE_FLOOR_8BIT]
+    uv, rad = np.zeros((0, 2)), np.zeros(0)
+    for level in levels:  # a blob is new unless one found at a higher level lies within either radius
         u, r = blobs(img8, min_area=min_area, level=level)
-        for p, q in zip(u, r, strict=True):
-            if all(np.hypot(*(p - o)) > max(q, ro) for o, ro in zip(uv, rad, strict=True)):
-                uv.append(p)
-                rad.append(q)
-    return np.array(uv).reshape(-1, 2), np.array(rad)
+        d = np.linalg.norm(u[:, None] - uv[None], axis=2)
+        new = np.all(d > np.maximum(r[:, None], rad[None]), axis=1)
+        uv, rad = np.vstack([uv, u[new]]), np.concatenate([rad, r[new]])
+    return uv, rad
 
 
 def highpass(img8: np.ndarray, size: int) -> np.ndarray:
@@ -84,17 +87,34 @@ def highpass(img8: np.ndarray, size: int) -> np.ndarray:
     return cv2.subtract(img8, cv2.blur(img8, (size, size)))
 
 
-def _circular(lab: np.ndarray, stat: np.ndarray, k: int, min_circularity: float = 0.8) -> bool:
-    """4 pi area / perimeter^2 of the blob's contour: a digitised disc scores 0.83-0.93, a square
-    0.785. Blobs under 40 pixels are too coarse for the test and pass (the fill test still applies)."""
+def _circular(
+    lab: np.ndarray, stat: np.ndarray, k: int, min_circularity: float = 0.85, min_solidity: float = 0.85
+) -> bool:
+    """Roundness of a blob of 40 pixels or more (smaller ones are too coarse for a shape test and
+    pass; the fill test still applies): 4 pi area / perimeter^2 of the convex hull of its contour
+    (after opening the mask with a 3x3 cross, which removes one-pixel noise spurs) and its
+    solidity (contour area / hull area). Measured on digitised discs of radius 3.6-14 px at any
+    sub-pixel centre, with or without two noise pixels on the rim: hull circularity 0.886-0.992;
+    the contour's own circularity, used before, gave 0.76-0.95 (integer-radius discs failed 0.8).
+    Triangles, streaks and concave glints fail; a square at this pixel scale gives 0.79-0.94 and
+    cannot be told from a disc by shape (identification and the size check handle it)."""
     if stat[cv2.CC_STAT_AREA] < 40:
         return True
     x, y, w, h = (int(stat[i]) for i in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
     sub = np.pad((lab[y : y + h, x : x + w] == k).astype(np.uint8), 1)
+    sub = cv2.morphologyEx(sub, cv2.MORPH_OPEN, _CROSS)
     contours, _ = cv2.findContours(sub, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return False
     c = max(contours, key=cv2.contourArea)
-    P = cv2.arcLength(c, True)
-    return P > 0 and 4 * np.pi * cv2.contourArea(c) / P**2 >= min_circularity
+    hull = cv2.convexHull(c)
+    P, A_hull = cv2.arcLength(hull, True), cv2.contourArea(hull)
+    if P <= 0 or A_hull <= 0:
+        return False
+    return 4 * np.pi * A_hull / P**2 >= min_circularity and cv2.contourArea(c) / A_hull >= min_solidity
+
+
+_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 
 
 def identify(
@@ -102,49 +122,89 @@ def identify(
     layout_xy: np.ndarray,
     tol_rel: float = 0.08,
     min_hits: int = 5,
+    rad: np.ndarray | None = None,
+    dot_radius_m: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Match detected blobs to the layout's dots with no prior.
 
     Hypotheses map 4 vertices of the blobs' convex hull onto 4 vertices of the layout's hull, both
     in hull order (either sense, any rotation), by a homography; the hypothesis that lands the most
-    layout dots on distinct blobs wins. Four points always fit a homography, so a hypothesis must
-    land at least ``min_hits`` (> 4) dots. Returns (dot index (M,), blob index (M,)), or empty.
+    layout dots on distinct blobs wins, ties to the smaller mean distance. Four points always fit a
+    homography, so a hypothesis must land at least ``min_hits`` (> 4) dots. Two physical tests:
+    the dots are seen from the plate's front (+z of the layout frame, towards the camera), so a
+    mirrored mapping (Jacobian determinant > 0 from layout xy to image uv) is no hypothesis; with
+    ``rad`` (blob radii, px) and ``dot_radius_m``, a dot lands only on a blob whose radius is within
+    0.6-1.6x of the dot's radius under the homography's local scale. Returns (dot index (M,), blob
+    index (M,)), or empty.
     """
     empty = (np.zeros(0, int), np.zeros(0, int))
+    score, pairs = _identify_scored(uv, layout_xy, tol_rel, rad, dot_radius_m)
+    return pairs if score[0] >= min_hits else empty
+
+
+EXACT_FIT = 0.01  # mean distance / layout size in the image: a hypothesis that needs no rival
+
+
+def _identify_scored(uv, layout_xy, tol_rel, rad, dot_radius_m) -> tuple[tuple[int, float], tuple]:
+    """``identify``'s best hypothesis and its score (hits, -mean distance / scale)."""
+    empty = (np.zeros(0, int), np.zeros(0, int))
     if len(uv) < 4:
-        return empty
+        return (0, 0.0), empty
     hull_b = cv2.convexHull(uv.astype(np.float32), returnPoints=False).ravel()
     hull_m = cv2.convexHull(layout_xy.astype(np.float32), returnPoints=False).ravel()
     if len(hull_b) < 4 or len(hull_b) > 10:
-        return empty
+        return (0, 0.0), empty
     scale = np.ptp(uv[hull_b], axis=0).max()
-    model = layout_xy.astype(np.float32)
-    best, best_pairs = 0, empty
-    quads_m = [model[hull_m[list(c)]] for c in itertools.combinations(range(len(hull_m)), 4)]
+    model = layout_xy.astype(np.float64)
+    best, best_pairs = (0, -np.inf), empty
+    quads_m = [model[hull_m[list(c)]].astype(np.float32) for c in itertools.combinations(range(len(hull_m)), 4)]
     for combo in itertools.combinations(range(len(hull_b)), 4):
         src = uv[hull_b[list(combo)]].astype(np.float32)
         for quad, shift, flip in itertools.product(quads_m, range(4), (False, True)):
             corners = np.roll(quad[::-1] if flip else quad, shift, axis=0)
             H = cv2.getPerspectiveTransform(corners, src)
-            proj = cv2.perspectiveTransform(model[None], H)[0]
+            proj, det = _apply_homography(H, model)
+            if not np.all(det < 0):  # seen from behind, or folded: not a view of the plate's front
+                continue
             d = np.linalg.norm(proj[:, None, :] - uv[None, :, :], axis=2)
             j = np.argmin(d, axis=1)
-            hit = d[np.arange(len(model)), j] < tol_rel * scale
-            if hit.sum() > best and len(set(j[hit])) == hit.sum():
-                best, best_pairs = int(hit.sum()), (np.flatnonzero(hit), j[hit])
-                if best == len(model):
-                    return best_pairs
-    return best_pairs if best >= min_hits else empty
+            dmin = d[np.arange(len(model)), j]
+            hit = dmin < tol_rel * scale
+            if rad is not None and dot_radius_m is not None:
+                ratio = rad[j] / (dot_radius_m * np.sqrt(np.abs(det)))
+                hit &= (ratio > 0.6) & (ratio < 1.6)
+            n = int(hit.sum())
+            if n < 4 or len(set(j[hit])) != n:
+                continue
+            sc = (n, -float(dmin[hit].mean()) / scale)
+            if sc > best:
+                best, best_pairs = sc, (np.flatnonzero(hit), j[hit])
+                if n == len(model) and -sc[1] < EXACT_FIT:
+                    return best, best_pairs  # every dot, each within 1 % of the layout's size
+    return best, best_pairs
+
+
+def _apply_homography(H: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points (N, 2) mapped by H and the determinant (N,) of the mapping's Jacobian at each."""
+    w = xy @ H[2, :2] + H[2, 2]
+    p = (xy @ H[:2, :2].T + H[:2, 2]) / w[:, None]
+    # d(p)/d(xy) = (A - p h^T) / w with A = H[:2, :2], h = H[2, :2]
+    A, h = H[:2, :2], H[2, :2]
+    J = (A[None] - p[:, :, None] * h[None, None, :]) / w[:, None, None]
+    return p, np.linalg.det(J)
 
 
 def identify_in_clutter(
     uv: np.ndarray, rad: np.ndarray, layout_xy: np.ndarray, dot_radius_m: float, max_groups: int = 40
 ) -> tuple[np.ndarray, np.ndarray]:
     """``identify`` among many blobs: candidate groups are a blob and its nearest neighbours of
-    similar radius, no farther apart than the layout's extent in dot radii allows."""
+    similar radius, no farther apart than the layout's extent in dot radii allows. Every group is
+    tried; the most dots landed wins, ties to the smaller mean distance (a group of clutter that
+    lands as many dots as the target fits worse). A group that lands every dot fits at once."""
     n_dots = len(layout_xy)
+    empty = (np.zeros(0, int), np.zeros(0, int))
     if len(uv) < 4:
-        return np.zeros(0, int), np.zeros(0, int)
+        return empty
     extent = np.ptp(layout_xy, axis=0).max() / dot_radius_m  # layout size in dot radii
     d = np.linalg.norm(uv[:, None] - uv[None], axis=2)
     groups = []
@@ -158,12 +218,12 @@ def identify_in_clutter(
             groups.append(key)
         if len(groups) >= max_groups:
             break
-    best = (np.zeros(0, int), np.zeros(0, int))
+    best, best_pairs = (0, -np.inf), empty
     for key in groups:
         g = np.array(sorted(key))
-        dot, blob = identify(uv[g], layout_xy)
-        if len(dot) > len(best[0]):
-            best = (dot, g[blob])
-            if len(dot) == n_dots:
+        sc, (dot, blob) = _identify_scored(uv[g], layout_xy, 0.08, rad[g], dot_radius_m)
+        if sc > best:
+            best, best_pairs = sc, (dot, g[blob])
+            if sc[0] == n_dots and -sc[1] < EXACT_FIT:
                 break
-    return best
+    return best_pairs if best[0] >= 5 else empty

@@ -115,11 +115,11 @@ class DotTracker:
         T_pred = self.predictor.predict(t_s) if self.lost < self.cfg.max_lost else None
         with t("detect"):  # 1-3. windows around predicted dots, or a full-image search
             if T_pred is not None:
-                ids, uv = self._detect_windows(img8, T_pred)
+                ids, uv, rad = self._detect_windows(img8, T_pred)
             else:
-                ids, uv = self._detect_full(img8, hint)
+                ids, uv, rad = self._detect_full(img8, hint)
                 if len(ids) < self.cfg.min_dots and hint is not None:  # the hint may be wrong: whole image
-                    ids, uv = self._detect_full(img8)
+                    ids, uv, rad = self._detect_full(img8)
         if len(ids) < self.cfg.min_dots:
             return self._fail(Status.NO_ESTIMATE, f"{len(ids)} dots found (need {self.cfg.min_dots})", t)
         with t("centroid"):  # sub-pixel centroids on the linear DN image, local background removed
@@ -131,12 +131,20 @@ class DotTracker:
                 T, inl, err = self._robust_pose(ids, uv_c, T)
         if T is None or inl.sum() < self.cfg.min_dots:
             return self._fail(Status.REJECTED, "no consistent pose from the dots", t)
+        uv_fit = uv_c if self.cfg.bias_correction else uv
+        size = self._size_ratio(T, ids[inl], rad[inl])
+        if not 0.5 < size < 2.0:  # the dots' apparent size says another range than the pose
+            return self._fail(Status.REJECTED, f"dots {size:.2f}x the size the pose predicts", t)
         if right is not None and self.rig is not None:
-            with t("stereo"):  # the right camera's dots, where it sees them, in one joint fit
-                T = self._stereo(T, ids[inl], (uv_c if self.cfg.bias_correction else uv)[inl], right, bit_depth)
+            with t("stereo"):  # 5. the right camera's dots: which planar solution, then one joint fit
+                cands = self._planar_candidates(T, ids[inl], uv_fit[inl])
+                T, n_seen, n_expected = self._stereo(cands, ids[inl], uv_fit[inl], right, bit_depth)
+            if n_expected >= 4 and n_seen < 3:
+                why = f"the right camera sees {n_seen} of {n_expected} dots where the pose puts them"
+                return self._fail(Status.REJECTED, why, t)
         self.lost = 0
         T = self._filter(T, T_pred)
-        self.predictor.update(t_s, T)  # 5. velocity tracker
+        self.predictor.update(t_s, T)  # 6. velocity tracker
         conf = float(inl.mean()) * float(np.exp(-err / (2 * self.cfg.inlier_px)))
         return TargetResult(
             status=Status.OK,
@@ -148,29 +156,69 @@ class DotTracker:
             n_dots=int(inl.sum()),
         )
 
+    def _size_ratio(self, T_cam_target: np.ndarray, ids: np.ndarray, rad_px: np.ndarray) -> float:
+        """Median over dots of the blob's radius (px, from its area) over the radius the pose
+        predicts: ~0.8-1.1 for a right pose (the threshold trims the blurred rim); a pose at another
+        range (a wrong four-dot fit: 100 m for a target at 1.4 m) is off by the ratio of ranges."""
+        _, r_pred = self.project_dots(T_cam_target)
+        return float(np.median(rad_px / np.maximum(r_pred[ids], 1e-6)))
+
+    def _planar_candidates(self, T_cam_target: np.ndarray, ids: np.ndarray, uv: np.ndarray) -> list[np.ndarray]:
+        """The pose and the other solution of the planar two-fold ambiguity (IPPE on the inliers,
+        LM-refined), where it fits the left image nearly as well: at 2 m the 12 cm target's two
+        tilts differ by 15-30 deg and their RMS by a fraction of a pixel; the right camera decides."""
+        obj, img = self.dots_vt[ids].astype(np.float64), uv.astype(np.float64)
+        T_vt = T_cam_target @ self.T_target_vt
+        rms0 = float(np.sqrt(np.mean(self._reproj(T_vt, ids, uv) ** 2)))
+        out = [T_cam_target]
+        for T0 in self._solve(obj, img):
+            T1 = self._lm(obj, img, T0)
+            far = se3.rotation_angle_deg(T1[:3, :3].T @ T_vt[:3, :3]) > 2.0
+            rms = float(np.sqrt(np.mean(self._reproj(T1, ids, uv) ** 2)))
+            if (
+                far
+                and rms < 2.0 * rms0 + 0.5
+                and all(se3.rotation_angle_deg(T1[:3, :3].T @ (c @ self.T_target_vt)[:3, :3]) > 2.0 for c in out)
+            ):
+                out.append(T1 @ se3.invert(self.T_target_vt))
+        return out
+
+    def _lm(self, obj: np.ndarray, img: np.ndarray, T0: np.ndarray) -> np.ndarray:
+        r = cv2.Rodrigues(T0[:3, :3])[0].reshape(3, 1)
+        tv = T0[:3, 3].reshape(3, 1).copy()
+        r, tv = cv2.solvePnPRefineLM(obj, img, self.K, self.dist, r, tv)
+        return se3.make_T(cv2.Rodrigues(r)[0], tv.ravel())
+
     def _stereo(
-        self, T_cam_target: np.ndarray, ids: np.ndarray, uv_l: np.ndarray, right: np.ndarray, bit_depth: int
-    ) -> np.ndarray:
+        self, cands: list[np.ndarray], ids: np.ndarray, uv_l: np.ndarray, right: np.ndarray, bit_depth: int
+    ) -> tuple[np.ndarray, int, int]:
+        """Each candidate's dots looked for in the right image where it puts them; the candidate the
+        right camera confirms best (most dots within a radius of the prediction, then the lower joint
+        RMS), refined in one fit of both cameras. Returns (T_cam_target, dots confirmed, dots the
+        right camera should see)."""
+        img_r = _LogImage(right, bit_depth, self.cfg.log_knee_dn)
         T_right_left = se3.invert(self.rig.T_left_right)
-        T_rt = T_right_left @ T_cam_target
-        uv_pred, r_px = _project(self.rig.right, T_rt @ self.T_target_vt, self.dots_vt, self.radius_m)
-        ids_r, uv_r = _window_blobs(_LogImage(right, bit_depth, self.cfg.log_knee_dn), uv_pred, r_px, self.cfg)
-        if len(ids_r) < 4:
-            return T_cam_target
-        uv_r = _refine(right, uv_r, r_px[ids_r])
-        uv_r = uv_r - self._bias_in(self.rig.right, T_rt, ids_r) if self.cfg.bias_correction else uv_r
-        T_vt, rms = joint_refine(
-            T_cam_target @ self.T_target_vt,
-            self.dots_vt,
-            ids,
-            uv_l,
-            ids_r,
-            uv_r,
-            self.intr,
-            self.rig.right,
-            T_right_left,
-        )
-        return T_vt @ se3.invert(self.T_target_vt) if rms < 2 * self.cfg.inlier_px else T_cam_target
+        best = None
+        for T in cands:
+            T_rt = T_right_left @ T
+            uv_pred, r_px = _project(self.rig.right, T_rt @ self.T_target_vt, self.dots_vt, self.radius_m)
+            ids_r, uv_r, _ = _window_blobs(img_r, uv_pred, r_px, self.cfg)
+            n_expected = int(np.count_nonzero(_in_view(uv_pred, r_px, self.rig.right, self.cfg)))
+            if len(ids_r):
+                uv_r = _refine(right, uv_r, r_px[ids_r])
+                near = np.linalg.norm(uv_r - uv_pred[ids_r], axis=1) < np.maximum(r_px[ids_r], 2 * self.cfg.inlier_px)
+                ids_r, uv_r = ids_r[near], uv_r[near]
+            T_out, rms = T, np.inf
+            if len(ids_r) >= 4:
+                uv_r = uv_r - self._bias_in(self.rig.right, T_rt, ids_r) if self.cfg.bias_correction else uv_r
+                args = (self.dots_vt, ids, uv_l, ids_r, uv_r, self.intr, self.rig.right, T_right_left)
+                T_vt, rms = joint_refine(T @ self.T_target_vt, *args)
+                if rms < 2 * self.cfg.inlier_px:
+                    T_out = T_vt @ se3.invert(self.T_target_vt)
+            key = (len(ids_r), -rms)
+            if best is None or key > best[0]:
+                best = (key, T_out, len(ids_r), n_expected)
+        return best[1], best[2], best[3]
 
     def _filter(self, T_meas: np.ndarray, T_pred: np.ndarray | None) -> np.ndarray:
         """Alpha filter about the constant-velocity prediction (with the predictor's velocity update,
@@ -195,11 +243,15 @@ class DotTracker:
         """Predicted dot centres (N, 2) and their radii in pixels (N,)."""
         return _project(self.intr, T_cam_target @ self.T_target_vt, self.dots_vt, self.radius_m)
 
-    def _detect_windows(self, img8: _LogImage, T_pred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _detect_windows(self, img8: _LogImage, T_pred: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         uv_pred, r_px = self.project_dots(T_pred)
         return _window_blobs(img8, uv_pred, r_px, self.cfg)
 
-    def _detect_full(self, img8: _LogImage, hint: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def _detect_full(
+        self, img8: _LogImage, hint: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Dot index (M,), centre (M, 2) and radius (M,) px of the dots found in the whole image (or
+        in the region where ``hint`` puts the target)."""
         u0, v0, u1, v1 = 0, 0, img8.shape[1], img8.shape[0]
         if hint is not None:  # a region of interest around where the hint puts the dots
             uvh, _ = self.project_dots(hint)
@@ -208,11 +260,11 @@ class DotTracker:
             u0, v0 = max(int(c[0]) - h, 0), max(int(c[1]) - h, 0)
             u1, v1 = min(int(c[0]) + h, img8.shape[1]), min(int(c[1]) + h, img8.shape[0])
             if u1 - u0 < 16 or v1 - v0 < 16:
-                return np.zeros(0, int), np.zeros((0, 2))
+                return np.zeros(0, int), np.zeros((0, 2)), np.zeros(0)
         crop = img8[v0:v1, u0:u1]
         uv, rad = blobs_multilevel(highpass(crop, min(self.cfg.highpass_px, 2 * (min(crop.shape) // 2) - 1)))
         dot_idx, blob_idx = identify_in_clutter(uv, rad, self.dots_vt[:, :2], self.radius_m)
-        return dot_idx, uv[blob_idx] + [u0, v0]
+        return dot_idx, uv[blob_idx] + [u0, v0], rad[blob_idx]
 
     def _refine_centroids(self, image: np.ndarray, uv: np.ndarray, ids: np.ndarray, T_pred) -> np.ndarray:
         """Sub-pixel centroids (``_refine``); radii from the prediction, or from the layout's scale."""
@@ -291,10 +343,7 @@ class DotTracker:
         the candidate nearest to it among those within 1.5x the lowest RMS."""
         cands = []
         for T0 in [T_seed, *self._solve(obj, img)]:
-            r = cv2.Rodrigues(T0[:3, :3])[0].reshape(3, 1)
-            tv = T0[:3, 3].reshape(3, 1).copy()
-            r, tv = cv2.solvePnPRefineLM(obj, img, self.K, self.dist, r, tv)
-            T = se3.make_T(cv2.Rodrigues(r)[0], tv.ravel())
+            T = self._lm(obj, img, T0)
             pr = self.intr.project(se3.transform_points(T, obj))
             cands.append((float(np.sqrt(np.mean(np.sum((pr - img) ** 2, axis=1)))), T))
         low = min(c[0] for c in cands)
@@ -317,22 +366,31 @@ def _project(intr: CameraIntrinsics, T_cam_vt: np.ndarray, dots_vt: np.ndarray, 
     return intr.project(p), intr.fx_px * radius_m / np.maximum(p[:, 2], 1e-3)
 
 
+def _in_view(uv_pred: np.ndarray, r_px: np.ndarray, intr: CameraIntrinsics, cfg: DotTrackerConfig) -> np.ndarray:
+    """Which predicted dots (N,) have their whole search window inside the image."""
+    h = np.ceil(cfg.window_factor * r_px + cfg.window_margin_px)
+    u, v = uv_pred[:, 0], uv_pred[:, 1]
+    return (u - h >= 0) & (v - h >= 0) & (u + h + 1 <= intr.width_px) & (v + h + 1 <= intr.height_px)
+
+
 def _window_blobs(img8: _LogImage, uv_pred: np.ndarray, r_px: np.ndarray, cfg: DotTrackerConfig):
-    """In a window around each predicted dot, the blob nearest the prediction."""
+    """In a window around each predicted dot, the blob nearest the prediction: dot index (M,),
+    centre (M, 2) and radius (M,) px."""
     H, W = img8.shape
-    ids, out = [], []
+    ids, out, rad = [], [], []
     for k, ((u, v), r) in enumerate(zip(uv_pred, r_px, strict=True)):
         h = int(np.ceil(cfg.window_factor * r + cfg.window_margin_px))
         u0, v0, u1, v1 = int(u) - h, int(v) - h, int(u) + h + 1, int(v) + h + 1
         if u0 < 0 or v0 < 0 or u1 > W or v1 > H:
             continue  # out of view
-        c, _ = blobs(img8[v0:v1, u0:u1], (u0, v0), min_area=max(3, int(0.2 * np.pi * r * r)))
+        c, cr = blobs(img8[v0:v1, u0:u1], (u0, v0), min_area=max(3, int(0.2 * np.pi * r * r)))
         if len(c) == 0:
             continue
         j = int(np.argmin(np.linalg.norm(c - [u, v], axis=1)))
         ids.append(k)
         out.append(c[j])
-    return np.array(ids, int), np.array(out).reshape(-1, 2)
+        rad.append(cr[j])
+    return np.array(ids, int), np.array(out).reshape(-1, 2), np.array(rad, float)
 
 
 def _refine(image: np.ndarray, uv: np.ndarray, r_px: np.ndarray) -> np.ndarray:

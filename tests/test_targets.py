@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from algorithms.imageops import to_uint8
-from algorithms.target_detect import blobs, identify
+from algorithms.target_detect import blobs, identify, identify_in_clutter
 from algorithms.targets import DotTracker, DotTrackerConfig
 from harness.core import se3
-from harness.core.camera import CameraIntrinsics
+from harness.core.camera import CameraIntrinsics, StereoRig
 from harness.core.estimates import Status
 from tests.target_images import facing_pose, target_image
 
@@ -97,3 +97,73 @@ def test_blank_and_lost_frames(radarsat, rng):
     img = target_image(radarsat, INTR, T, rng, hide=tuple(range(5)))  # only 3 dots
     r = trk.step(img, 12, 0.1)
     assert r.status is Status.NO_ESTIMATE and "dots" in r.reason
+
+
+# ---- identification against clutter and dark frames (the failures seen on rendered gate runs) -----
+def test_dim_dots_in_a_dark_frame_are_found(radarsat, rng):
+    """A dark frame's Otsu level falls under the 8-bit noise floor; the floor is searched instead
+    (on a rendered frame at 1.25 m the 8 dots at 47 DN were missed and 7 glint specks taken)."""
+    T = facing_pose(radarsat, 1.2, rng)
+    img = (target_image(radarsat, INTR, T, rng) * (47 / 3500)).astype(np.uint16)  # dots ~47 DN of 4095
+    r = tracker(radarsat).step(img, 12, 0.0)
+    assert r.ok and r.n_dots == 8, r.reason
+    assert errors(r.T_cam_target, T)[1] < 2.0
+
+
+def test_a_noisy_rim_pixel_keeps_a_dot_round():
+    img = np.zeros((40, 40), np.uint8)
+    yy, xx = np.mgrid[:40, :40]
+    img[(xx - 20) ** 2 + (yy - 20) ** 2 <= 5**2] = 200
+    img[26, 21] = img[14, 22] = 200  # one-pixel spurs on the rim, as read noise makes them
+    uv, _ = blobs(img, level=100)
+    assert len(uv) == 1
+
+
+def test_a_mirrored_layout_is_no_view_of_the_plate(radarsat, rng):
+    """The dots are seen from the plate's front: the layout's mirror image (which a mirrored
+    hypothesis would match dot for dot) is not taken for the whole target."""
+    T = facing_pose(radarsat, 1.0, rng)
+    truth, _ = tracker(radarsat).project_dots(T)
+    layout = radarsat.visual_target.dots_vt_m[:, :2]
+    assert len(identify(truth, layout)[0]) == 8
+    mirrored = truth * [-1, 1] + [2 * truth[:, 0].mean(), 0]
+    assert len(identify(mirrored, layout)[0]) < 8
+
+
+def test_clutter_of_the_wrong_size_loses_to_the_target(radarsat, rng):
+    """A constellation of specks shaped like six of the dots, found first, but with blobs a third
+    of the size its homography predicts: the target wins."""
+    T = facing_pose(radarsat, 1.0, rng)
+    trk = tracker(radarsat)
+    truth, r_px = trk.project_dots(T)
+    fake = (truth[2:] - truth.mean(axis=0)) * 0.9 + [150, 150]
+    uv = np.vstack([fake, truth])
+    rad = np.concatenate([np.full(len(fake), r_px[0] / 3), r_px])
+    dot, blob = identify_in_clutter(uv, rad, radarsat.visual_target.dots_vt_m[:, :2], trk.radius_m)
+    assert len(dot) == 8 and np.all(blob >= len(fake)) and np.array_equal(blob - len(fake), dot)
+
+
+# ---- stereo confirmation: the right camera must see the dots where the pose puts them ----------
+def test_the_right_camera_confirms_or_rejects_the_pose(radarsat, rng):
+    rig = StereoRig.parallel(INTR, 0.3)
+    trk = DotTracker(DotTrackerConfig(), radarsat, INTR, rig)
+    T = facing_pose(radarsat, 1.0, rng)
+    T_right = se3.invert(rig.T_left_right) @ T
+    left, right = target_image(radarsat, INTR, T, rng), target_image(radarsat, rig.right, T_right, rng)
+    r = trk.step(left, 12, 0.0, right)
+    assert r.ok and errors(r.T_cam_target, T)[0] < 5.0
+    trk.reset()
+    blank = target_image(radarsat, rig.right, T_right, rng, hide=tuple(range(8)))
+    r = trk.step(left, 12, 0.0, blank)
+    assert r.status is Status.REJECTED and "right camera sees 0 of" in r.reason
+
+
+def test_a_pose_at_the_wrong_range_for_the_dots_size_is_rejected(radarsat, rng):
+    T = facing_pose(radarsat, 1.0, rng)
+    trk = tracker(radarsat)
+    ids = np.arange(8)
+    _, r_px = trk.project_dots(T)
+    assert 0.9 < trk._size_ratio(T, ids, r_px) < 1.1
+    T_far = T.copy()
+    T_far[:3, 3] *= 30  # a four-dot fit can put the target 30x as far away
+    assert trk._size_ratio(T_far, ids, r_px) > 20
