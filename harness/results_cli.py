@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from harness.core.errors import UsageError
 from harness.core.fileio import SAFE_NAME, SAFE_NAME_MAX, atomic_write_bytes, check_safe_name
@@ -82,7 +82,21 @@ class SuiteEntry(BaseModel):
         le=64,
         description="runs per entry, each on a drawn scenario seed (none: one run, the scenario's own)",
     )
+    baseline_seeds: int | None = Field(
+        None,
+        ge=1,
+        le=64,
+        description="runs in the baseline (--update-baseline), at least `seeds`; the first `seeds` of them "
+        "are the ones CI's seed set 0 runs, so CI compares run by run, and fresh seed sets are ranked "
+        "against all of them",
+    )
     floors: dict[str, Bound] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _enough(self):
+        if self.baseline_seeds is not None and self.baseline_seeds < (self.seeds or 1):
+            raise ValueError(f"baseline_seeds ({self.baseline_seeds}) must be at least seeds ({self.seeds})")
+        return self
 
 
 class SuiteSpec(BaseModel):
@@ -129,18 +143,22 @@ def run_folder(runs_root: Path, key: str, i: int) -> Path:
     return runs_root / f"{key}-s{i}"
 
 
-def suite_runs(suite: dict, seed_set: int = 0) -> list[tuple[str, int, int | None, dict]]:
+def suite_runs(suite: dict, seed_set: int = 0, baseline: bool = False) -> list[tuple[str, int, int | None, dict]]:
     """(entry key, seed index, seed, entry) of every run of the suite. An entry without ``seeds``
-    runs once on its scenario's own seed (``None``) in seed set 0, on a drawn one in other sets."""
+    runs once on its scenario's own seed (``None``) in seed set 0, on a drawn one in other sets.
+    ``baseline``: ``baseline_seeds`` runs per entry where the entry gives them (the first ``seeds``
+    of them are seed set 0's)."""
     out = []
     for key, e in suite["entries"].items():
-        n = e.get("seeds")
+        n = (e.get("baseline_seeds") if baseline else None) or e.get("seeds")
         seeds = [None] if n is None and seed_set == 0 else entry_seeds(key, n or 1, seed_set)
         out += [(key, i, seed, e) for i, seed in enumerate(seeds)]
     return out
 
 
-def run_suite(suite: dict, runs_root: Path, cache: Path, seed_set: int = 0) -> dict[str, list[Path]]:
+def run_suite(
+    suite: dict, runs_root: Path, cache: Path, seed_set: int = 0, baseline: bool = False
+) -> dict[str, list[Path]]:
     """Render (cached) and run every entry on each of its seeds. Each run goes into a hidden staging
     folder that replaces ``runs_root/<key>-s<i>`` only once it is complete; an existing folder there
     is replaced only when it is a proxbench run holding nothing but its own files (checked for all
@@ -150,10 +168,11 @@ def run_suite(suite: dict, runs_root: Path, cache: Path, seed_set: int = 0) -> d
     from harness.core.rundir import check_replaceable, replace_dir
     from harness.experiment import prepare_entry, run_entry
 
-    plan = suite_runs(suite, seed_set)
+    plan = suite_runs(suite, seed_set, baseline)
     for key, i, _, _ in plan:
         check_replaceable(run_folder(runs_root, key, i))
     out: dict[str, list[Path]] = {}
+    n_runs = {key: sum(k == key for k, *_ in plan) for key in suite["entries"]}
     for key, i, seed, e in plan:
         t0 = time.perf_counter()
         over = dict(e.get("overrides", {})) | ({} if seed is None else {"seed": seed})
@@ -169,7 +188,7 @@ def run_suite(suite: dict, runs_root: Path, cache: Path, seed_set: int = 0) -> d
         out.setdefault(key, []).append(final)
         n = r.sequence.n_frames if r.sequence else len(r.frames)
         print(
-            f"  {key} [{i + 1}/{e.get('seeds') or 1}]: {e['scenario']} / {entry.variant.name}, "
+            f"  {key} [{i + 1}/{n_runs[key]}]: {e['scenario']} / {entry.variant.name}, "
             f"seed {entry.scenario.spec.seed}, "
             f"{n} frames, {time.perf_counter() - t0:.0f} s",
             file=sys.stderr,
@@ -178,7 +197,8 @@ def run_suite(suite: dict, runs_root: Path, cache: Path, seed_set: int = 0) -> d
 
 
 def entry_definition(e: dict) -> dict:
-    """What an entry's seeds are drawn for: scenario, variant, overrides and the number of seeds."""
+    """What an entry's seeds are drawn for (scenario, overrides), the system under test (variant) and
+    the number of seeds."""
     return {k: e.get(k) for k in ("scenario", "variant", "overrides", "seeds")}
 
 
@@ -193,7 +213,7 @@ def cmd_gate(args) -> int:
     if not args.update_baseline:
         load_baseline(args.baseline)  # a missing or damaged baseline fails before anything runs
     runs_root = args.runs or default_runs_root() / f"gate-{suite['name']}"
-    plan = suite_runs(suite, args.seed_set)
+    plan = suite_runs(suite, args.seed_set, args.update_baseline)
     for key, i, _, _ in plan:
         recover_dir(run_folder(runs_root, key, i))
         check_replaceable(run_folder(runs_root, key, i))  # nothing of a user's is replaced: checked first
@@ -203,7 +223,7 @@ def cmd_gate(args) -> int:
         f" -> {runs_root}",
         file=sys.stderr,
     )
-    folders = run_suite(suite, runs_root, cache, args.seed_set)
+    folders = run_suite(suite, runs_root, cache, args.seed_set, args.update_baseline)
     seeds = {key: [s for k, _, s, _ in plan if k == key] for key in folders}
     cards = {
         k: EntryRuns([load_scorecard(p) for p in ps], seeds[k], entry_definition(suite["entries"][k]))

@@ -74,6 +74,29 @@ def median_difference_ci(
     return point, float(np.quantile(d, q, method="lower")), float(np.quantile(d, 1 - q, method="higher"))
 
 
+def paired_median_ci(
+    a: np.ndarray, b: np.ndarray, n_boot: int = 4000, level: float = 0.95, rng: np.random.Generator | None = None
+) -> tuple[float, float, float]:
+    """(median(b - a), low, high): percentile-bootstrap interval of the median of the paired
+    differences, pairs resampled together (Efron & Tibshirani 1993, ch. 13). ``a`` (n,), ``b`` (n,):
+    one metric on the same n inputs (seeds) before and after, any unit; ``+inf`` marks a failed
+    measurement, and a failure on both sides is no difference. With the same inputs a
+    deterministic system gives exact differences: a constant shift gives the interval [shift,
+    shift], no change gives [0, 0]."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if len(a) == 0 or len(a) != len(b):
+        return float("nan"), float("nan"), float("nan")
+    rng = rng or np.random.default_rng(0)
+    d = _difference(b, a)
+    boots = np.median(d[rng.integers(0, len(d), size=(n_boot, len(d)))], axis=1)
+    q = (1 - level) / 2
+    return (
+        float(np.median(d)),
+        float(np.quantile(boots, q, method="lower")),
+        float(np.quantile(boots, 1 - q, method="higher")),
+    )
+
+
 def _difference(x, y):
     with np.errstate(invalid="ignore"):
         d = np.asarray(x, float) - np.asarray(y, float)

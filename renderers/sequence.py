@@ -30,7 +30,6 @@ from harness.core.fileio import (
     foreign_files,
     parquet_hash,
     record_files,
-    sha256_bytes,
 )
 from harness.core.geometry import feature_edges
 from harness.core.progress import progress_bar
@@ -39,6 +38,7 @@ from harness.core.rundir import recover_dir, replace_dir
 from harness.core.types import TargetModel
 from renderers import sensor as sm
 from renderers.base import Renderer
+from renderers.frame_writer import FrameWriter
 from renderers.preview import contact_sheet, preview_indices, write_contact_sheet
 from renderers.sequence_io import (
     EYES,
@@ -48,14 +48,14 @@ from renderers.sequence_io import (
     atomic_write_json,
     frame_name,
     manifest_digest,
+    save_radiance,  # noqa: F401 (re-exported: benchmarks use it)
     truth_table,
     write_parquet,
-    write_png16,
 )
 from scenarios.scenario import Scenario
 from scenarios.spec import estimated_bytes
 
-SENSOR_MODEL_VERSION = "sensor-1"
+SENSOR_MODEL_VERSION = "sensor-2"  # 2: shot + read noise as one Normal where its skew is small, float32
 SCORING_POINTS = 2000
 
 
@@ -101,16 +101,7 @@ def sequence_keys(sc: Scenario, renderer_version: str, variant: str) -> Sequence
     return SequenceKeys(rhash, shash, spec, mh)
 
 
-def save_radiance(path: Path, radiance: np.ndarray) -> dict:
-    """Uncompressed float32 .npy (about 1 ms; zlib would cost 40-50 ms a 1024x768 image).
-    Returns the file's record (size, sha256)."""
-    import io
-
-    buf = io.BytesIO()
-    np.save(buf, radiance.astype(np.float32))
-    data = buf.getvalue()
-    atomic_write_bytes(path, data)
-    return {"bytes": len(data), "sha256": sha256_bytes(data)}
+WRITER_DEPTH = 2  # frames queued for the sensor / PNG worker (bounded: memory stays flat)
 
 
 def load_radiance(path: Path, shape: tuple[int, int] | None = None, record: dict | None = None) -> np.ndarray | None:
@@ -217,10 +208,16 @@ def render_sequence(
     progress: bool = True,
     out_dir: Path | None = None,
     force: bool = False,
+    writer_depth: int = WRITER_DEPTH,
+    on_frame: Callable[[int], None] | None = None,
 ) -> tuple[Path, bool]:
     """Render (or re-use) the sequence of a scenario. Returns (directory, reused).
 
-    One render per radiance key at a time (a file lock): a second process waits, then re-uses."""
+    One render per radiance key at a time (a file lock): a second process waits, then re-uses.
+    ``writer_depth``: frames queued for the sensor / PNG worker thread (0: inline, the serial
+    reference; the images are the same). ``on_frame(i)`` is called once frame i is rendered and
+    handed to the worker (benchmarks sample memory there). The manifest records the CPU and wall
+    seconds of each stage (``stage_cpu_s``, ``stage_wall_s``)."""
     from filelock import FileLock
 
     keys = sequence_keys(sc, renderer_version, variant)
@@ -239,12 +236,13 @@ def render_sequence(
         work = final.with_name(final.name + ".partial")
         if work.exists():
             shutil.rmtree(work)  # a killed render's images: redone from the radiance cache
-        _render_into(sc, keys, Path(cache_root), work, make_renderer, renderer_version, variant, progress)
+        hooks = (writer_depth, on_frame)
+        _render_into(sc, keys, Path(cache_root), work, make_renderer, renderer_version, variant, progress, hooks)
         replace_dir(work, final)
     return final, False
 
 
-def _render_into(sc, keys, cache_root, work, make_renderer, renderer_version, variant, progress) -> None:
+def _render_into(sc, keys, cache_root, work, make_renderer, renderer_version, variant, progress, hooks) -> None:
     rad_final = cache_root / "radiance" / keys.radiance_hash
     rad_manifest = _read_manifest(rad_final) if rad_final.exists() else None
     rad_dir = rad_final if rad_manifest else cache_root / "radiance" / (keys.radiance_hash + ".partial")
@@ -255,37 +253,44 @@ def _render_into(sc, keys, cache_root, work, make_renderer, renderer_version, va
     spec = sc.spec
     shape = (spec.rig.height_px, spec.rig.width_px)
     renderer = None
-    rows = []
     bar = progress_bar(sc.n_frames, progress, f"render {spec.name}")
     t_render = 0.0
-    for i in range(sc.n_frames):
-        names = {eye: f"{eye}/{frame_name(i, 'npy')}" for eye in EYES}
-        rad = {eye: load_radiance(rad_dir / names[eye], shape, rad_records.get(names[eye])) for eye in EYES}
-        seeds = {eye: sm.render_seed(spec.seed, i, k) for k, eye in enumerate(EYES)}
-        if any(r is None for r in rad.values()):
-            renderer = renderer or make_renderer()
-            t0 = time.perf_counter()
-            renderer.set_frame(i)
-            for eye in EYES:
-                if rad[eye] is None:
-                    if names[eye] in rad_records:
-                        print(f"warning: {rad_dir / names[eye]} is damaged; rendering it again", file=sys.stderr)
-                    rad[eye] = renderer.render(eye, seeds[eye])
-                    rad_records[names[eye]] = save_radiance(rad_dir / names[eye], rad[eye])
-            t_render += time.perf_counter() - t0
-        exposure = sm.auto_exposure_ms(rad["left"], spec.sensor)
-        row = {"frame": i, "t_s": float(sc.t_s[i]), "exposure_ms": exposure}
-        for k, eye in enumerate(EYES):
-            dn = sm.expose(rad[eye], exposure, spec.sensor, sm.sensor_rng(spec.seed, i, k))
-            write_png16(work / eye / frame_name(i, "png"), dn, spec.sensor.bit_depth)
-            row[f"render_seed_{eye}"] = seeds[eye]
-            row[f"saturated_fraction_{eye}"] = float(np.mean(dn == (1 << spec.sensor.bit_depth) - 1))
-        if spec.render.depth or spec.render.mask:
-            renderer = renderer or make_renderer()
-            _write_aovs(renderer, work, i, spec.render.depth, spec.render.mask)
-        rows.append(row)
-        bar.update(1)
+    writer_depth, on_frame = hooks
+    cpu = {"render": 0.0}  # process CPU in the render calls (Dr.Jit's threads), less the worker's
+
+    def row_of(i: int) -> dict:
+        seeds = {f"render_seed_{eye}": sm.render_seed(spec.seed, i, k) for k, eye in enumerate(EYES)}
+        return {"frame": i, "t_s": float(sc.t_s[i])} | seeds
+
+    # the sensor and the PNG writes of frame i run on a worker thread while frame i + 1 renders
+    with FrameWriter(work, spec.sensor, spec.seed, row_of, depth=writer_depth) as writer:
+        for i in range(sc.n_frames):
+            names = {eye: f"{eye}/{frame_name(i, 'npy')}" for eye in EYES}
+            rad = {eye: load_radiance(rad_dir / names[eye], shape, rad_records.get(names[eye])) for eye in EYES}
+            fresh = {}
+            if any(r is None for r in rad.values()):
+                renderer = renderer or make_renderer()
+                t0, c0 = time.perf_counter(), time.process_time() - writer.thread_cpu_s()
+                renderer.set_frame(i)
+                for k, eye in enumerate(EYES):
+                    if rad[eye] is None:
+                        if names[eye] in rad_records:
+                            print(f"warning: {rad_dir / names[eye]} is damaged; rendering it again", file=sys.stderr)
+                        rad[eye] = renderer.render(eye, sm.render_seed(spec.seed, i, k))
+                        fresh[eye] = rad_dir / names[eye]
+                cpu["render"] += time.process_time() - writer.thread_cpu_s() - c0
+                t_render += time.perf_counter() - t0
+            writer.submit(i, rad, fresh)  # the worker writes the new radiance, then the images
+            if on_frame is not None:
+                on_frame(i)
+            if spec.render.depth or spec.render.mask:
+                renderer = renderer or make_renderer()
+                _write_aovs(renderer, work, i, spec.render.depth, spec.render.mask)
+            bar.update(1)
     bar.close()
+    rows = [writer.rows[i] for i in range(sc.n_frames)]
+    rad_records |= {str(p.relative_to(rad_dir)): rec for p, rec in writer.radiance_records.items()}
+    stages = {"cpu_s": cpu | writer.cpu_s, "wall_s": writer.wall_s}
     if rad_dir != rad_final or rad_records != (rad_manifest or {}).get("files"):
         atomic_write_json(
             rad_dir / "manifest.json",
@@ -299,7 +304,7 @@ def _render_into(sc, keys, cache_root, work, make_renderer, renderer_version, va
         )
         if rad_dir != rad_final:
             rad_dir.rename(rad_final)
-    _finish(sc, keys, work, rows, renderer_version, variant, t_render)
+    _finish(sc, keys, work, rows, renderer_version, variant, t_render, stages)
 
 
 def write_model_file(path: Path, model: TargetModel, mockup: str, params: dict) -> None:
@@ -350,6 +355,7 @@ def _finish(
     renderer_version: str,
     variant: str,
     t_render_s: float,
+    stages: dict,
 ) -> None:
     from renderers.sequence_io import read_png16
 
@@ -391,6 +397,8 @@ def _finish(
         "image": {"bit_depth": spec.sensor.bit_depth, "png_shift": 16 - spec.sensor.bit_depth, "convention": "opencv"},
         "mask_labels": ["sky", *materials],
         "render_time_s": round(t_render_s, 3),
+        "stage_cpu_s": {k: round(v, 3) for k, v in stages["cpu_s"].items()},
+        "stage_wall_s": {k: round(v, 3) for k, v in stages["wall_s"].items()},
         "tables": {n: parquet_hash(work / n) for n in ("truth.parquet", "frames.parquet")},
         "files": record_files(work, exclude=("manifest.json",)),
         "environment": environment(),

@@ -3,6 +3,7 @@ the verified reader are in ``harness/core/seqlayout.py`` (re-exported here)."""
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import cv2
@@ -16,6 +17,7 @@ from harness.core.fileio import (  # noqa: F401 (the writers are re-exported)
     atomic_write_parquet,
     check_bytes,
     check_sizes,
+    sha256_bytes,
 )
 from harness.core.seqlayout import (  # noqa: F401 (the reader and the names are re-exported)
     EYES,
@@ -32,8 +34,22 @@ from harness.core.types import FrameTruth
 # EYES, MODEL_FILE, frame_name: harness.core.seqlayout (re-exported here)
 
 
+# zlib level 1, Huffman coding only, the PNG 'up' filter on every row: on rendered 1024x768 frames
+# 14 ms and 526 KB an image, against 39 ms and 641 KB for level 1 with adaptive filters (the
+# setting before) and 12 ms and 1539 KB stored (level 0); benchmarks/storage.py prints the table
+PNG_FLAGS = [
+    cv2.IMWRITE_PNG_COMPRESSION,
+    1,
+    cv2.IMWRITE_PNG_STRATEGY,
+    cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY,
+    cv2.IMWRITE_PNG_FILTER,
+    cv2.IMWRITE_PNG_FILTER_UP,
+]
+
+
 def write_png16(path: Path, dn: np.ndarray, bit_depth: int) -> None:
-    ok, buf = cv2.imencode(".png", (dn.astype(np.uint16) << (16 - bit_depth)), [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    """A 16-bit PNG of ``dn`` (H, W) shifted to the top bits (``PNG_FLAGS``), written atomically."""
+    ok, buf = cv2.imencode(".png", (dn.astype(np.uint16) << (16 - bit_depth)), PNG_FLAGS)
     if not ok:
         raise OSError(f"PNG encoding failed for {path}")
     atomic_write_bytes(path, buf.tobytes())
@@ -44,6 +60,17 @@ def read_png16(path: Path, bit_depth: int) -> np.ndarray:
     if img is None:
         raise FileNotFoundError(path)
     return (img >> (16 - bit_depth)).astype(np.uint16)
+
+
+def save_radiance(path: Path, radiance: np.ndarray) -> dict:
+    """The render cache's radiance file: uncompressed float32 .npy, 0.7 ms a 1024x768 image to
+    encode (zlib level 1: 35 ms, OpenEXR ZIP: 20 ms, float16 changes the sensor output by 2 DN;
+    ``benchmarks/storage.py``). Returns the file's record (size, sha256)."""
+    buf = io.BytesIO()
+    np.save(buf, radiance.astype(np.float32))
+    data = buf.getvalue()
+    atomic_write_bytes(path, data)
+    return {"bytes": len(data), "sha256": sha256_bytes(data)}
 
 
 def write_parquet(path: Path, df: pd.DataFrame) -> None:

@@ -1,15 +1,25 @@
 """The CI regression gate: a suite's runs against a committed baseline, as distributions over seeds.
 
-Each suite entry runs on N seeds. The baseline file holds, per entry, the seeds and the scorecard of
-each seed's run, the entry's definition, the machine it was made on and the tolerance rules. A gated
-metric regresses when the bootstrap 95 % interval of the difference of medians (now minus baseline,
-in the worse direction) lies beyond the metric's tolerance: ``low > max(abs, rel * |median|)``. A
-failed measurement counts as the worst value (``+inf``): when the interval lies beyond the tolerance
-because failing runs took the median, the verdict is ``newly failing``.
-Latency is gated only as ``latency_ratio.mean[total]`` (frame time over a calibration workload
-timed right after each frame, ``harness.calibration``), which holds on a slower or loaded machine;
-raw wall-clock latency is reported beside it, never gated. Floors are absolute and hold on every
-seed's run.
+Each suite entry runs on N seeds; its baseline holds the scorecards of ``baseline_seeds`` runs
+(N or more; the first N seeds are the ones CI's seed set 0 draws), the entry's definition, the
+machine it was made on and the tolerance rules. Two comparisons:
+
+- **The same seeds** (CI: seed set 0, the baseline's first runs): run by run the same inputs, so a
+  change is the code's. A gated metric regresses when the bootstrap 95 % interval of the median of
+  the run-by-run differences (now minus baseline, in the worse direction) lies beyond the metric's
+  tolerance: ``low > max(abs, rel * |median|)``.
+- **Fresh seeds** (``--seed-set K``): the runs are a new sample of the same distribution. A metric
+  regresses when the one-sided rank-sum test (exact permutation, ``metrics.ranktest``) gives
+  p <= ``ALPHA`` *and* the Hodges-Lehmann shift is beyond the tolerance. With 3 runs against the
+  baseline's 12, p <= 0.01 needs the 3 runs to be worse than all but at most 2 of the 36 pairs. The
+  bootstrap used before on 3 against 3 runs rated a seed-to-seed spread as significant: 2 of 20
+  fresh-seed reruns of unchanged code failed on it.
+
+A failed measurement counts as the worst value (``+inf``): when failing runs take the median, the
+verdict is ``newly failing``. Latency is gated only as ``latency_ratio.mean[total]`` (frame time
+over a calibration workload timed right after each frame, ``harness.calibration``), which holds on
+a slower or loaded machine; raw wall-clock latency is reported beside it, never gated. Floors are
+absolute and hold on every seed's run.
 """
 
 from __future__ import annotations
@@ -24,7 +34,8 @@ import pandas as pd
 
 from harness.core.errors import UsageError
 from harness.core.fileio import DamagedFileError
-from metrics.aggregate import median_difference_ci
+from metrics.aggregate import paired_median_ci
+from metrics.ranktest import rank_shift
 from metrics.scorecard import FAILED, NOT_APPLICABLE, Measurement, Scorecard
 from results.compare import DEFAULT_RULES, RATE_PATTERNS, matches, regressions, tolerance
 
@@ -42,6 +53,7 @@ GATED = (
     "latency_ratio.mean[total]",
 )
 COLUMNS = ["entry", "metric", "a", "b", "ci_low", "ci_high", "verdict", "unit", "floor"]
+ALPHA = 0.01  # one-sided level of the rank-sum test on fresh seeds
 
 
 @dataclass(frozen=True)
@@ -89,6 +101,18 @@ def baseline_runs(baseline: dict) -> dict[str, EntryRuns]:
     return out
 
 
+def matched_runs(a: EntryRuns, b: EntryRuns) -> EntryRuns | None:
+    """A's runs on B's seeds, in B's order, when every seed of B is one of A's (CI's seed set 0
+    against a baseline made on more seeds); A itself for a baseline that does not know its seeds
+    (format 1); None when B ran on other seeds."""
+    if a.seeds is None:
+        return a
+    if b.seeds is None or not set(b.seeds) <= set(a.seeds):
+        return None
+    where = {s: i for i, s in enumerate(a.seeds)}
+    return EntryRuns([a.cards[where[s]] for s in b.seeds], list(b.seeds), a.spec)
+
+
 def not_comparable_reason(a: EntryRuns, b: EntryRuns) -> str:
     """Why two entries' runs cannot be ranked ('' when they can)."""
     versions = {c.metric_version for c in a.cards} | {c.metric_version for c in b.cards}
@@ -96,22 +120,24 @@ def not_comparable_reason(a: EntryRuns, b: EntryRuns) -> str:
         return f"metric versions {sorted(versions)}"
     if not all(c.complete for c in a.cards + b.cards):
         return "a partial run is not ranked"
-    if a.seeds is None or a.seeds == b.seeds:  # the same seeds: the same inputs, run by run
-        if len(a.cards) != len(b.cards):
-            return f"{len(a.cards)} baseline runs, {len(b.cards)} now"
-        for ca, cb in zip(a.cards, b.cards, strict=True):
+    same = matched_runs(a, b)
+    if same is not None:  # the same seeds: the same inputs, run by run
+        if len(same.cards) != len(b.cards):
+            return f"{len(same.cards)} baseline runs, {len(b.cards)} now"
+        for ca, cb in zip(same.cards, b.cards, strict=True):
             if ca.inputs.get("truth.parquet") != cb.inputs.get("truth.parquet"):
                 return "different input (truth) hashes"
         return ""
     if a.spec and b.spec and _inputs(a.spec) != _inputs(b.spec):  # other seeds: the same scenario inputs
-        return "the suite entry's scenario, overrides or seeds changed since the baseline"
+        return "the suite entry's scenario or overrides changed since the baseline"
     return ""
 
 
 def _inputs(spec: dict) -> dict:
-    """What an entry's seeds are drawn for: scenario, overrides and number of seeds. The variant is
-    the system under test: another variant (or injected faults) is what the gate compares."""
-    return {k: spec.get(k) for k in ("scenario", "overrides", "seeds")}
+    """What an entry's seeds are drawn for: scenario and overrides. The variant is the system under
+    test: another variant (or injected faults) is what the gate compares; the number of seeds is
+    the sample's size, not its distribution."""
+    return {k: spec.get(k) for k in ("scenario", "overrides")}
 
 
 def _worse_value(m: Measurement) -> float:
@@ -120,8 +146,10 @@ def _worse_value(m: Measurement) -> float:
     return float(m.value) if m.better == "lower" else -float(m.value)
 
 
-def judge_samples(name: str, ma: list, mb: list, rules=DEFAULT_RULES, rng=None) -> dict:
-    """Verdict of one metric over seeds: B's runs against A's (``Measurement | None`` per run)."""
+def judge_samples(name: str, ma: list, mb: list, rules=DEFAULT_RULES, rng=None, paired: bool = False) -> dict:
+    """Verdict of one metric over seeds: B's runs against A's (``Measurement | None`` per run).
+    ``paired``: run i of A and of B had the same inputs (bootstrap of the median of differences);
+    otherwise B is a fresh sample (rank-sum test and Hodges-Lehmann shift)."""
     row = {"metric": name, "a": None, "b": None, "ci_low": None, "ci_high": None, "unit": ""}
     if any(m is None for m in ma) or any(m is None for m in mb):
         return row | {"verdict": "not comparable"}
@@ -135,16 +163,23 @@ def judge_samples(name: str, ma: list, mb: list, rules=DEFAULT_RULES, rng=None) 
     if better == "none":
         return row | {"verdict": "within noise"}
     wa, wb = np.array([_worse_value(m) for m in a]), np.array([_worse_value(m) for m in b])
-    _, lo, hi = median_difference_ci(wa, wb, rng=rng)
-    sign = 1.0 if better == "lower" else -1.0  # back to the metric's own direction: b - a
-    row["ci_low"], row["ci_high"] = sorted([sign * lo, sign * hi])
     tol_abs, tol_rel = tolerance(name, rules)
     finite = wa[np.isfinite(wa)]
     tol = max(tol_abs, tol_rel * abs(float(np.median(finite)))) if len(finite) else tol_abs
-    if lo > tol:
+    if paired:
+        _, lo, hi = paired_median_ci(wa, wb, rng=rng)
+        worse, improved = lo > tol, hi < -tol
+    else:
+        r = rank_shift(wa, wb, rng=rng)
+        lo, hi = r.low, r.high
+        worse = r.p_worse <= ALPHA and r.shift > tol
+        improved = r.p_better <= ALPHA and r.shift < -tol
+    sign = 1.0 if better == "lower" else -1.0  # back to the metric's own direction: b - a
+    row["ci_low"], row["ci_high"] = sorted([sign * lo, sign * hi])
+    if worse:
         failing = np.isinf(np.median(wb)) and np.isfinite(np.median(wa))
         return row | {"verdict": "newly failing" if failing else "worse"}
-    if hi < -tol:
+    if improved:
         return row | {"verdict": "better"}
     return row | {"verdict": "within noise"}
 
@@ -157,6 +192,8 @@ def _median_ok(ms: list[Measurement]) -> float | None:
 def compare_entry(a: EntryRuns, b: EntryRuns, same_machine: bool, rules=DEFAULT_RULES, patterns=GATED, seed=0):
     """Per gated metric of one entry: medians, the interval of their difference and the verdict."""
     reason = not_comparable_reason(a, b)
+    same = matched_runs(a, b)
+    a = same or a  # the same seeds: the baseline's runs on them, paired with B's
     names = sorted({n for c in a.cards + b.cards for n in c.measurements if gated(n, patterns)})
     rng = np.random.default_rng(seed)
     rows = []
@@ -166,7 +203,7 @@ def compare_entry(a: EntryRuns, b: EntryRuns, same_machine: bool, rules=DEFAULT_
             continue
         ma = [c.measurements.get(name) for c in a.cards]
         mb = [c.measurements.get(name) for c in b.cards]
-        rows.append(judge_samples(name, ma, mb, rules, rng))
+        rows.append(judge_samples(name, ma, mb, rules, rng, paired=same is not None))
     t = pd.DataFrame(rows, columns=[c for c in COLUMNS if c not in ("entry", "floor")])
     t.attrs["not_comparable_reason"] = reason
     return t

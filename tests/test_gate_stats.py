@@ -1,5 +1,6 @@
-"""The statistical gate: distributions over seeds, the bootstrap interval of the difference of
-medians, failures as the worst value, floors on every seed or on the median; Wilson intervals."""
+"""The statistical gate: distributions over seeds; the same seeds compared run by run (bootstrap
+interval of the difference of medians), fresh seeds by the rank-sum test; failures as the worst
+value, floors on every seed or on the median; Wilson intervals."""
 
 import math
 
@@ -57,25 +58,50 @@ def test_wilson_interval_matches_published_values():
 
 
 def test_noise_over_seeds_is_within_noise_and_a_2cm_bias_is_worse(rng):
-    """t_err over 5 seeds of the same system: within noise; the same plus 2 cm: worse."""
-    a = [m(v) for v in rng.normal(0.010, 0.002, 5)]
-    b = [m(v) for v in rng.normal(0.010, 0.002, 5)]
-    biased = [m(v + 0.02) for v in rng.normal(0.010, 0.002, 5)]
+    """t_err of 3 fresh seeds against a baseline of 12 of the same system: within noise; the same
+    plus 2 cm: worse, with an interval of the shift above 1 cm."""
+    a = [m(v) for v in rng.normal(0.010, 0.002, 12)]
+    b = [m(v) for v in rng.normal(0.010, 0.002, 3)]
+    biased = [m(v + 0.02) for v in rng.normal(0.010, 0.002, 3)]
     assert judge_samples("t_err_m.p50[all]", a, b)["verdict"] == "within noise"
     row = judge_samples("t_err_m.p50[all]", a, biased)
     assert row["verdict"] == "worse" and row["ci_low"] > 0.01
     # higher-is-better metrics are judged in their own direction
-    hi = [m(0.9, better="higher")] * 3
-    lo = [m(0.5, better="higher")] * 3
+    hi = [m(v, better="higher") for v in rng.uniform(0.85, 0.95, 12)]
+    lo = [m(v, better="higher") for v in rng.uniform(0.4, 0.5, 3)]
     assert judge_samples("availability", hi, lo)["verdict"] == "worse"
-    assert judge_samples("availability", lo, hi)["verdict"] == "better"
+    assert judge_samples("availability", hi[:3], lo, paired=True)["verdict"] == "worse"
+    assert judge_samples("availability", lo * 4, hi[:3])["verdict"] == "better"
+
+
+def test_three_fresh_seeds_against_three_prove_nothing(rng):
+    """Unpaired, 3 runs against 3 cannot reach p <= 0.01 (at best 1 / 20): no verdict but noise,
+    however far apart. The same seeds (paired) decide."""
+    a, b = [m(0.01)] * 3, [m(0.05)] * 3
+    assert judge_samples("t_err_m.p50[all]", a, b)["verdict"] == "within noise"
+    assert judge_samples("t_err_m.p50[all]", a, b, paired=True)["verdict"] == "worse"
+
+
+def test_fresh_seeds_of_one_distribution_rarely_fail(rng):
+    """The false-alarm rate of one metric, 3 fresh seeds against 12, over 400 seeded draws of one
+    skewed distribution (log-normal, as errors over seeds are): at most ALPHA."""
+    alarms = 0
+    for _ in range(400):
+        v = rng.lognormal(np.log(0.02), 0.8, 15)
+        row = judge_samples("t_err_m.p50[all]", [m(x) for x in v[:12]], [m(x) for x in v[12:]], rng=rng)
+        alarms += row["verdict"] == "worse"
+    assert alarms / 400 <= 0.01 + 0.01  # ALPHA plus the binomial spread of 400 draws (sd 0.005)
 
 
 def test_failing_seeds_beyond_the_interval_are_newly_failing_one_is_not():
     ok = [m(0.01)] * 5
     assert judge_samples("t_err_m.p50[all]", ok, [m(0, FAILED)] * 5)["verdict"] == "newly failing"
-    # 2 of 3 failing is not significant at 95 % (a resample draws the good run twice 26 % of the time)
-    assert judge_samples("t_err_m.p50[all]", ok[:3], [m(0, FAILED)] * 2 + [m(0.01)])["verdict"] == "within noise"
+    assert judge_samples("t_err_m.p50[all]", ok, [m(0, FAILED)] * 5, paired=True)["verdict"] == "newly failing"
+    # 2 of 3 failing is not significant (paired: a resample draws the good run twice 26 % of the time)
+    assert (
+        judge_samples("t_err_m.p50[all]", ok[:3], [m(0, FAILED)] * 2 + [m(0.01)], paired=True)["verdict"]
+        == "within noise"
+    )
     assert judge_samples("t_err_m.p50[all]", ok, [m(0, FAILED), m(0.01), m(0.01)])["verdict"] == "within noise"
     na = [m(0, NOT_APPLICABLE)] * 3
     assert judge_samples("t_err_m.p50[all]", na, na)["verdict"] == "not applicable"
@@ -83,9 +109,9 @@ def test_failing_seeds_beyond_the_interval_are_newly_failing_one_is_not():
 
 def test_gate_over_seeds_end_to_end_in_memory(rng):
     spec = {"scenario": None, "variant": "default"}
-    base = EntryRuns(cards({"t_err_m.p50[all]": list(rng.normal(0.01, 0.002, 4))}), [1, 2, 3, 4], spec)
-    same = EntryRuns(cards({"t_err_m.p50[all]": list(rng.normal(0.01, 0.002, 4))}), [5, 6, 7, 8], spec)
-    bias = EntryRuns(cards({"t_err_m.p50[all]": list(rng.normal(0.03, 0.002, 4))}), [5, 6, 7, 8], spec)
+    base = EntryRuns(cards({"t_err_m.p50[all]": list(rng.normal(0.01, 0.002, 12))}), list(range(1, 13)), spec)
+    same = EntryRuns(cards({"t_err_m.p50[all]": list(rng.normal(0.01, 0.002, 3))}), [15, 16, 17], spec)
+    bias = EntryRuns(cards({"t_err_m.p50[all]": list(rng.normal(0.03, 0.002, 3))}), [15, 16, 17], spec)
     b = make_baseline({"e": base}, "m1", "s")
     assert evaluate({"e": same}, b, "m1")[1] == 0
     table, code = evaluate({"e": bias}, b, "m1")
@@ -98,6 +124,21 @@ def test_gate_over_seeds_end_to_end_in_memory(rng):
     other_variant = EntryRuns(bias.cards, bias.seeds, {"scenario": None, "variant": "biased"})
     table, code = evaluate({"e": other_variant}, b, "m1")
     assert code == 1 and "worse" in set(table["verdict"]) and not table.attrs["nothing_compared"]
+
+
+def test_ci_seeds_are_the_baselines_first_and_compared_run_by_run(rng):
+    """CI's seed set 0 is a prefix of the baseline's seeds: its runs pair with the baseline's runs
+    on the same seeds (same truth hashes), so 3 runs decide a 2 cm bias."""
+    spec = {"scenario": None, "variant": "default"}
+    v = list(rng.lognormal(np.log(0.02), 0.8, 12))
+    base = EntryRuns(cards({"t_err_m.p50[all]": v}), list(range(1, 13)), spec)
+    b = make_baseline({"e": base}, "m1", "s")
+    ci = EntryRuns(cards({"t_err_m.p50[all]": v[:3]}), [1, 2, 3], spec)
+    assert evaluate({"e": ci}, b, "m1")[1] == 0
+    biased = EntryRuns(cards({"t_err_m.p50[all]": [x + 0.02 for x in v[:3]]}), [1, 2, 3], spec)
+    table, code = evaluate({"e": biased}, b, "m1")
+    assert code == 1 and table.loc[table["metric"] == "t_err_m.p50[all]", "verdict"].item() == "worse"
+    assert entry_seeds("medium", 12, 0)[:3] == entry_seeds("medium", 3, 0)
 
 
 def test_floors_hold_on_every_seed_or_on_the_median():

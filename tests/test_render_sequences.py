@@ -134,3 +134,24 @@ def test_scalar_fallback_agrees_with_llvm(tmp_path):
         means[variant] = _radiance(r, tmp_path / variant, 0, "left").mean()
         assert r.manifest["renderer"]["variant"] == variant
     assert abs(means["scalar_rgb"] / means["llvm_ad_rgb"] - 1) < 0.03, means
+
+
+def test_the_writer_thread_gives_the_serial_paths_files(twice, tmp_path):
+    """The same sequence (radiance re-used from the cache, sensor re-applied) written inline and
+    on the worker thread: every file byte for byte the same; the manifest's stage times are there."""
+    _, _, cache = twice
+    sweep = render_job.prepare("medium_approach", SMALL | {"sensor": {"read_noise_e": 11.0}})
+
+    def no_render():
+        raise AssertionError("must not render")
+
+    records = []
+    for depth in (0, 2):
+        out = tmp_path / f"depth{depth}"
+        p, _ = render_sequence(
+            sweep, cache, no_render, "mitsuba-1", "llvm_ad_rgb", progress=False, out_dir=out, writer_depth=depth
+        )
+        m = json.loads((p / "manifest.json").read_text())
+        assert set(m["stage_cpu_s"]) == {"render", "radiance_write", "sensor", "encode_write"}
+        records.append({k: v["sha256"] for k, v in m["files"].items()})
+    assert records[0] == records[1] and len(records[0]) > 6

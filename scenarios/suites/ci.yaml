@@ -1,5 +1,6 @@
-# The CI regression suite: small, low resolution, each entry on 3 scenario seeds (seed set 0 is the
-# baseline's; `gate --seed-set K` draws fresh ones). Metrics are judged as distributions over the seeds.
+# The CI regression suite: small, low resolution, each entry on 3 scenario seeds. The baseline holds
+# 12 runs per entry (baseline_seeds); CI's seed set 0 is their first 3, compared run by run, and
+# `gate --seed-set K` draws 3 fresh seeds, ranked against all 12 (results/gate.py).
 # floors: absolute requirements that fail the gate whatever the baseline says ({min: x} / {max: x}),
 # held by every seed's run, or by the median over seeds with `of: median`.
 name: ci
@@ -9,6 +10,7 @@ entries:
     variant: default
     overrides: {frames: 40, rig: {width_px: 640, height_px: 480}, render: {spp: 4}}
     seeds: 3
+    baseline_seeds: 12
     floors:
       flipped_frames: {max: 0}
       availability: {min: 0.8, of: median}
@@ -19,6 +21,7 @@ entries:
     variant: default
     overrides: {frames: 40, rig: {width_px: 640, height_px: 480}, render: {spp: 4}}
     seeds: 3
+    baseline_seeds: 12
     floors:
       flipped_frames: {max: 0}
       availability: {min: 0.85, of: median}
@@ -27,6 +30,7 @@ entries:
     variant: default
     overrides: {frames: 60, rig: {width_px: 640, height_px: 480}, render: {spp: 4}}
     seeds: 3
+    baseline_seeds: 12
     floors:
       flipped_frames: {max: 0}
       availability: {min: 0.8, of: median}  # 3 frames per acquisition decide between rival hypotheses

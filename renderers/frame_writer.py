@@ -1,0 +1,181 @@
+"""The sensor step and the writes of a render, on a worker thread beside the renderer.
+
+``FrameWriter.submit(i, radiance, save)`` hands one frame's radiance (both eyes) to a single worker
+thread that writes the freshly rendered radiance to the cache (``save``: eye -> path), meters the
+exposure, applies the sensor model, encodes the 16-bit PNGs and writes them, while the calling
+thread goes on to render the next frame: the renderer's thread does nothing but render. The queue is bounded
+(``depth`` frames waiting), so memory stays flat whatever the renderer's pace: ``submit`` blocks
+when the worker is behind. An exception in the worker stops the render: the next ``submit`` (or
+``close``) raises ``FrameWriteError`` naming the frame, and nothing queued after it is written.
+
+The work is the same as the serial path's, frame by frame and with the same seeded generators
+(``renderers.sensor.sensor_rng``), so the images are byte-identical whatever the threading;
+``depth=0`` runs it inline in the caller, the serial reference the tests compare against.
+Numpy's ufuncs, OpenCV's PNG encoder and file writes release the GIL, which is what lets the
+worker overlap with Dr.Jit's own threads.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from harness.core.seqlayout import EYES, frame_name
+from renderers import sensor as sm
+from renderers.sequence_io import save_radiance, write_png16
+from scenarios.spec import SensorSpec
+
+STAGES = ("radiance_write", "sensor", "encode_write")
+
+
+class FrameWriteError(RuntimeError):
+    """The worker failed on a frame; the render stops there."""
+
+    def __init__(self, frame: int, cause: BaseException):
+        super().__init__(f"frame {frame}: sensor or image write failed: {type(cause).__name__}: {cause}")
+        self.frame = frame
+
+
+class FrameWriter:
+    """Sensor + PNG writes of each submitted frame, in frame order, on one worker thread.
+
+    ``rows[i]`` is frame i's row of ``frames.parquet`` (exposure, render seeds, saturation);
+    ``radiance_records[path]`` the record (bytes, sha256) of each radiance file written;
+    ``cpu_s[stage]`` and ``wall_s[stage]`` total the worker's thread CPU and wall time per stage."""
+
+    def __init__(
+        self,
+        work: Path,
+        sensor: SensorSpec,
+        scenario_seed: int,
+        row_of: Callable[[int], dict],
+        depth: int = 2,
+    ):
+        self.work, self.sensor, self.seed, self.row_of = Path(work), sensor, scenario_seed, row_of
+        self.rows: dict[int, dict] = {}
+        self.radiance_records: dict[Path, dict] = {}
+        self.cpu_s = dict.fromkeys(STAGES, 0.0)
+        self.wall_s = dict.fromkeys(STAGES, 0.0)
+        self._error: FrameWriteError | None = None
+        self._q: queue.Queue | None = queue.Queue(maxsize=depth) if depth > 0 else None
+        self._thread = None
+        if self._q is not None:
+            self._thread = threading.Thread(target=self._loop, name="proxbench-frame-writer", daemon=True)
+            self._thread.start()
+
+    # ---- the caller's side --------------------------------------------------------------------
+    def thread_cpu_s(self) -> float:
+        """CPU seconds the worker thread has used so far (0 inline, or where the platform cannot
+        read another thread's clock): the renderer's share of process CPU is the rest."""
+        t = self._thread
+        if t is None or t.ident is None or not hasattr(time, "pthread_getcpuclockid"):
+            return 0.0
+        try:
+            return time.clock_gettime(time.pthread_getcpuclockid(t.ident))
+        except (OSError, ProcessLookupError):
+            return 0.0
+
+    def submit(self, i: int, radiance: dict[str, np.ndarray], save: dict[str, Path] | None = None) -> None:
+        """Queue frame i (blocks while ``depth`` frames wait), with the radiance files to write
+        (``save``: eye -> path); raises the worker's error, if any."""
+        self._raise()
+        item = (i, radiance, save or {})
+        if self._q is None:
+            self._guarded(*item)
+            self._raise()
+            return
+        while True:
+            try:
+                self._q.put(item, timeout=0.2)
+                return
+            except queue.Full:
+                self._raise()  # the worker died while the queue was full: do not wait forever
+
+    def close(self) -> None:
+        """Wait for every queued frame; raises the worker's error, if any."""
+        if self._q is not None and self._thread is not None:
+            self._q.put(None)
+            self._thread.join()
+            self._thread = None
+        self._raise()
+
+    def abort(self) -> None:
+        """Stop the worker without raising (the render failed elsewhere)."""
+        if self._q is not None and self._thread is not None:
+            self._error = self._error or FrameWriteError(-1, RuntimeError("render aborted"))
+            while True:  # drop what waits, then let the worker see the end
+                try:
+                    self._q.get_nowait()
+                except queue.Empty:
+                    break
+            self._q.put(None)
+            self._thread.join()
+            self._thread = None
+
+    def __enter__(self) -> FrameWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+    def _raise(self) -> None:
+        if self._error is not None and self._error.frame >= 0:
+            raise self._error
+
+    # ---- the worker's side --------------------------------------------------------------------
+    def _loop(self) -> None:
+        while True:
+            item = self._q.get()
+            if item is None:
+                return
+            if self._error is None:
+                self._guarded(*item)
+
+    def _guarded(self, i: int, radiance: dict[str, np.ndarray], save: dict[str, Path]) -> None:
+        try:
+            with _Stage(self, "radiance_write"):
+                for eye, path in save.items():
+                    self.radiance_records[path] = save_radiance(path, radiance[eye])
+            self.rows[i] = self._frame(i, radiance)
+        except Exception as e:  # every failure stops the render, named by its frame
+            self._error = FrameWriteError(i, e)
+
+    def _frame(self, i: int, radiance: dict[str, np.ndarray]) -> dict:
+        spec = self.sensor
+        with _Stage(self, "sensor"):
+            exposure = sm.auto_exposure_ms(radiance["left"], spec)
+            dn = {
+                eye: sm.expose(radiance[eye], exposure, spec, sm.sensor_rng(self.seed, i, k))
+                for k, eye in enumerate(EYES)
+            }
+        base = self.row_of(i)  # frame, t_s and the render seed of each eye
+        row = {"frame": base["frame"], "t_s": base["t_s"], "exposure_ms": exposure}
+        full = (1 << spec.bit_depth) - 1
+        with _Stage(self, "encode_write"):
+            for eye in EYES:
+                write_png16(self.work / eye / frame_name(i, "png"), dn[eye], spec.bit_depth)
+                row[f"render_seed_{eye}"] = base[f"render_seed_{eye}"]
+                row[f"saturated_fraction_{eye}"] = float(np.mean(dn[eye] == full))
+        return row
+
+
+class _Stage:
+    """Adds a block's thread CPU time and wall time to the writer's totals."""
+
+    def __init__(self, w: FrameWriter, name: str):
+        self.w, self.name = w, name
+
+    def __enter__(self):
+        self.c0, self.t0 = time.thread_time(), time.perf_counter()
+
+    def __exit__(self, *exc):
+        self.w.cpu_s[self.name] += time.thread_time() - self.c0
+        self.w.wall_s[self.name] += time.perf_counter() - self.t0
