@@ -9,6 +9,10 @@ Printed: each rerun's verdict and regressions, the pass count, and per entry the
 fresh-seed runs of every floored metric.
 
     .venv/bin/python benchmarks/gate_stats.py [--reruns 20] [--parallel 2] [--loaded 2] [--work DIR]
+
+``--rejudge`` runs nothing: it judges the run folders a previous call left in ``--work`` again,
+with today's gate code and baseline (produce, then score: a change of the statistics is measured
+in seconds on the same runs).
 """
 
 from __future__ import annotations
@@ -53,6 +57,24 @@ def gate(suite: str, baseline: Path, seed_set: int, runs: Path, cache: str | Non
     return {"seed_set": seed_set, "exit": p.returncode, "verdict": verdict, "regressions": bad, "runs": str(runs)}
 
 
+def rejudge(suite: dict, baseline_path: Path, seed_set: int, runs: Path) -> dict:
+    """The verdict of the gate on run folders that exist, without running anything."""
+    from harness.results_cli import entry_definition, entry_seeds, machine_id, run_folder
+    from results.gate import EntryRuns, evaluate, load_baseline
+    from results.store import load_scorecard
+
+    cards = {}
+    for key, e in suite["entries"].items():
+        seeds = entry_seeds(key, e.get("seeds") or 1, seed_set)
+        paths = [run_folder(runs, key, i) for i in range(len(seeds))]
+        cards[key] = EntryRuns([load_scorecard(q) for q in paths], seeds, entry_definition(e))
+    floors = {k: e["floors"] for k, e in suite["entries"].items() if e.get("floors")}
+    table, code = evaluate(cards, load_baseline(baseline_path), machine_id(), floors)
+    bad = table[table["verdict"].isin(["worse", "newly failing", "below floor"])]
+    lines = [f"{r.verdict.upper()} {r.entry}: {r.metric} ({r.a} -> {r.b})" for r in bad.itertuples()]
+    return {"seed_set": seed_set, "exit": code, "verdict": f"gate: {'FAIL' if code else 'pass'}", "regressions": lines}
+
+
 def floor_spread(suite: dict, results: list[dict]) -> list[str]:
     """Per entry and floored metric: min, p10 and median over every fresh-seed run."""
     lines = []
@@ -83,7 +105,10 @@ def main() -> int:
     ap.add_argument("--bias-m", type=float, default=0.02)
     ap.add_argument("--cache", default=None)
     ap.add_argument("--work", type=Path, default=Path("/tmp/proxbench-gate-stats"))
+    ap.add_argument("--rejudge", action="store_true", help="judge the run folders in --work again; run nothing")
     args = ap.parse_args()
+    if args.rejudge:
+        return rejudge_all(args)
     args.work.mkdir(parents=True, exist_ok=True)
     suite = load_suite(args.suite)
     ncpu = os.cpu_count() or 2
@@ -116,6 +141,22 @@ def main() -> int:
     print("floored metrics over all fresh-seed runs:")
     print("\n".join(floor_spread(suite, results)))
     (args.work / "results.json").write_text(json.dumps([*results, biased], indent=1))
+    return 0
+
+
+def rejudge_all(args) -> int:
+    suite = load_suite(args.suite)
+    n = 0
+    sets = sorted(int(p.name[4:]) for p in args.work.glob("runs*") if p.name[4:].isdigit())
+    for k in sets:
+        try:
+            r = rejudge(suite, args.baseline, k, args.work / f"runs{k}")
+        except (FileNotFoundError, ValueError) as e:  # a set still running, or never finished
+            print(f"seed set {k:2d}: not judged ({e})")
+            continue
+        n += r["exit"] == 0
+        print(f"seed set {k:2d}: {r['verdict']}" + "".join(f"\n    {line}" for line in r["regressions"]))
+    print(f"\nunchanged gate, judged again: passed {n} of the fresh seed sets above")
     return 0
 
 

@@ -10,8 +10,8 @@ machine it was made on and the tolerance rules. Two comparisons:
   tolerance: ``low > max(abs, rel * |median|)``.
 - **Fresh seeds** (``--seed-set K``): the runs are a new sample of the same distribution. A metric
   regresses when the one-sided rank-sum test (exact permutation, ``metrics.ranktest``) gives
-  p <= ``ALPHA`` *and* the Hodges-Lehmann shift is beyond the tolerance. With 3 runs against the
-  baseline's 12, p <= 0.01 needs the 3 runs to be worse than all but at most 2 of the 36 pairs. The
+  p <= ``ALPHA`` (0.005) *and* the Hodges-Lehmann shift is beyond the tolerance. With 3 runs
+  against the baseline's 12 that needs the 3 runs to be worse in all but at most one of the 36 pairs. The
   bootstrap used before on 3 against 3 runs rated a seed-to-seed spread as significant: 2 of 20
   fresh-seed reruns of unchanged code failed on it.
 
@@ -53,7 +53,12 @@ GATED = (
     "latency_ratio.mean[total]",
 )
 COLUMNS = ["entry", "metric", "a", "b", "ci_low", "ci_high", "verdict", "unit", "floor"]
-ALPHA = 0.01  # one-sided level of the rank-sum test on fresh seeds
+# One-sided level of the rank-sum test on fresh seeds, per metric. A gate run judges ~70 metrics
+# that move in about ten groups (per entry: accuracy, availability and rejections, failures,
+# latency): 0.05 / 10 keeps the run's false-alarm rate near 5 %. With 3 runs against 12 it fires when
+# at most one of the 36 pairs is in the baseline's favour (p = 1/455 or 2/455); a whole run of
+# seeds shifted, as a 2 cm bias shifts every t_err, gives p = 1/455.
+ALPHA = 0.005
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ import pytest
 from harness.results_cli import entry_seeds
 from metrics.aggregate import median_difference_ci, wilson_interval
 from metrics.scorecard import FAILED, NOT_APPLICABLE, OK, Measurement, Scorecard
-from results.gate import EntryRuns, check_floors, evaluate, judge_samples, make_baseline
+from results.gate import ALPHA, EntryRuns, check_floors, evaluate, judge_samples, make_baseline
 
 
 def m(value, status=OK, better="lower", unit="m"):
@@ -75,7 +75,7 @@ def test_noise_over_seeds_is_within_noise_and_a_2cm_bias_is_worse(rng):
 
 
 def test_three_fresh_seeds_against_three_prove_nothing(rng):
-    """Unpaired, 3 runs against 3 cannot reach p <= 0.01 (at best 1 / 20): no verdict but noise,
+    """Unpaired, 3 runs against 3 cannot reach p <= ALPHA (at best 1 / 20): no verdict but noise,
     however far apart. The same seeds (paired) decide."""
     a, b = [m(0.01)] * 3, [m(0.05)] * 3
     assert judge_samples("t_err_m.p50[all]", a, b)["verdict"] == "within noise"
@@ -90,7 +90,7 @@ def test_fresh_seeds_of_one_distribution_rarely_fail(rng):
         v = rng.lognormal(np.log(0.02), 0.8, 15)
         row = judge_samples("t_err_m.p50[all]", [m(x) for x in v[:12]], [m(x) for x in v[12:]], rng=rng)
         alarms += row["verdict"] == "worse"
-    assert alarms / 400 <= 0.01 + 0.01  # ALPHA plus the binomial spread of 400 draws (sd 0.005)
+    assert alarms / 400 <= ALPHA + 0.01  # ALPHA plus twice the binomial spread of 400 draws
 
 
 def test_failing_seeds_beyond_the_interval_are_newly_failing_one_is_not():
