@@ -161,6 +161,8 @@ class VoxelAcquisition:
         if config.verify == "silhouette" and intrinsics is None:
             raise ValueError("verify: silhouette needs the camera intrinsics")
         self.scorer = SilhouetteScorer(model, intrinsics) if config.verify == "silhouette" else None
+        self.intr = intrinsics
+        self._edge_scorer = None
         self.templates = load_or_build_templates(model, config, cache_dir)
         voxel = self.templates.voxel_m
         icp_cfg = GridICPConfig(
@@ -250,16 +252,24 @@ class VoxelAcquisition:
                 out.append((se3.make_T(R, t), float(score[j])))
         return out
 
-    def half_turns(self, T_cam_target: np.ndarray, points: np.ndarray) -> list[np.ndarray]:
+    def half_turns(
+        self, T_cam_target: np.ndarray, points: np.ndarray, through_points: bool = False
+    ) -> list[np.ndarray]:
         """The pose turned 180 deg about the line of sight through the points' centroid (camera
         frame) and about each of the model's principal axes through its centroid (target frame):
-        the turns under which one view of a near-symmetric target fits its points almost as well."""
+        the turns under which one view of a near-symmetric target fits its points almost as well.
+        ``through_points``: also about each principal axis through the points' centroid, which
+        reaches a pose that put the seen part on the other end of the model (1.5 m off on a
+        full_approach run that tracked a half turn from 13 m)."""
         c = points.mean(axis=0)
         u = c / np.linalg.norm(c)
         out = [_half_turn(u, c) @ T_cam_target]
         m = self.templates.c_model
+        c_target = se3.transform_points(se3.invert(T_cam_target), c[None])[0]
         for axis in self.templates.R_canon_target:
             out.append(T_cam_target @ _half_turn(axis, m))
+            if through_points:
+                out.append(T_cam_target @ _half_turn(axis, c_target))
         return out
 
     def _verify(self, p: np.ndarray, results: list[PoseResult], image: np.ndarray) -> list[float]:
@@ -269,22 +279,44 @@ class VoxelAcquisition:
         return [next(it) if r.T_cam_target is not None else -1.0 for r in results]
 
     def score_poses(
-        self, points: np.ndarray, poses: list[np.ndarray], image: np.ndarray | None, silhouette: bool = True
+        self,
+        points: np.ndarray,
+        poses: list[np.ndarray],
+        image: np.ndarray | None,
+        silhouette: bool = True,
+        edges: bool = False,
+        bit_depth: int = 12,
     ) -> list[float]:
         """What the camera would see under each pose (4, 4): the fraction of the points (N, 3),
         camera frame, within one shared, range-scaled gate of the model, times (``silhouette``)
-        the IoU of the model's silhouette with the left image's lit pixels (``verify: silhouette``)."""
+        the IoU of the model's silhouette with the left image's lit pixels (``verify: silhouette``)
+        and times (``edges``) the crease score of ``algorithms.edge_verification`` (1 - the
+        chamfer distance of the model's visible creases to the image's edges over its 6 px cap)."""
         p = cloud_points(points)
         range_m = float(np.median(p[:, 2]))
         gate = max(self.cfg.shared_gate_min_m, self.cfg.shared_gate_fraction * range_m)
         lit = self.scorer.lit(image, range_m) if silhouette else None
+        dist = self.edge_scorer.distance_map(image, bit_depth) if edges and image is not None else None
         out = []
         for T in poses:
             p_target = se3.transform_points(se3.invert(T), p)
             q, _, inside = self.icp.grid.lookup(p_target)
-            frac = float(np.mean(inside & (np.linalg.norm(q - p_target, axis=1) < gate)))
-            out.append(frac * self.scorer.iou(T, lit) if silhouette else frac)
+            s = float(np.mean(inside & (np.linalg.norm(q - p_target, axis=1) < gate)))
+            if silhouette:
+                s *= self.scorer.iou(T, lit)
+            if dist is not None:
+                s *= self.edge_scorer.score(T, dist)
+            out.append(s)
         return out
+
+    @property
+    def edge_scorer(self):
+        """The crease scorer, built on first use (sampling the model's edges takes a few ms)."""
+        if self._edge_scorer is None:
+            from algorithms.edge_verification import EdgeScorer
+
+            self._edge_scorer = EdgeScorer(self.model, self.intr)
+        return self._edge_scorer
 
 
 def _confidence(results: list[PoseResult], scores: list[float], k: int, relative: bool = False) -> float:

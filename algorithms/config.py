@@ -49,10 +49,19 @@ class MediumRangeSettings(BaseModel):
         "diagonals), the best fit kept (0: the prediction only, as the seed)",
     )
     lateral_step_frac: float = Field(0.004, gt=0, description="those starts' offset, as a fraction of the range")
-    rival_score: Literal["inliers", "inliers_x_silhouette"] = Field(
+    flip_check_every: int = Field(
+        0,
+        ge=0,
+        description="tracking: every this many tracked frames, and on the frame rival hypotheses are decided, "
+        "the pose is compared with its half turns (each refined by ICP) by inliers x crease score; a half turn "
+        "that scores flip_margin better takes over the track, with the reason recorded (0: never)",
+    )
+    flip_margin: float = Field(0.05, gt=0, description="how much better a half turn must score to take over")
+    rival_score: Literal["inliers", "inliers_x_silhouette", "inliers_x_edges"] = Field(
         "inliers",
-        description="what rivals are scored by each frame: the shared-gate inlier fraction, or that times the "
-        "silhouette IoU (acquisition's own ranking)",
+        description="what rivals are scored by each frame: the shared-gate inlier fraction, that times the "
+        "silhouette IoU (acquisition's own ranking), or that times the crease score (the model's visible "
+        "creases against the image's edges, algorithms/edge_verification.py)",
     )
 
 

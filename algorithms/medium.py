@@ -54,6 +54,10 @@ class MediumRange:
     def __init__(self, variant: VariantSpec, rig: StereoRig, model: TargetModel, cache_dir=None):
         self.v = variant
         self.cfg = variant.medium
+        self.intr = rig.left
+        surface = np.asarray(model.surface_points_m, float)
+        self.c_model = surface.mean(axis=0)  # the bounding sphere the flip check needs in view
+        self.r_model_m = float(np.max(np.linalg.norm(surface - self.c_model, axis=1)))
         self.stereo = build(STEREO, variant.stereo.name, variant.stereo.config, rig=rig)
         self.motion = build(MOTION, variant.motion.name, variant.motion.config)
         self.tracker = build(TRACKING, variant.tracking.name, variant.tracking.config, model=model, cache_dir=cache_dir)
@@ -71,6 +75,10 @@ class MediumRange:
             raise ValueError(
                 "acquisition.config.max_rivals hands on rival hypotheses, which need medium.rival_frames > 0"
             )
+        if self.cfg.flip_check_every and not hasattr(self.acquirer, "half_turns"):
+            raise ValueError(
+                f"medium.flip_check_every needs an acquirer with half_turns ('{variant.acquisition.name}')"
+            )
         if self.cfg.lateral_starts and not hasattr(self.tracker, "fit_cost"):
             raise ValueError(f"medium.lateral_starts needs a tracker with fit_cost ('{variant.tracking.name}': none)")
         self.mode = "motion"
@@ -79,13 +87,14 @@ class MediumRange:
         self.last_cloud: SparseCloud | None = None
         self.prev_t_s: float | None = None
         self.hyps: list[Hypothesis] = []  # [winner, rivals...] while deciding
+        self.tracked = 0  # frames tracked since the track began (the flip check's clock)
 
     def reset(self, keep_stereo: bool = False) -> None:
         """Back to motion estimation. ``keep_stereo`` (after a lost track): the stereo keeps its
         disparity window, since the target is still where the last frames put it; a cold window
         settled at about 3.6x the true disparity after a loss (16-29 % gross mismatches, measured
         in ../shared/notes/medium-flip-diagnosis.md)."""
-        self.mode, self.lost = "motion", 0
+        self.mode, self.lost, self.tracked = "motion", 0, 0
         self.hyps = []
         if not keep_stereo:
             self.stereo.reset()
@@ -96,7 +105,7 @@ class MediumRange:
         """Start tracking from a pose known from elsewhere (the short range, on a departure)."""
         self.predictor.reset()
         self.predictor.update(t_s, T_cam_target)
-        self.mode, self.lost = "track", 0
+        self.mode, self.lost, self.tracked = "track", 0, 0
 
     @property
     def tracking(self) -> bool:
@@ -182,8 +191,11 @@ class MediumRange:
         """Score every hypothesis on this frame; output the leader once it leads every rival by
         ``rival_margin`` (or the frames run out), else no pose yet."""
         t0 = time.perf_counter()
-        image_term = self.cfg.rival_score == "inliers_x_silhouette"
-        scores = self.acquirer.score_poses(cloud, [h.T_cam_target for h in self.hyps], frame.left, image_term)
+        poses = [h.T_cam_target for h in self.hyps]
+        if self.cfg.rival_score == "inliers_x_edges":
+            scores = self.acquirer.score_poses(cloud, poses, frame.left, False, edges=True, bit_depth=frame.bit_depth)
+        else:
+            scores = self.acquirer.score_poses(cloud, poses, frame.left, self.cfg.rival_score == "inliers_x_silhouette")
         ms["rivals.verify"] = ms.get("rivals.verify", 0.0) + (time.perf_counter() - t0) * 1e3
         for h, s in zip(self.hyps, scores, strict=True):
             h.scores.append(float(s))
@@ -194,7 +206,10 @@ class MediumRange:
             return self._estimate(frame, Status.REJECTED, ms, reason=why, conf=conf)
         winner = self.hyps[lead]
         self.predictor, self.hyps = winner.predictor, []
-        return self._estimate(frame, Status.OK, ms, winner.T_cam_target, conf, source=source, res=res)
+        T, extras = winner.T_cam_target, {}
+        if self.cfg.flip_check_every:  # the decided hypothesis against its half turns, once more
+            T, extras = self._flip_check(frame, cloud, T, ms)
+        return self._estimate(frame, Status.OK, ms, T, conf, source=source, res=res, extras=extras)
 
     def _leader(self) -> tuple[int, float]:
         """(index of the leading hypothesis, its lead). ``mean``: the highest mean score over the
@@ -247,7 +262,11 @@ class MediumRange:
                     self.hyps[0].T_cam_target = res.T_cam_target
                     self._track_rivals(frame, cloud, ms)
                     return self._decide(frame, cloud, ms, res.confidence, "tracking", res)
-                return self._estimate(frame, Status.OK, ms, res.T_cam_target, res.confidence, "tracking", res)
+                self.tracked += 1
+                T, extras = res.T_cam_target, {}
+                if self.cfg.flip_check_every and self.tracked % self.cfg.flip_check_every == 0:
+                    T, extras = self._flip_check(frame, cloud, T, ms)  # a half turn that fits better takes over
+                return self._estimate(frame, Status.OK, ms, T, res.confidence, "tracking", res, extras=extras)
         if self.hyps:
             self.hyps[0].T_cam_target = T_pred
         self.lost += 1
@@ -255,6 +274,42 @@ class MediumRange:
             self.reset(keep_stereo=True)
             return self._estimate(frame, Status.LOST, ms, reason=f"tracking: {why}; re-acquiring")
         return self._estimate(frame, Status.REJECTED, ms, reason=f"tracking: {why}")
+
+    def _flip_check(self, frame, cloud, T: np.ndarray, ms: dict[str, float]) -> tuple[np.ndarray, dict]:
+        """The pose against its half turns (about the line of sight and the model's principal axes,
+        each refined by ICP on this frame), scored by inliers x crease score on the left image. A turn
+        that scores ``flip_margin`` better replaces the pose and restarts the predictor there.
+        Only with the whole target in the image: with part of it outside, the creases that are left
+        favour whichever pose puts its out-of-view part where the image is cut (measured: 8 of 126
+        CI runs turned a right track round at 2.7-3.4 m, where the target overfills the view).
+        Returns (pose, extras: ``flip_check`` 1 when checked, ``flipped`` 1 when replaced)."""
+        if not self._whole_target_in_view(T):
+            return T, {"flip_check": 0.0}
+        t0 = time.perf_counter()
+        cands = [T]
+        for T_turn in self.acquirer.half_turns(T, cloud.points_cam_m, through_points=True):
+            r = self.tracker.track(cloud, T_turn)
+            _add(ms, "flip_check", r.stage_ms)
+            if r.ok:
+                cands.append(r.T_cam_target)
+        scores = self.acquirer.score_poses(cloud, cands, frame.left, False, edges=True, bit_depth=frame.bit_depth)
+        k = int(np.argmax(scores))
+        ms["flip_check.score"] = ms.get("flip_check.score", 0.0) + (time.perf_counter() - t0) * 1e3
+        if k == 0 or scores[k] < scores[0] + self.cfg.flip_margin:
+            return T, {"flip_check": 1.0, "flipped": 0.0}
+        self.predictor.reset()
+        self.predictor.update(frame.t_s, cands[k])
+        return cands[k], {"flip_check": 1.0, "flipped": 1.0, "flip_gain": float(scores[k] - scores[0])}
+
+    def _whole_target_in_view(self, T: np.ndarray) -> bool:
+        """The model's bounding sphere at the pose projects inside the left image."""
+        intr, r_m = self.intr, self.r_model_m
+        c = se3.transform_points(T, self.c_model[None])[0]
+        if c[2] <= r_m:
+            return False
+        u, v = intr.project(c[None])[0]
+        r_px = intr.fx_px * r_m / (c[2] - r_m)
+        return r_px <= u <= intr.width_px - r_px and r_px <= v <= intr.height_px - r_px
 
     def _track_from(self, cloud: SparseCloud, T_pred: np.ndarray, ms: dict[str, float]) -> PoseResult:
         """ICP from the prediction and, with ``lateral_starts``, from starts offset across the line

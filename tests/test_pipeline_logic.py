@@ -455,3 +455,44 @@ def test_the_paired_median_decides_for_the_truth_that_one_bad_frame_costs_the_me
     flipped = statistic == "mean"
     assert ok and all(_flipped_at(k, e.T_cam_target) == flipped for k, e in ok)
     assert ok[0][0] == WORLD.acquired[0] + 3  # the fourth scored frame decides, either way
+
+
+@ACQUISITION.register("fake_acq_flipped")
+class FlippedAcquisition(FakeRivalAcquisition):
+    """Acquisition that outputs the half turn alone; its half turn is the truth, which the crease
+    score rates higher (0.9 against 0.6)."""
+
+    def acquire(self, points, image=None) -> PoseResult:
+        WORLD.acquired.append(WORLD.current)
+        return PoseResult(status=Status.OK, confidence=0.9, T_cam_target=WORLD.T(WORLD.current) @ FLIP)
+
+    def half_turns(self, T_cam_target, points, through_points=False) -> list[np.ndarray]:
+        return [T_cam_target @ FLIP]
+
+    def score_poses(self, points, poses, image, silhouette=True, edges=False, bit_depth=12) -> list[float]:
+        assert edges, "the flip check scores creases"
+        return [0.6 if _flipped(T) else 0.9 for T in poses]
+
+
+@pytest.mark.parametrize("every", [0, 3])
+def test_the_flip_check_turns_a_half_turned_track_round(model, every):
+    """A track that started half turned: with ``flip_check_every`` the third tracked frame compares
+    the pose with its half turn, which fits the image better, and takes it (recorded as
+    ``flipped``); without it the half turn is output to the end."""
+    from algorithms.config import MediumRangeSettings
+
+    world = World([15.0 - 0.1 * k for k in range(16)])
+    v = _variant(
+        acquisition=StageChoice(name="fake_acq_flipped"),
+        tracking=StageChoice(name="fake_tracking_follow"),
+        medium=MediumRangeSettings(flip_check_every=every),
+    )
+    out = _run(world, model, v)
+    ok = [(k, e) for k, (e, _) in enumerate(out) if e.status is Status.OK]
+    flipped = [_flipped_at(k, e.T_cam_target) for k, e in ok]
+    if not every:
+        assert all(flipped)
+        return
+    turned = [k for k, e in ok if e.extras.get("flipped") == 1.0]
+    assert len(turned) == 1 and not any(f for (k, _), f in zip(ok, flipped, strict=True) if k >= turned[0])
+    assert sum(e.extras.get("flip_check", 0.0) for _, e in ok) >= 2  # checked again later, kept

@@ -6,4 +6,7 @@ acquisition:
   config: {data_axes: 3, verify: silhouette, max_rivals: 5, max_points: 2000, icp_points: 1000, icp_iterations: 30, icp_exact_iterations: 0}
 tracking: {name: grid_icp, config: {error: point_to_plane, point_weight: 0.1, max_iterations: 100}}
 predictor: {name: constant_velocity}
-medium: {rival_frames: 4}
+# rivals decided by inliers x the crease score (the model's visible creases against the image's
+# edges), and every 5th tracked frame checked against its half turns: over 126 CI-suite runs
+# (36 baseline, 90 fresh seeds) 2 runs with 47 flipped frames became 1 run with 1
+medium: {rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5}

@@ -1,0 +1,95 @@
+"""Hypothesis verification by edges: the model's creases drawn at a pose against the image's edges.
+
+A near-symmetric target fits its own point cloud and silhouette almost as well turned half round,
+which is how medium range came to output poses turned 180 deg. Its creases do not: the bus's
+facet and panel edges, the wings' yokes and the fixtures land elsewhere under the half turn.
+``EdgeScorer`` samples the model's feature edges (creases sharper than ``min_angle_deg`` and
+boundaries) every ``spacing_m``, keeps the samples on an edge with a face towards the camera,
+projects them with the left camera and takes the mean distance (px, truncated at ``tau_px``) to
+the nearest Canny edge of the image: the chamfer distance (Barrow et al. 1977; as in Shotton et
+al.'s oriented chamfer matching, without the orientation term). The score is 1 - chamfer / tau.
+
+Measured on the three CI runs that flipped (medium_approach and full_approach, 640x480, 17-9 m):
+chamfer 1.0-2.2 px at the true pose, 2.6-3.6 px at the half-turned pose the pipeline output; 1.3-1.7
+px for estimates 1-5 deg off the truth.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from harness.core import se3
+from harness.core.camera import CameraIntrinsics
+from harness.core.geometry import feature_edges
+from harness.core.types import TargetModel
+
+
+class EdgeScorer:
+    """Chamfer distance of the model's visible creases at a pose to an image's edges."""
+
+    def __init__(
+        self,
+        model: TargetModel,
+        intrinsics: CameraIntrinsics,
+        spacing_m: float = 0.01,
+        min_angle_deg: float = 30.0,
+        tau_px: float = 6.0,
+    ):
+        self.intr, self.tau_px = intrinsics, tau_px
+        V, F = np.asarray(model.vertices_m, float), np.asarray(model.faces)
+        E = feature_edges(V, F, min_angle_deg)
+        self.points, self.normals = _edge_samples(V, F, E, spacing_m)
+
+    def distance_map(self, image: np.ndarray, bit_depth: int = 12, knee_dn: float = 8.0) -> np.ndarray:
+        """Distance (px, float32 (H, W)) from every pixel to the nearest Canny edge of the image,
+        on a logarithmic 8-bit view (dim beta cloth and bright foil both keep their edges)."""
+        full = float((1 << bit_depth) - 1)
+        img8 = np.clip(255.0 * np.log1p(image / knee_dn) / np.log1p(full / knee_dn), 0, 255).astype(np.uint8)
+        edges = cv2.Canny(cv2.GaussianBlur(img8, (3, 3), 0), 30, 90)
+        return cv2.distanceTransform(255 - edges, cv2.DIST_L2, 3)
+
+    def chamfer_px(self, T_cam_target: np.ndarray, dist: np.ndarray) -> float:
+        """Mean truncated distance (px) of the visible crease samples at the pose; ``tau_px`` when
+        none is in the image."""
+        p = se3.transform_points(T_cam_target, self.points)
+        eye = se3.invert(T_cam_target)[:3, 3]  # the camera centre in the target frame
+        facing = np.any(np.einsum("nkj,nj->nk", self.normals, eye - self.points) > 0, axis=1)
+        ok = facing & (p[:, 2] > 0.05)
+        if not ok.any():
+            return self.tau_px
+        u, v = np.round(self.intr.project(p[ok])).astype(int).T
+        h, w = dist.shape
+        inside = (u >= 0) & (v >= 0) & (u < w) & (v < h)
+        if not inside.any():
+            return self.tau_px
+        return float(np.mean(np.minimum(dist[v[inside], u[inside]], self.tau_px)))
+
+    def score(self, T_cam_target: np.ndarray, dist: np.ndarray) -> float:
+        """1 - chamfer / tau, in [0, 1]: 1 when every visible crease lies on an image edge."""
+        return 1.0 - self.chamfer_px(T_cam_target, dist) / self.tau_px
+
+
+def _edge_samples(V: np.ndarray, F: np.ndarray, E: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points (M, 3) every ``spacing_m`` along the edges (E, 2), and the normals (M, 2, 3) of the
+    one or two faces each edge belongs to (a boundary edge repeats its one face)."""
+    tri = V[F]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-15)
+    faces_of: dict[tuple[int, int], list[int]] = {}
+    for f, (a, b, c) in enumerate(F):
+        for e in ((a, b), (b, c), (c, a)):
+            faces_of.setdefault((min(e), max(e)), []).append(f)
+    pts, nrm = [], []
+    for a, b in E:
+        fs = faces_of.get((min(a, b), max(a, b)), [])
+        if not fs:
+            continue
+        pair = np.stack([n[fs[0]], n[fs[-1]]])
+        k = max(2, int(np.ceil(np.linalg.norm(V[b] - V[a]) / spacing_m)) + 1)
+        t = np.linspace(0.0, 1.0, k)[:, None]
+        pts.append(V[a] * (1 - t) + V[b] * t)
+        nrm.append(np.broadcast_to(pair, (k, 2, 3)))
+    if not pts:
+        return np.zeros((0, 3)), np.zeros((0, 2, 3))
+    return np.vstack(pts), np.concatenate(nrm)

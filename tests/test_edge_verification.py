@@ -1,0 +1,41 @@
+"""Crease verification: the model's visible creases at a pose against an image's edges. On an image
+drawn from the creases at the true pose, the true pose scores best and its half turns far worse."""
+
+import cv2
+import numpy as np
+
+from algorithms.edge_verification import EdgeScorer
+from harness.core import se3
+from harness.core.camera import CameraIntrinsics
+
+INTR = CameraIntrinsics.from_hfov(640, 480, 40.0)
+
+
+def crease_image(scorer: EdgeScorer, T: np.ndarray) -> np.ndarray:
+    """A 12-bit image with the visible crease samples at T drawn as 2 px dots (what the creases'
+    edges in a rendered image approximate)."""
+    img = np.zeros((INTR.height_px, INTR.width_px), np.uint16)
+    p = se3.transform_points(T, scorer.points)
+    eye = se3.invert(T)[:3, 3]
+    facing = np.any(np.einsum("nkj,nj->nk", scorer.normals, eye - scorer.points) > 0, axis=1)
+    for u, v in np.round(INTR.project(p[facing & (p[:, 2] > 0.05)])).astype(int):
+        cv2.circle(img, (int(u), int(v)), 1, 4095, -1)
+    return img
+
+
+def test_the_true_pose_beats_its_half_turns(radarsat, rng):
+    scorer = EdgeScorer(radarsat, INTR)
+    assert len(scorer.points) > 1000 and scorer.normals.shape == (len(scorer.points), 2, 3)
+    R = se3.so3_exp(rng.normal(size=3) * 0.3) @ np.diag([1.0, -1.0, -1.0])
+    T = se3.make_T(R, np.array([0.1, -0.2, 12.0]))
+    dist = scorer.distance_map(crease_image(scorer, T))
+    at_truth = scorer.chamfer_px(T, dist)
+    assert at_truth < 1.5
+    c = radarsat.surface_points_m.mean(axis=0)
+    for axis in np.eye(3):  # the half turns about the model's axes through its centre
+        Rh = 2 * np.outer(axis, axis) - np.eye(3)
+        T_turn = T @ se3.make_T(Rh, c - Rh @ c)
+        assert scorer.chamfer_px(T_turn, dist) > at_truth + 1.0
+        assert scorer.score(T_turn, dist) < scorer.score(T, dist)
+    # nothing in view: the cap
+    assert scorer.chamfer_px(se3.make_T(np.eye(3), np.array([0.0, 0.0, -5.0])), dist) == scorer.tau_px
