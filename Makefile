@@ -48,6 +48,8 @@ format: setup
 
 bench: setup
 	$(BIN)/python benchmarks/render.py
+	$(BIN)/python benchmarks/render_pipeline.py
+	$(BIN)/python benchmarks/storage.py
 	$(BIN)/python benchmarks/tracking.py
 	$(BIN)/python benchmarks/stereo.py
 	$(BIN)/python benchmarks/acquisition.py
