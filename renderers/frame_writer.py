@@ -17,6 +17,8 @@ worker overlap with Dr.Jit's own threads.
 
 from __future__ import annotations
 
+import contextlib
+import os
 import queue
 import threading
 import time
@@ -132,6 +134,7 @@ class FrameWriter:
 
     # ---- the worker's side --------------------------------------------------------------------
     def _loop(self) -> None:
+        _lower_priority()
         while True:
             item = self._q.get()
             if item is None:
@@ -165,6 +168,20 @@ class FrameWriter:
                 row[f"render_seed_{eye}"] = base[f"render_seed_{eye}"]
                 row[f"saturated_fraction_{eye}"] = float(np.mean(dn[eye] == full))
         return row
+
+
+WORKER_NICE = 19  # the worker yields a core to the renderer's threads whenever they want it
+
+
+def _lower_priority() -> None:
+    """The calling thread at the lowest CPU priority (Linux: ``setpriority`` on a thread id acts on
+    that thread alone). On two cores Dr.Jit's two threads and the worker contend; at equal
+    priority a preempted render thread holds up the whole kernel, and the render slowed by more
+    than the worker's CPU time (threaded no faster than serial in some benchmark passes)."""
+    if not hasattr(os, "setpriority") or not hasattr(threading, "get_native_id"):
+        return
+    with contextlib.suppress(OSError):  # not permitted here: the same work, less well overlapped
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), WORKER_NICE)
 
 
 class _Stage:
