@@ -40,14 +40,23 @@ class EdgeScorer:
         V, F = np.asarray(model.vertices_m, float), np.asarray(model.faces)
         E = feature_edges(V, F, min_angle_deg)
         self.points, self.normals = _edge_samples(V, F, E, spacing_m)
+        self._last: tuple | None = None  # (image, bit depth, distance map) of the last image
+
+    def __getstate__(self) -> dict:  # checkpoints carry no image
+        return self.__dict__ | {"_last": None}
 
     def distance_map(self, image: np.ndarray, bit_depth: int = 12, knee_dn: float = 8.0) -> np.ndarray:
         """Distance (px, float32 (H, W)) from every pixel to the nearest Canny edge of the image,
-        on a logarithmic 8-bit view (dim beta cloth and bright foil both keep their edges)."""
+        on a logarithmic 8-bit view (dim beta cloth and bright foil both keep their edges). The map
+        of the last image is kept: a frame's rival scoring and flip check share it."""
+        if self._last is not None and self._last[0] is image and self._last[1] == (bit_depth, knee_dn):
+            return self._last[2]
         full = float((1 << bit_depth) - 1)
         img8 = np.clip(255.0 * np.log1p(image / knee_dn) / np.log1p(full / knee_dn), 0, 255).astype(np.uint8)
         edges = cv2.Canny(cv2.GaussianBlur(img8, (3, 3), 0), 30, 90)
-        return cv2.distanceTransform(255 - edges, cv2.DIST_L2, 3)
+        dist = cv2.distanceTransform(255 - edges, cv2.DIST_L2, 3)
+        self._last = (image, (bit_depth, knee_dn), dist)
+        return dist
 
     def chamfer_px(self, T_cam_target: np.ndarray, dist: np.ndarray) -> float:
         """Mean truncated distance (px) of the visible crease samples at the pose; ``tau_px`` when

@@ -117,11 +117,15 @@ def _circular(
 _CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 
 
+TOL_REL = 0.08  # a dot lands on a blob within this fraction of the blobs' extent
+MIN_HITS = 5  # four points always fit a homography: an identification lands more
+
+
 def identify(
     uv: np.ndarray,
     layout_xy: np.ndarray,
-    tol_rel: float = 0.08,
-    min_hits: int = 5,
+    tol_rel: float = TOL_REL,
+    min_hits: int = MIN_HITS,
     rad: np.ndarray | None = None,
     dot_radius_m: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -221,9 +225,9 @@ def identify_in_clutter(
     best, best_pairs = (0, -np.inf), empty
     for key in groups:
         g = np.array(sorted(key))
-        sc, (dot, blob) = _identify_scored(uv[g], layout_xy, 0.08, rad[g], dot_radius_m)
+        sc, (dot, blob) = _identify_scored(uv[g], layout_xy, TOL_REL, rad[g], dot_radius_m)
         if sc > best:
             best, best_pairs = sc, (dot, g[blob])
             if sc[0] == n_dots and -sc[1] < EXACT_FIT:
                 break
-    return best_pairs if best[0] >= 5 else empty
+    return best_pairs if best[0] >= MIN_HITS else empty

@@ -158,15 +158,16 @@ class DotTracker:
 
     def _size_ratio(self, T_cam_target: np.ndarray, ids: np.ndarray, rad_px: np.ndarray) -> float:
         """Median over dots of the blob's radius (px, from its area) over the radius the pose
-        predicts: ~0.8-1.1 for a right pose (the threshold trims the blurred rim); a pose at another
-        range (a wrong four-dot fit: 100 m for a target at 1.4 m) is off by the ratio of ranges."""
+        predicts: 0.96-1.12 (0.1-99.9th percentile) over 1319 accepted poses on 40 rendered gate
+        sequences; a pose at another range (wrong four-dot fits put the target 100-676 m away at
+        1.4 m) is off by the ratio of ranges."""
         _, r_pred = self.project_dots(T_cam_target)
         return float(np.median(rad_px / np.maximum(r_pred[ids], 1e-6)))
 
     def _planar_candidates(self, T_cam_target: np.ndarray, ids: np.ndarray, uv: np.ndarray) -> list[np.ndarray]:
         """The pose and the other solution of the planar two-fold ambiguity (IPPE on the inliers,
-        LM-refined), where it fits the left image nearly as well: at 2 m the 12 cm target's two
-        tilts differ by 15-30 deg and their RMS by a fraction of a pixel; the right camera decides."""
+        LM-refined), where it fits the left image nearly as well (RMS under 2x + 0.5 px): at 2.4 m
+        left-only poses came out 17-29 deg off on rendered gate frames; the right camera decides."""
         obj, img = self.dots_vt[ids].astype(np.float64), uv.astype(np.float64)
         T_vt = T_cam_target @ self.T_target_vt
         rms0 = float(np.sqrt(np.mean(self._reproj(T_vt, ids, uv) ** 2)))

@@ -11,8 +11,9 @@ when the worker is behind. An exception in the worker stops the render: the next
 The work is the same as the serial path's, frame by frame and with the same seeded generators
 (``renderers.sensor.sensor_rng``), so the images are byte-identical whatever the threading;
 ``depth=0`` runs it inline in the caller, the serial reference the tests compare against.
-Numpy's ufuncs, OpenCV's PNG encoder and file writes release the GIL, which is what lets the
-worker overlap with Dr.Jit's own threads.
+``mi.render`` releases the GIL (measured: a Python thread keeps running during it), so the worker
+can run beside Dr.Jit's threads; on two cores the overlap is not always won (threaded 1.10-1.50x the
+renderer step over six runs of ``benchmarks/render_pipeline.py``).
 """
 
 from __future__ import annotations
@@ -176,8 +177,8 @@ WORKER_NICE = 19  # the worker yields a core to the renderer's threads whenever 
 def _lower_priority() -> None:
     """The calling thread at the lowest CPU priority (Linux: ``setpriority`` on a thread id acts on
     that thread alone). On two cores Dr.Jit's two threads and the worker contend; at equal
-    priority a preempted render thread holds up the whole kernel, and the render slowed by more
-    than the worker's CPU time (threaded no faster than serial in some benchmark passes)."""
+    priority a preempted render thread can hold up a whole kernel. The lower priority favours the
+    render; it did not remove the benchmark runs in which threaded was no faster than serial."""
     if not hasattr(os, "setpriority") or not hasattr(threading, "get_native_id"):
         return
     with contextlib.suppress(OSError):  # not permitted here: the same work, less well overlapped

@@ -11,7 +11,7 @@ signal / (signal + read_noise^2)^1.5, at most 0.077 with 5 e- of read noise (at 
 exceeds ``MAX_SKEW`` (a sensor with little read noise, at low signal) the shot noise is drawn
 exactly (Poisson) and the read noise added. This is the linear camera model of EMVA 1288
 (release 4.0, section 2), which treats the temporal noise as normal. Computed in float32.
-Measured on rendered 1024x768 frames: 10-12 ms an eye, against 27-45 ms for float64 Poisson
+Measured on rendered 1024x768 frames: 17 ms an eye, against 27-45 ms for float64 Poisson
 everywhere (``sensor-1``); flat fields keep their mean and standard deviation
 (``tests/test_sensor.py``).
 """
