@@ -30,6 +30,7 @@ import numpy as np
 
 from harness.core.seqlayout import EYES, frame_name
 from renderers import sensor as sm
+from renderers.sensor_effects import ExposureMeter
 from renderers.sequence_io import save_radiance, write_png16
 from scenarios.spec import SensorSpec
 
@@ -64,6 +65,7 @@ class FrameWriter:
         self.radiance_records: dict[Path, dict] = {}
         self.cpu_s = dict.fromkeys(STAGES, 0.0)
         self.wall_s = dict.fromkeys(STAGES, 0.0)
+        self.meter = ExposureMeter(sensor)  # the worker meets the frames in order: the loop's state
         self._error: FrameWriteError | None = None
         self._q: queue.Queue | None = queue.Queue(maxsize=depth) if depth > 0 else None
         self._thread = None
@@ -155,11 +157,12 @@ class FrameWriter:
     def _frame(self, i: int, radiance: dict[str, np.ndarray]) -> dict:
         spec = self.sensor
         with _Stage(self, "sensor"):
-            exposure = sm.auto_exposure_ms(radiance["left"], spec)
+            exposure = self.meter.exposure_for(i, radiance["left"])
             dn = {
-                eye: sm.expose(radiance[eye], exposure, spec, sm.sensor_rng(self.seed, i, k))
+                eye: sm.expose(radiance[eye], exposure, spec, sm.sensor_rng(self.seed, i, k), eye=k)
                 for k, eye in enumerate(EYES)
             }
+            self.meter.observe(i, exposure, dn["left"])
         base = self.row_of(i)  # frame, t_s and the render seed of each eye
         row = {"frame": base["frame"], "t_s": base["t_s"], "exposure_ms": exposure}
         full = (1 << spec.bit_depth) - 1

@@ -37,17 +37,25 @@ def render_seed(scenario_seed: int, frame: int, eye: int) -> int:
 
 
 def auto_exposure_ms(radiance: np.ndarray, spec: SensorSpec) -> float:
-    """Exposure that puts the ``auto_percentile`` of lit pixels at ``auto_target`` of full well.
+    """Exposure that puts the ``auto_percentile`` of the metered pixels at ``auto_target`` of full well.
 
-    Lit pixels: radiance above 1e-3 of the image maximum. A black image gets the longest exposure.
+    Metered pixels (in ``auto_region``): with ``auto_metering`` ``lit`` (the reference), those
+    above 1e-3 of the image maximum; with ``histogram``, all of them. A black image gets the
+    longest exposure. Meters the frame's own radiance (no lag: ``sensor_effects.ExposureMeter``
+    adds the control loop).
     """
     if spec.exposure == "fixed":
         return spec.exposure_ms
-    peak = float(np.max(radiance)) if radiance.size else 0.0
+    from renderers.sensor_effects import metering_region
+
+    region = metering_region(radiance, spec)
+    peak = float(np.max(region)) if region.size else 0.0
     if not np.isfinite(peak) or peak <= 0:
         return spec.exposure_max_ms
-    lit = radiance[radiance > 1e-3 * peak]
+    lit = region[region > 1e-3 * peak] if spec.auto_metering == "lit" else region
     level = float(np.percentile(lit, spec.auto_percentile))
+    if level <= 0:
+        return spec.exposure_max_ms
     t = spec.auto_target * spec.full_well_e / (level * spec.responsivity_e_per_radiance_ms)
     return float(np.clip(t, spec.exposure_min_ms, spec.exposure_max_ms))
 
@@ -55,12 +63,49 @@ def auto_exposure_ms(radiance: np.ndarray, spec: SensorSpec) -> float:
 MAX_SKEW = 0.1  # the Normal stands in for Poisson + read noise where its skewness error is below this
 
 
-def expose(radiance: np.ndarray, exposure_ms: float, spec: SensorSpec, rng: np.random.Generator) -> np.ndarray:
-    """Digital numbers (H, W) uint16 in [0, 2**bit_depth - 1] from a radiance image (H, W)."""
+def expose(
+    radiance: np.ndarray, exposure_ms: float, spec: SensorSpec, rng: np.random.Generator, eye: int = 0
+) -> np.ndarray:
+    """Digital numbers (H, W) uint16 in [0, 2**bit_depth - 1] from a radiance image (H, W) of
+    camera ``eye`` (0 left, 1 right: its fixed-pattern maps, when any effect is on)."""
+    if spec.has_effects:
+        from renderers import sensor_effects as fx
+
+        return _expose_with_effects(radiance, exposure_ms, spec, rng, fx.defect_maps(spec, radiance.shape, eye))
     gain = np.float32(exposure_ms * spec.responsivity_e_per_radiance_ms)
     signal_e = np.clip(radiance, 0.0, None, dtype=np.float32)
     signal_e *= gain
     np.minimum(signal_e, np.float32(10.0 * spec.full_well_e), out=signal_e)  # above the full well: clipped anyway
+    return _quantise(_noisy(signal_e, spec, rng), spec)
+
+
+def _expose_with_effects(radiance, exposure_ms, spec, rng, maps) -> np.ndarray:
+    from renderers import sensor_effects as fx
+
+    # optics: PSF and stray light, on radiance
+    photo_e = np.clip(fx.optics(radiance, spec), 0.0, None)
+    # photo-electrons through each pixel's gain (PRNU), plus the smear of the frame transfer
+    photo_e *= np.float32(exposure_ms * spec.responsivity_e_per_radiance_ms)
+    if maps.gain is not None:
+        photo_e *= maps.gain
+    if spec.smear_transfer_ms > 0:
+        photo_e += fx.smear_e(photo_e, exposure_ms, spec.smear_transfer_ms)[None, :]
+    # dark charge grows with the exposure and has shot noise like the signal
+    if maps.dark_e_per_s is not None:
+        photo_e += maps.dark_e_per_s * np.float32(exposure_ms / 1000.0)
+    if not spec.blooming:
+        np.minimum(photo_e, np.float32(10.0 * spec.full_well_e), out=photo_e)
+    e = _noisy(photo_e, spec, rng)
+    # the fixed offset of each pixel (DSNU), then charge above full well down its column
+    if maps.offset_e is not None:
+        e += maps.offset_e
+    if spec.blooming:
+        e, _ = fx.bloom_columns(e, spec.full_well_e)
+    return _quantise(e, spec)
+
+
+def _noisy(signal_e: np.ndarray, spec: SensorSpec, rng: np.random.Generator) -> np.ndarray:
+    """Electrons (H, W) float32: mean ``signal_e`` with shot and read noise (see the module doc)."""
     read2 = np.float32(spec.read_noise_e**2)
     e = rng.standard_normal(signal_e.shape, dtype=np.float32)  # z, then e in place
     if spec.shot_noise:
@@ -79,6 +124,10 @@ def expose(radiance: np.ndarray, exposure_ms: float, spec: SensorSpec, rng: np.r
     else:
         e *= np.float32(spec.read_noise_e)
         e += signal_e
+    return e
+
+
+def _quantise(e: np.ndarray, spec: SensorSpec) -> np.ndarray:
     np.clip(e, 0.0, np.float32(spec.full_well_e), out=e)
     e *= np.float32(((1 << spec.bit_depth) - 1) / spec.full_well_e)
     return np.rint(e, out=e).astype(np.uint16)

@@ -54,6 +54,7 @@ from renderers.sequence_io import (
 )
 from scenarios.scenario import Scenario
 from scenarios.spec import estimated_bytes
+from scenarios.spec import key_dump as sensor_key_dump
 
 SENSOR_MODEL_VERSION = "sensor-2"  # 2: shot + read noise as one Normal where its skew is small, float32
 SCORING_POINTS = 2000
@@ -84,6 +85,7 @@ def sequence_keys(sc: Scenario, renderer_version: str, variant: str) -> Sequence
     the description, or whether depth and masks are written); the sequence key adds the sensor
     and the optional outputs."""
     spec = sc.spec.model_dump(mode="json")
+    spec["sensor"] = sensor_key_dump(sc.spec.sensor)  # effects at their defaults leave the keys as they were
     mh = model_hash(sc.model)
     radiance_key = {k: v for k, v in spec.items() if k not in ("sensor", *RADIANCE_IRRELEVANT)}
     radiance_key["render"] = {k: v for k, v in spec["render"].items() if k not in RENDER_IRRELEVANT}

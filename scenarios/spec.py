@@ -171,7 +171,31 @@ class SensorSpec(_Strict):
 
     Signal electrons = radiance [W m^-2 sr^-1] * exposure [ms] * ``responsivity``; Poisson shot
     noise, Gaussian read noise, clipping at ``full_well_e``, quantisation to ``bit_depth``.
-    ``auto`` exposure puts the ``auto_percentile`` of lit pixels at ``auto_target`` of full well.
+    ``auto`` exposure puts the ``auto_percentile`` of the metered pixels at ``auto_target`` of
+    full well.
+
+    Flight-camera effects (``renderers.sensor_effects``), each off at its default; typical values
+    of a space-qualified CMOS/CCD camera in brackets:
+
+    - ``prnu_pct``: photo-response non-uniformity, the standard deviation of the per-pixel gain in
+      % [0.5-1 %]; ``dsnu_e``: dark-signal non-uniformity, the standard deviation of the per-pixel
+      offset in e- [1-3 e-]. Both maps are fixed per camera: drawn from ``defect_seed`` and the eye.
+    - ``dark_current_e_per_s``: mean dark current, e-/s at the operating temperature [5-50];
+      ``hot_pixel_fraction`` of pixels [1e-4] have ``hot_pixel_e_per_s`` instead [1000-10000].
+      Dark charge carries shot noise and grows with the exposure.
+    - ``psf_sigma_px``: a Gaussian optical PSF or defocus, sigma in pixels [0.5-1.5].
+    - ``stray_light_fraction``: the share of the light scattered into a Harvey-Shack halo
+      ``(1 + (r / stray_light_scale_px)^2)^(stray_light_slope / 2)`` over the image [1e-4-1e-2;
+      slope -2 to -3, the range measured on polished optics].
+    - ``blooming``: charge above full well spills up and down its column into the next pixels that
+      have room (a CCD without anti-blooming drain); charge is conserved until it leaves the array.
+    - ``smear_transfer_ms``: frame-transfer time of a CCD; each pixel collects its column's light
+      for ``smear_transfer_ms / height`` per row during readout (vertical smear) [0.5-2 ms].
+    - Metering: ``auto_metering`` ``lit`` takes the percentile over lit pixels (radiance above
+      1e-3 of the peak: the reference); ``histogram`` over every pixel of ``auto_region``
+      (``full`` frame or a ``centre`` window of ``auto_region_fraction`` of each side), as flight
+      cameras do. ``auto_lag_frames`` >= 1 meters on the image of that many frames before (the
+      control loop a flight camera runs), starting from ``exposure_ms``.
     """
 
     exposure: Literal["auto", "fixed"] = "auto"
@@ -185,12 +209,58 @@ class SensorSpec(_Strict):
     read_noise_e: float = Field(5.0, ge=0)
     bit_depth: int = Field(12, ge=8, le=16)
     shot_noise: bool = True
+    # flight-camera effects: every one off by default (then the images are those of sensor-2)
+    auto_metering: Literal["lit", "histogram"] = "lit"
+    auto_region: Literal["full", "centre"] = "full"
+    auto_region_fraction: float = Field(0.5, gt=0, le=1)
+    auto_lag_frames: int = Field(0, ge=0, le=100)
+    prnu_pct: float = Field(0.0, ge=0, le=20)
+    dsnu_e: float = Field(0.0, ge=0)
+    dark_current_e_per_s: float = Field(0.0, ge=0)
+    hot_pixel_fraction: float = Field(0.0, ge=0, le=0.1)
+    hot_pixel_e_per_s: float = Field(3000.0, ge=0)
+    psf_sigma_px: float = Field(0.0, ge=0, le=20)
+    stray_light_fraction: float = Field(0.0, ge=0, le=0.5)
+    stray_light_scale_px: float = Field(2.0, gt=0)
+    stray_light_slope: float = Field(-2.5, ge=-4, le=-1)
+    blooming: bool = False
+    smear_transfer_ms: float = Field(0.0, ge=0)
+    defect_seed: int = Field(0, ge=0, lt=2**63)
 
     @model_validator(mode="after")
     def _exposure_range(self) -> SensorSpec:
         if self.exposure_min_ms > self.exposure_max_ms:
             raise ValueError("exposure_min_ms exceeds exposure_max_ms")
         return self
+
+    @property
+    def has_effects(self) -> bool:
+        """Any flight-camera effect or metering other than the reference's is on."""
+        return any(k in SENSOR_EFFECT_FIELDS for k in key_dump(self))
+
+
+SENSOR_V2_FIELDS = (
+    "exposure",
+    "exposure_ms",
+    "exposure_min_ms",
+    "exposure_max_ms",
+    "auto_target",
+    "auto_percentile",
+    "responsivity_e_per_radiance_ms",
+    "full_well_e",
+    "read_noise_e",
+    "bit_depth",
+    "shot_noise",
+)
+SENSOR_EFFECT_FIELDS = tuple(f for f in SensorSpec.model_fields if f not in SENSOR_V2_FIELDS)
+
+
+def key_dump(sensor: SensorSpec) -> dict:
+    """The sensor's fields as content keys see them: an effect field at its default is left out, so
+    that a sequence without effects keeps the key (and the cache entry) it had before they existed."""
+    d = sensor.model_dump(mode="json")
+    defaults = SensorSpec.model_fields
+    return {k: v for k, v in d.items() if k in SENSOR_V2_FIELDS or v != defaults[k].default}
 
 
 class RenderSpec(_Strict):
