@@ -6,6 +6,7 @@ same two images, their ratio (target <= 1.15), the full per-frame cost with the 
 the writes, kernel compilations after the first frame, and resident memory at frames 50 and 300.
 
     .venv/bin/python benchmarks/render.py [--quick]
+    .venv/bin/python benchmarks/render.py --effects   # what each flight-camera effect adds a frame
 """
 
 from __future__ import annotations
@@ -108,12 +109,78 @@ def memory(frames: int = 300) -> tuple[float, float, int]:
     return at[50], at[frames], compiled
 
 
+SENSOR_EFFECTS = {
+    "PRNU 1 %": {"prnu_pct": 1.0},
+    "DSNU 2 e-": {"dsnu_e": 2.0},
+    "dark current + hot pixels": {"dark_current_e_per_s": 20.0, "hot_pixel_fraction": 1e-4},
+    "PSF sigma 1 px": {"psf_sigma_px": 1.0},
+    "stray-light halo": {"stray_light_fraction": 0.002},
+    "smear 0.2 ms": {"smear_transfer_ms": 0.2},
+    "blooming": {"blooming": True},
+    "histogram metering, lag 1": {"auto_metering": "histogram", "auto_region": "centre", "auto_lag_frames": 1},
+}
+
+
+def _step_ms(scenario: str, overrides: dict, frames: int) -> tuple[float, list[np.ndarray]]:
+    sc = render_job.prepare(scenario, overrides)
+    r = MitsubaStereoRenderer(sc)
+    r.set_frame(0)
+    r.render("left", 1)
+    times, rads = [], []
+    for i in range(1, frames + 1):
+        t0 = time.perf_counter()
+        r.set_frame(i)
+        rads.append([r.render(eye, sm.render_seed(0, i, k)) for k, eye in enumerate(("left", "right"))])
+        times.append(time.perf_counter() - t0)
+    return 1000 * float(np.median(times)), rads
+
+
+def _sensor_ms(rads: list, sensor: dict) -> float:
+    from scenarios.spec import SensorSpec
+
+    spec = SensorSpec(**sensor)
+    meter = sm.ExposureMeter(spec)
+    best = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for i, pair in enumerate(rads):
+            exp = meter.exposure_for(i, pair[0])
+            dn = [sm.expose(pair[k], exp, spec, sm.sensor_rng(0, i, k), eye=k) for k in range(2)]
+            meter.observe(i, exp, dn[0])
+        best.append((time.perf_counter() - t0) / len(rads))
+    return 1000 * min(best)
+
+
+def effects(width: int, height: int, spp: int, frames: int) -> None:
+    """ms a stereo pair each effect adds: the renderer's (backdrop) on ``earth_rbar_above``, the
+    sensor's on its radiance, each against the same work with every effect off."""
+    res = {"frames": 300, "rig": {"width_px": width, "height_px": height}, "render": {"spp": spp}}
+    off = {**res, "lighting": {"earth_view": None, "sun_disc": False}, "sensor": {}}
+    base, rads = _step_ms("earth_rbar_above", off, frames)
+    print(f"effects at {width}x{height}, {spp} spp, earth_rbar_above; ms per stereo pair, medians over {frames} frames")
+    print(f"{'effect':>28} {'ms':>8} {'added ms':>9} {'x':>6}")
+    print(f"{'renderer step, all off':>28} {base:8.0f} {0:9.0f} {1:6.2f}")
+    for name, lighting in (("Earth in view", {}), ("Earth + solar disc", {"sun_disc": True})):
+        over = {**res, "sensor": {}} | ({"lighting": lighting} if lighting else {})
+        ms, _ = _step_ms("earth_rbar_above", over, frames)
+        print(f"{name:>28} {ms:8.0f} {ms - base:9.0f} {ms / base:6.2f}")
+    ref = _sensor_ms(rads, {})
+    print(f"{'sensor, all off':>28} {ref:8.1f} {0:9.1f} {1:6.2f}")
+    for name, fields in SENSOR_EFFECTS.items():
+        ms = _sensor_ms(rads, fields)
+        print(f"{name:>28} {ms:8.1f} {ms - ref:9.1f} {ms / ref:6.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="fewer frames, no memory run")
     ap.add_argument("--memory-only", action="store_true")
     ap.add_argument("--scenario", default="medium_approach")
+    ap.add_argument("--effects", action="store_true", help="the cost of each flight-camera effect (1024x768, 4 spp)")
     args = ap.parse_args()
+    if args.effects:
+        effects(1024, 768, 4, 3 if args.quick else 6)
+        return
     n = 3 if args.quick else 8
     print(f"scenario {args.scenario}; steady state = median over {n} frames; times per stereo pair")
     print(

@@ -30,7 +30,6 @@ import numpy as np
 
 from harness.core.seqlayout import EYES, frame_name
 from renderers import sensor as sm
-from renderers.sensor_effects import ExposureMeter
 from renderers.sequence_io import save_radiance, write_png16
 from scenarios.spec import SensorSpec
 
@@ -65,7 +64,7 @@ class FrameWriter:
         self.radiance_records: dict[Path, dict] = {}
         self.cpu_s = dict.fromkeys(STAGES, 0.0)
         self.wall_s = dict.fromkeys(STAGES, 0.0)
-        self.meter = ExposureMeter(sensor)  # the worker meets the frames in order: the loop's state
+        self.meter = sm.ExposureMeter(sensor)  # the worker meets the frames in order: the loop's state
         self._error: FrameWriteError | None = None
         self._q: queue.Queue | None = queue.Queue(maxsize=depth) if depth > 0 else None
         self._thread = None

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from renderers import sensor_effects as fx
 from scenarios.spec import SensorSpec
 
 SENSOR_STREAM = 0x53454E53  # "SENS": keeps sensor noise independent of render seeds
@@ -46,9 +47,7 @@ def auto_exposure_ms(radiance: np.ndarray, spec: SensorSpec) -> float:
     """
     if spec.exposure == "fixed":
         return spec.exposure_ms
-    from renderers.sensor_effects import metering_region
-
-    region = metering_region(radiance, spec)
+    region = fx.metering_region(radiance, spec)
     peak = float(np.max(region)) if region.size else 0.0
     if not np.isfinite(peak) or peak <= 0:
         return spec.exposure_max_ms
@@ -69,8 +68,6 @@ def expose(
     """Digital numbers (H, W) uint16 in [0, 2**bit_depth - 1] from a radiance image (H, W) of
     camera ``eye`` (0 left, 1 right: its fixed-pattern maps, when any effect is on)."""
     if spec.has_effects:
-        from renderers import sensor_effects as fx
-
         return _expose_with_effects(radiance, exposure_ms, spec, rng, fx.defect_maps(spec, radiance.shape, eye))
     gain = np.float32(exposure_ms * spec.responsivity_e_per_radiance_ms)
     signal_e = np.clip(radiance, 0.0, None, dtype=np.float32)
@@ -80,8 +77,6 @@ def expose(
 
 
 def _expose_with_effects(radiance, exposure_ms, spec, rng, maps) -> np.ndarray:
-    from renderers import sensor_effects as fx
-
     # optics: PSF and stray light, on radiance
     photo_e = np.clip(fx.optics(radiance, spec), 0.0, None)
     # photo-electrons through each pixel's gain (PRNU), plus the smear of the frame transfer
@@ -135,3 +130,44 @@ def _quantise(e: np.ndarray, spec: SensorSpec) -> np.ndarray:
 
 def dn_per_electron(spec: SensorSpec) -> float:
     return ((1 << spec.bit_depth) - 1) / spec.full_well_e
+
+
+SATURATED_STEP = 0.5  # a saturated meter reading says only "too bright": the exposure is halved below target
+DARK_STEP = 4.0  # a reading at the black level says only "too dark": the exposure is quadrupled
+
+
+class ExposureMeter:
+    """Exposure per frame as a flight camera's loop sets it (``SensorSpec`` metering fields).
+
+    Lag 0 meters the frame's own radiance (an ideal meter, the reference). Lag L >= 1 meters the
+    left image of frame i - L in digital numbers and scales that frame's exposure so that its
+    ``auto_percentile`` lands on ``auto_target`` of full scale; the first L frames use
+    ``exposure_ms``. Call ``exposure_for(i, radiance)``, then ``observe(i, exposure, dn)``, in
+    frame order."""
+
+    def __init__(self, spec: SensorSpec):
+        self.spec = spec
+        self._seen: dict[int, tuple[float, np.ndarray]] = {}
+
+    def exposure_for(self, i: int, radiance_left: np.ndarray) -> float:
+        s = self.spec
+        if s.exposure == "fixed" or s.auto_lag_frames == 0:
+            return auto_exposure_ms(radiance_left, s)
+        past = self._seen.get(i - s.auto_lag_frames)
+        if past is None:
+            return float(np.clip(s.exposure_ms, s.exposure_min_ms, s.exposure_max_ms))
+        exposure, dn = past
+        full = (1 << s.bit_depth) - 1
+        level = float(np.percentile(fx.metering_region(dn, s), s.auto_percentile))
+        if level >= full:
+            t = exposure * s.auto_target * SATURATED_STEP
+        elif level <= 0:
+            t = exposure * DARK_STEP
+        else:
+            t = exposure * s.auto_target * full / level
+        return float(np.clip(t, s.exposure_min_ms, s.exposure_max_ms))
+
+    def observe(self, i: int, exposure_ms: float, dn_left: np.ndarray) -> None:
+        if self.spec.exposure == "auto" and self.spec.auto_lag_frames > 0:
+            self._seen[i] = (exposure_ms, dn_left)
+            self._seen.pop(i - self.spec.auto_lag_frames, None)

@@ -53,8 +53,7 @@ from renderers.sequence_io import (
     write_parquet,
 )
 from scenarios.scenario import Scenario
-from scenarios.spec import estimated_bytes
-from scenarios.spec import key_dump as sensor_key_dump
+from scenarios.spec import estimated_bytes, spec_key_dump
 
 SENSOR_MODEL_VERSION = "sensor-2"  # 2: shot + read noise as one Normal where its skew is small, float32
 SCORING_POINTS = 2000
@@ -84,8 +83,7 @@ def sequence_keys(sc: Scenario, renderer_version: str, variant: str) -> Sequence
     """Content keys: the radiance key holds only what changes radiance (not the sensor, the name,
     the description, or whether depth and masks are written); the sequence key adds the sensor
     and the optional outputs."""
-    spec = sc.spec.model_dump(mode="json")
-    spec["sensor"] = sensor_key_dump(sc.spec.sensor)  # effects at their defaults leave the keys as they were
+    spec = spec_key_dump(sc.spec)  # effects at their defaults leave the keys as they were
     mh = model_hash(sc.model)
     radiance_key = {k: v for k, v in spec.items() if k not in ("sensor", *RADIANCE_IRRELEVANT)}
     radiance_key["render"] = {k: v for k, v in spec["render"].items() if k not in RENDER_IRRELEVANT}
@@ -397,7 +395,7 @@ def _finish(
         },
         "model": {"name": sc.model.name, "hash": keys.model_hash, "params": spec.target.params},
         "image": {"bit_depth": spec.sensor.bit_depth, "png_shift": 16 - spec.sensor.bit_depth, "convention": "opencv"},
-        "mask_labels": ["sky", *materials],
+        "mask_labels": ["sky", *materials, *(["earth"] if spec.lighting.earth_view is not None else [])],
         "render_time_s": round(t_render_s, 3),
         "stage_cpu_s": {k: round(v, 3) for k, v in stages["cpu_s"].items()},
         "stage_wall_s": {k: round(v, 3) for k, v in stages["wall_s"].items()},

@@ -32,7 +32,9 @@ class TargetSpec(_Strict):
 class ApproachTrajectory(_Strict):
     """Straight-line approach (or departure) along an axis, camera aimed at a point.
 
-    ``axis``: vbar / rbar approach along the LVLH axis towards the target's centre;
+    ``axis``: vbar / rbar approach along the LVLH axis towards the target's centre (``rbar``
+    from below, between the Earth and the target; ``rbar_above`` from above, looking down at the
+    target with the Earth behind it);
     ``interface``: along the grapple fixture's approach axis (target frame). ``aim``: the point
     the camera looks at and the range is measured to (target centre or interface).
     ``profile``: ``geometric`` closes at a speed proportional to range (constant time to go per
@@ -40,7 +42,7 @@ class ApproachTrajectory(_Strict):
     """
 
     kind: Literal["approach"] = "approach"
-    axis: Literal["vbar", "rbar", "interface"] = "vbar"
+    axis: Literal["vbar", "rbar", "rbar_above", "interface"] = "vbar"
     aim: Literal["centre", "interface"] = "centre"
     range_start_m: float = Field(gt=0)
     range_end_m: float = Field(gt=0)
@@ -118,6 +120,26 @@ class CameraLightSpec(_Strict):
     offset_m: Vec3 = (0.0, -0.05, 0.0)
 
 
+class EarthViewSpec(_Strict):
+    """The Earth drawn as a sphere at its true distance and size (``renderers.backdrop``).
+
+    Lit by the geometric Sun: a Lambertian day side with a terminator, a dark night side and,
+    with ``ocean_glint``, the Sun's glint on the sea (Cox and Munk 1954, wind ``wind_mps``).
+    ``texture`` ``procedural``: seeded continents covering ``land_fraction`` of the sphere
+    (albedo 0.12-0.32), ocean 0.06, polar ice 0.6 and a cloud layer over ``clouds_fraction``
+    (albedo 0.65); ``uniform``: ``LightingSpec.earth_albedo`` everywhere, no clouds.
+    The target's Earth fill (the envmap) is painted every frame from the same radiance function,
+    seen from the target's centre, so what lights the target is what is drawn.
+    """
+
+    texture: Literal["procedural", "uniform"] = "procedural"
+    texture_seed: int = Field(0, ge=0, lt=2**63)
+    land_fraction: float = Field(0.3, ge=0, le=1)
+    clouds_fraction: float = Field(0.3, ge=0, le=1)
+    ocean_glint: bool = True
+    wind_mps: float = Field(7.0, ge=0, le=30)
+
+
 class LightingSpec(_Strict):
     """Sun, Earth albedo, eclipse and the optional camera light.
 
@@ -136,6 +158,8 @@ class LightingSpec(_Strict):
     eclipse_s: list[tuple[float, float]] = Field(default_factory=list)
     penumbra_s: float = Field(4.0, ge=0)
     camera_light: CameraLightSpec | None = None
+    earth_view: EarthViewSpec | None = Field(None, description="draw the Earth behind the target (off: black sky)")
+    sun_disc: bool = Field(False, description="draw the solar disc at its true angular size and radiance")
 
     @model_validator(mode="after")
     def _ordered_eclipses(self) -> LightingSpec:
@@ -255,12 +279,30 @@ SENSOR_V2_FIELDS = (
 SENSOR_EFFECT_FIELDS = tuple(f for f in SensorSpec.model_fields if f not in SENSOR_V2_FIELDS)
 
 
+def _at_default(model: BaseModel, field: str) -> bool:
+    return getattr(model, field) == type(model).model_fields[field].default
+
+
 def key_dump(sensor: SensorSpec) -> dict:
     """The sensor's fields as content keys see them: an effect field at its default is left out, so
     that a sequence without effects keeps the key (and the cache entry) it had before they existed."""
     d = sensor.model_dump(mode="json")
-    defaults = SensorSpec.model_fields
-    return {k: v for k, v in d.items() if k in SENSOR_V2_FIELDS or v != defaults[k].default}
+    return {k: v for k, v in d.items() if k in SENSOR_V2_FIELDS or not _at_default(sensor, k)}
+
+
+LIGHTING_EFFECT_FIELDS = ("earth_view", "sun_disc")
+
+
+def spec_key_dump(spec: ScenarioSpec) -> dict:
+    """The scenario as content keys see it: ``model_dump`` less every effect field still at its
+    default (sensor effects, the Earth and the Sun in view), so that adding an effect re-keys no
+    sequence rendered without it."""
+    d = spec.model_dump(mode="json")
+    d["sensor"] = key_dump(spec.sensor)
+    for f in LIGHTING_EFFECT_FIELDS:
+        if _at_default(spec.lighting, f):
+            d["lighting"].pop(f)
+    return d
 
 
 class RenderSpec(_Strict):

@@ -126,7 +126,11 @@ def camera_path(
             lat = traj.lateral_offset_m[0] * ex + traj.lateral_offset_m[1] * ey
             return aim + r[:, None] * normal_w + lat, aim, up_if_w
         # V-bar: orbit normal up in the image, so an along-radial long axis lies across the frame
-        axis, up, lat_axes = (E_Y, E_Z, (E_X, E_Z)) if traj.axis == "vbar" else (-E_X, E_Z, (E_Y, E_Z))
+        axis, up, lat_axes = {
+            "vbar": (E_Y, E_Z, (E_X, E_Z)),
+            "rbar": (-E_X, E_Z, (E_Y, E_Z)),  # from below: deep space behind the target
+            "rbar_above": (E_X, E_Z, (E_Y, E_Z)),  # from above, looking nadir: the Earth behind it
+        }[traj.axis]
         lat = traj.lateral_offset_m[0] * lat_axes[0] + traj.lateral_offset_m[1] * lat_axes[1]
         return aim + r[:, None] * axis + lat, aim, np.repeat(up[None], N, axis=0)
 

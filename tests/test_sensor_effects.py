@@ -155,7 +155,7 @@ def test_histogram_metering_puts_the_percentile_on_target(region):
 
 def test_the_lagged_loop_starts_at_the_set_exposure_and_settles_on_target():
     spec = SensorSpec(auto_metering="histogram", auto_region="centre", auto_lag_frames=2, exposure_ms=0.2)
-    meter = fx.ExposureMeter(spec)
+    meter = sm.ExposureMeter(spec)
     rad = _scene()
     levels, exposures = [], []
     for i in range(12):

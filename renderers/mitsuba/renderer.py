@@ -6,8 +6,9 @@ import numpy as np
 
 from harness.core import se3
 from harness.core.conventions import mitsuba_to_world
+from renderers.backdrop import Backdrop, envmap_directions, frame_geometry
 from renderers.mitsuba.llvm import load_mitsuba
-from renderers.mitsuba.scene import earth_radiance, scene_dict
+from renderers.mitsuba.scene import EARTH_MAP_HEIGHT, earth_radiance, scene_dict
 from scenarios.scenario import Scenario
 
 RENDERER_VERSION = "mitsuba-1"
@@ -48,6 +49,10 @@ class MitsubaStereoRenderer:
         self._earth_L = earth_radiance(spec)
         self._sun_E = spec.lighting.sun_irradiance_w_m2
         self._has_lamp = spec.lighting.camera_light is not None
+        self.backdrop = Backdrop(spec.lighting, spec.orbit.altitude_km)
+        self._frame = 0
+        if spec.lighting.earth_view is not None:
+            self._env_dirs = envmap_directions(EARTH_MAP_HEIGHT).reshape(-1, 3)
         self.material_names = sorted(s.id() for s in self.scene.shapes())
         self.version = RENDERER_VERSION
 
@@ -69,6 +74,9 @@ class MitsubaStereoRenderer:
         R = frame_z_to(earth_t)[:3, :3]
         p["earth.to_world"] = mi.Transform4f(se3.make_T(np.column_stack([R[:, 0], R[:, 2], -R[:, 1]]), np.zeros(3)))
         p["earth.scale"] = dr.opaque(mi.Float, self._earth_L * f)  # night side below in eclipse
+        self._frame = i
+        if self.backdrop.earth is not None:
+            self._paint_earth(frame_geometry(sc, i))
         if self._has_lamp:
             cl = sc.spec.lighting.camera_light
             p["lamp.to_world"] = mi.Transform4f(T_tl @ se3.make_T(np.eye(3), np.asarray(cl.offset_m)))
@@ -78,10 +86,28 @@ class MitsubaStereoRenderer:
             p["lamp.sampling_weight"] = max(cl.intensity_w_sr / r**2, 1e-6)
         p.update()
 
+    def _paint_earth(self, fr) -> None:
+        """The Earth fill, painted from the backdrop's radiance as the target's centre sees it
+        (envmap local frame = target frame; Mitsuba pads each row with its wrapped neighbours)."""
+        mi, dr, p = self.mi, self.dr, self.params
+        h = EARTH_MAP_HEIGHT
+        L = self.backdrop.envmap_radiance(self._env_dirs, fr).reshape(h, 2 * h).astype(np.float32)
+        L = np.concatenate([L[:, -1:], L, L[:, :1]], axis=1)
+        p["earth.data"] = mi.TensorXf(np.repeat(L[..., None], 3, axis=2))
+        p["earth.to_world"] = mi.Transform4f(np.eye(4))
+        p["earth.scale"] = dr.opaque(mi.Float, 1.0)
+
     def render(self, eye: str, seed: int) -> np.ndarray:
-        """Mono radiance (H, W) float32 of one eye at the current frame."""
-        img = self.mi.render(self.scene, sensor=self._sensor_index[eye], spp=self.spp, seed=int(seed))
-        return np.asarray(img, dtype=np.float32) @ LUMA
+        """Mono radiance (H, W) float32 of one eye at the current frame, with the backdrop (the
+        Earth, the Sun) behind the target where the scenario draws one."""
+        img = np.asarray(self.mi.render(self.scene, sensor=self._sensor_index[eye], spp=self.spp, seed=int(seed)))
+        lum = img[..., :3].astype(np.float32) @ LUMA
+        if self.backdrop.active:
+            intr = self.sc.rig.left if eye == "left" else self.sc.rig.right
+            T_tc = self.sc.T_target_left(self._frame) if eye == "left" else self.sc.T_target_right(self._frame)
+            behind = self.backdrop.image(intr, T_tc, frame_geometry(self.sc, self._frame))
+            lum += (1.0 - img[..., 3].astype(np.float32)) * behind
+        return lum
 
     # -- ground-truth passes ----------------------------------------------------------------
     def cast_pixel_rays(self, eye: str, i: int) -> tuple[np.ndarray, np.ndarray]:
@@ -112,4 +138,8 @@ class MitsubaStereoRenderer:
         for s in self.scene.shapes():
             sid = int(np.asarray(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(s)))[0])
             label[valid & (shape_id == sid)] = self.material_names.index(s.id())
+        if self.backdrop.earth is not None:  # the Earth's own class, after the materials
+            unit = d_t / np.linalg.norm(d_t, axis=1, keepdims=True)
+            earth, _ = self.backdrop.earth_hit(o, unit, frame_geometry(sc, i))
+            label[~valid & earth] = len(self.material_names)
         return depth.astype(np.float32), label.reshape(H, W)

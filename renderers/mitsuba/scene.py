@@ -60,7 +60,7 @@ def earth_radiance(spec: ScenarioSpec) -> float:
     return L.earth_albedo * L.sun_irradiance_w_m2 * max(math.cos(math.radians(L.earth_phase_deg)), 0.0) / math.pi
 
 
-def sensor_dict(mi, rig_intr, spp: int, eye: str) -> dict:
+def sensor_dict(mi, rig_intr, spp: int, eye: str, alpha: bool = False) -> dict:
     pin = mitsuba_pinhole(rig_intr)
     return {
         "type": "perspective",
@@ -78,18 +78,21 @@ def sensor_dict(mi, rig_intr, spp: int, eye: str) -> dict:
             "width": pin.width_px,
             "height": pin.height_px,
             "rfilter": {"type": "box"},
-            "pixel_format": "rgb",
+            "pixel_format": "rgba" if alpha else "rgb",  # alpha: the geometry's cover, for a backdrop
         },
     }
 
 
 def scene_dict(mi, spec: ScenarioSpec, model: TargetModel, rig: StereoRig) -> dict:
-    """The whole scene; poses and light levels are placeholders set per frame by the renderer."""
+    """The whole scene; poses and light levels are placeholders set per frame by the renderer.
+    With the Earth or the Sun in view the film keeps alpha, the share of each pixel the target
+    covers, and the renderer adds the backdrop behind it (``renderers.backdrop``)."""
+    alpha = spec.lighting.earth_view is not None or spec.lighting.sun_disc
     d = {
         "type": "scene",
         "integrator": {"type": "path", "max_depth": spec.render.max_depth, "hide_emitters": True},
-        "left": sensor_dict(mi, rig.left, spec.render.spp, "left"),
-        "right": sensor_dict(mi, rig.right, spec.render.spp, "right"),
+        "left": sensor_dict(mi, rig.left, spec.render.spp, "left", alpha),
+        "right": sensor_dict(mi, rig.right, spec.render.spp, "right", alpha),
         # Emitter sampling picks one emitter per shading point: the Earth (a large, smooth source)
         # is left to BSDF sampling (weight 0), so the Sun's direct light carries no pick noise.
         "sun": {
