@@ -141,7 +141,7 @@ def _sensor_ms(rads: list, sensor: dict) -> float:
     spec = SensorSpec(**sensor)
     meter = sm.ExposureMeter(spec)
     best = []
-    for _ in range(3):
+    for _ in range(5):
         t0 = time.perf_counter()
         for i, pair in enumerate(rads):
             exp = meter.exposure_for(i, pair[0])

@@ -39,6 +39,7 @@ LAND_ALBEDO = (0.12, 0.32)
 ICE_LATITUDE_DEG = 72.0
 WATER_F0 = 0.02
 TEXTURE_HEIGHT = 512
+COARSE_STEP = 4  # px between exact backdrop evaluations away from its edges (bilinear between)
 
 
 def sun_radiance(irradiance_w_m2: float) -> float:
@@ -183,42 +184,67 @@ class Backdrop:
         return (1 - cloud) * surface + cloud * CLOUD_ALBEDO * self.E * cos_i / math.pi
 
     # ---- pixels ---------------------------------------------------------------------------------
-    def image(self, intr, T_target_cam: np.ndarray, fr: BackdropFrame, supersample: int = 4) -> np.ndarray:
+    def image(
+        self, intr, T_target_cam: np.ndarray, fr: BackdropFrame, supersample: int = 4, coarse_step: int = 0
+    ) -> np.ndarray:
         """Backdrop radiance (H, W) float32 averaged over each pixel of a camera with intrinsics
-        ``intr`` (OpenCV) at pose ``T_target_cam``: pixel centres, and ``supersample``^2 sub-pixel
-        rays where an edge (the Earth's limb, the Sun's rim) crosses the pixel."""
+        ``intr`` (OpenCV) at pose ``T_target_cam``.
+
+        The backdrop is smooth except at the Earth's limb and the Sun's rim, so it is evaluated
+        exactly on a grid every ``coarse_step`` pixels (0: ``COARSE_STEP``) and interpolated
+        bilinearly between; pixels within ``coarse_step + 2`` px of an edge are evaluated at their
+        centres, and those within 2 px with ``supersample``^2 sub-pixel rays. ``coarse_step`` 1
+        evaluates every pixel: the reference ``tests/test_backdrop.py`` compares against."""
+        import cv2
+
         W, H = intr.width_px, intr.height_px
-        u, v = np.meshgrid(np.arange(W, dtype=float), np.arange(H, dtype=float))
-        uv = np.column_stack([u.ravel(), v.ravel()])
         o = T_target_cam[:3, 3]
-        d = self._dirs(intr, T_target_cam, uv)
-        out = self.radiance(o, d, fr)
-        edge = self._near_edges(o, d, fr, pixel_rad=1.0 / max(intr.fx_px, intr.fy_px))
-        if edge.any() and supersample > 1:
+        step = coarse_step or COARSE_STEP
+        gu = np.arange(0, W - 1 + step, step, dtype=float)
+        gv = np.arange(0, H - 1 + step, step, dtype=float)
+        guv = np.stack(np.meshgrid(gu, gv), axis=-1).reshape(-1, 2)
+        gd = self._dirs(intr, T_target_cam, guv)
+        coarse = np.stack([self.radiance(o, gd, fr), self._edge_angle(o, gd, fr)], axis=-1)
+        coarse = coarse.reshape(len(gv), len(gu), 2).astype(np.float32)
+        if step == 1:
+            out, edge_ang = coarse[:H, :W, 0].copy(), coarse[:H, :W, 1]
+        else:
+            mx, my = np.meshgrid(np.arange(W, dtype=np.float32) / step, np.arange(H, dtype=np.float32) / step)
+            fine = cv2.remap(coarse, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            out, edge_ang = fine[..., 0], fine[..., 1]
+        pixel_rad = 1.0 / max(intr.fx_px, intr.fy_px)
+        v, u = np.nonzero(edge_ang < (step + 2.0) * pixel_rad) if step > 1 else ((), ())  # else: exact already
+        if len(u):  # near an edge: each pixel's centre
+            uv = np.column_stack([u, v]).astype(float)
+            out[v, u] = self.radiance(o, self._dirs(intr, T_target_cam, uv), fr)
+        near = edge_ang < 2.0 * pixel_rad
+        if near.any() and supersample > 1:  # on an edge: the pixel's mean over sub-pixel rays
+            v, u = np.nonzero(near)
             k = supersample
             offs = (np.arange(k) + 0.5) / k - 0.5
             ox, oy = np.meshgrid(offs, offs)
-            sub = (uv[edge][:, None, :] + np.column_stack([ox.ravel(), oy.ravel()])[None]).reshape(-1, 2)
-            out[edge] = self.radiance(o, self._dirs(intr, T_target_cam, sub), fr).reshape(-1, k * k).mean(axis=1)
-        return out.reshape(H, W).astype(np.float32)
+            sub = (np.column_stack([u, v])[:, None, :] + np.column_stack([ox.ravel(), oy.ravel()])[None]).reshape(-1, 2)
+            rad = self.radiance(o, self._dirs(intr, T_target_cam, sub), fr)
+            out[v, u] = rad.reshape(-1, k * k).mean(axis=1)
+        return out.astype(np.float32)
 
     @staticmethod
     def _dirs(intr, T_target_cam: np.ndarray, uv: np.ndarray) -> np.ndarray:
         d = intr.rays(uv) @ T_target_cam[:3, :3].T
         return d / np.linalg.norm(d, axis=1, keepdims=True)
 
-    def _near_edges(self, o: np.ndarray, d: np.ndarray, fr: BackdropFrame, pixel_rad: float) -> np.ndarray:
-        margin = 2.0 * pixel_rad
-        near = np.zeros(len(d), bool)
+    def _edge_angle(self, o: np.ndarray, d: np.ndarray, fr: BackdropFrame) -> np.ndarray:
+        """(N,) angle (rad) from each ray to the nearest edge of the backdrop (limb or solar rim)."""
+        out = np.full(len(d), 10.0)  # no edge: further than any angle
         if self.earth is not None:
             c = fr.earth_centre_t - o
             dist = np.linalg.norm(c)
             ang = np.arccos(np.clip(d @ (c / dist), -1, 1))
-            near |= np.abs(ang - math.asin(min(R_EARTH_M / dist, 1.0))) < margin
+            out = np.minimum(out, np.abs(ang - math.asin(min(R_EARTH_M / dist, 1.0))))
         if self.sun_disc:
             ang = np.arccos(np.clip(d @ fr.sun_dir_t, -1, 1))
-            near |= np.abs(ang - SUN_ANGULAR_RADIUS_RAD) < margin
-        return near
+            out = np.minimum(out, np.abs(ang - SUN_ANGULAR_RADIUS_RAD))
+        return out
 
     # ---- the target's Earth fill ----------------------------------------------------------------
     def envmap_radiance(self, dirs_t: np.ndarray, fr: BackdropFrame) -> np.ndarray:

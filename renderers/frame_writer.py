@@ -164,6 +164,7 @@ class FrameWriter:
             self.meter.observe(i, exposure, dn["left"])
         base = self.row_of(i)  # frame, t_s and the render seed of each eye
         row = {"frame": base["frame"], "t_s": base["t_s"], "exposure_ms": exposure}
+        row |= {k: v for k, v in base.items() if k.startswith("blur_")}
         full = (1 << spec.bit_depth) - 1
         with _Stage(self, "encode_write"):
             for eye in EYES:

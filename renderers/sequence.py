@@ -260,7 +260,10 @@ def _render_into(sc, keys, cache_root, work, make_renderer, renderer_version, va
 
     def row_of(i: int) -> dict:
         seeds = {f"render_seed_{eye}": sm.render_seed(spec.seed, i, k) for k, eye in enumerate(EYES)}
-        return {"frame": i, "t_s": float(sc.t_s[i])} | seeds
+        blur = {}
+        if spec.render.motion_blur_subframes > 1:  # columns only where there is blur: frames.parquet as before
+            blur = {"blur_subframes": spec.render.motion_blur_subframes, "blur_window_ms": spec.blur_window_ms}
+        return {"frame": i, "t_s": float(sc.t_s[i])} | seeds | blur
 
     # the sensor and the PNG writes of frame i run on a worker thread while frame i + 1 renders
     with FrameWriter(work, spec.sensor, spec.seed, row_of, depth=writer_depth) as writer:

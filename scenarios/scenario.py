@@ -145,7 +145,33 @@ def initial_sun_direction(lighting: LightingSpec, los_w: np.ndarray) -> np.ndarr
 
 def build_scenario(spec: ScenarioSpec, model: TargetModel) -> Scenario:
     """Ground truth for every frame. Raises ScenarioError when the camera would hit the target."""
-    t_s = np.asarray(spec.times_s(), dtype=float)
+    sc = scenario_at_times(spec, model, np.asarray(spec.times_s(), dtype=float))
+    check_clearance(sc)
+    return sc
+
+
+def subframe_times(spec: ScenarioSpec) -> np.ndarray:
+    """(N, K) times of the K sub-frame renders of each frame: evenly spaced over the exposure window
+    centred on the frame's time (``RenderSpec``); (N, 1), the frame times, without motion blur."""
+    t = np.asarray(spec.times_s(), dtype=float)
+    k = spec.render.motion_blur_subframes
+    offsets = ((np.arange(k) + 0.5) / k - 0.5) * spec.blur_window_ms / 1000.0 if k > 1 else np.zeros(1)
+    return t[:, None] + offsets[None, :]
+
+
+def scenario_at_times(spec: ScenarioSpec, model: TargetModel, t_s: np.ndarray) -> Scenario:
+    """The geometry of ``spec`` at any increasing times ``t_s`` (sub-frames of an exposure), without
+    the clearance check."""
+    t_s = np.asarray(t_s, dtype=float)
+    if len(t_s) == 0 or t_s[0] != 0.0:
+        # what is fixed at t = 0 (the Sun's direction from the line of sight, a hold's station)
+        # is fixed there whatever times are asked for: compute from t = 0, then drop it
+        sc = scenario_at_times(spec, model, np.concatenate([[0.0], t_s]))
+        keep = slice(1, None)
+        return Scenario(
+            spec, model, sc.rig, t_s, sc.T_world_target[keep], sc.T_world_left[keep], sc.aim_w[keep],
+            sc.sun_dir_world[keep], sc.earth_dir_world[keep], sc.sun_fraction[keep],
+        )  # fmt: skip
     n = tr.mean_motion_rad_s(spec.orbit.altitude_km)
     R_wt = tr.attitude_R_world_target(spec.attitude, t_s, n)
     T_world_target = np.repeat(np.eye(4)[None], len(t_s), axis=0)
@@ -164,11 +190,9 @@ def build_scenario(spec: ScenarioSpec, model: TargetModel) -> Scenario:
             "these values give non-finite geometry (a position, attitude or direction "
             "overflows); use physically sized values",
         )
-    sc = Scenario(
+    return Scenario(
         spec, model, rig, t_s, T_world_target, T_world_left, aim, sun, earth, sun_fraction(spec.lighting, t_s)
     )
-    check_clearance(sc)
-    return sc
 
 
 def check_clearance(sc: Scenario, min_clearance_m: float = MIN_CLEARANCE_M) -> None:

@@ -291,6 +291,7 @@ def key_dump(sensor: SensorSpec) -> dict:
 
 
 LIGHTING_EFFECT_FIELDS = ("earth_view", "sun_disc")
+RENDER_EFFECT_FIELDS = ("motion_blur_subframes", "exposure_window_ms")
 
 
 def spec_key_dump(spec: ScenarioSpec) -> dict:
@@ -302,14 +303,34 @@ def spec_key_dump(spec: ScenarioSpec) -> dict:
     for f in LIGHTING_EFFECT_FIELDS:
         if _at_default(spec.lighting, f):
             d["lighting"].pop(f)
+    for f in RENDER_EFFECT_FIELDS:
+        if _at_default(spec.render, f):
+            d["render"].pop(f)
     return d
 
 
 class RenderSpec(_Strict):
+    """Path-tracer settings and the optional outputs.
+
+    ``motion_blur_subframes`` K > 1 integrates each frame over an exposure window of
+    ``exposure_window_ms`` (default: ``sensor.exposure_ms``, which needs a fixed exposure: an auto
+    exposure is set after the render) centred on the frame's time, as K renders at evenly spaced
+    times with the samples split between them (``spp`` of them in all). The truth is the pose at
+    the window's centre. K = 1: an instant, as before.
+    """
+
     spp: int = Field(16, ge=1, le=4096)
     max_depth: int = Field(3, ge=1, le=16)
     depth: bool = False
     mask: bool = False
+    motion_blur_subframes: int = Field(1, ge=1, le=64)
+    exposure_window_ms: float | None = Field(None, gt=0, le=10000)
+
+    @model_validator(mode="after")
+    def _samples_per_subframe(self) -> RenderSpec:
+        if self.motion_blur_subframes > self.spp:
+            raise ValueError(f"motion_blur_subframes ({self.motion_blur_subframes}) exceeds spp ({self.spp})")
+        return self
 
 
 class OrbitSpec(_Strict):
@@ -358,6 +379,24 @@ class ScenarioSpec(_Strict):
     @classmethod
     def _safe_name(cls, v: str) -> str:
         return check_safe_name(v, "scenario name")
+
+    @model_validator(mode="after")
+    def _blur_window(self) -> ScenarioSpec:
+        r = self.render
+        if r.motion_blur_subframes > 1 and r.exposure_window_ms is None and self.sensor.exposure == "auto":
+            raise ValueError(
+                "render.motion_blur_subframes > 1 with an auto exposure needs render.exposure_window_ms "
+                "(the exposure is metered after the render)"
+            )
+        return self
+
+    @property
+    def blur_window_ms(self) -> float:
+        """The exposure window the render integrates over (0: an instant)."""
+        r = self.render
+        if r.motion_blur_subframes == 1:
+            return 0.0
+        return r.exposure_window_ms if r.exposure_window_ms is not None else self.sensor.exposure_ms
 
     @model_validator(mode="after")
     def _size_limits(self) -> ScenarioSpec:

@@ -73,8 +73,8 @@ def torque_free_rotation(
     out, rates = [], []
     R, w, t = R0.copy(), np.asarray(w0_body, dtype=float).copy(), 0.0
     for t_next in t_s:
-        while t < t_next - 1e-12:
-            h = min(dt_max, t_next - t)
+        while abs(t_next - t) > 1e-12:  # backwards too, for exposure windows that start before t = 0
+            h = float(np.clip(t_next - t, -dt_max, dt_max))
             k1 = wdot(w)
             k2 = wdot(w + 0.5 * h * k1)
             k3 = wdot(w + 0.5 * h * k2)

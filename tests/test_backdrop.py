@@ -29,7 +29,7 @@ def test_the_earth_disc_has_its_geometric_centre_and_radius():
     lighting = LightingSpec(earth_view=EarthViewSpec(texture="uniform", ocean_glint=False), earth_albedo=0.3)
     back = bd.Backdrop(lighting, GEO_KM)
     T = _nadir_camera()
-    img = back.image(INTR, T, _frame(GEO_KM, np.array([1.0, 0.0, 0.0])), supersample=1)
+    img = back.image(INTR, T, _frame(GEO_KM, np.array([1.0, 0.0, 0.0])), supersample=1, coarse_step=1)
     disc = img > 0
     v, u = np.nonzero(disc)
     # independent: the Earth's centre projected, and a sphere's image on the optical axis
@@ -46,7 +46,7 @@ def test_a_uniform_patch_has_lambert_radiance():
     sun = np.array([0.8, 0.3, 0.52])
     fr = _frame(500.0, sun)
     T = _nadir_camera()
-    img = back.image(INTR, T, fr, supersample=1)
+    img = back.image(INTR, T, fr, supersample=1, coarse_step=1)
     # independent: intersect the pixel's ray with the sphere here
     for uv in ((100, 100), (900, 650), (512, 40)):
         ray = T[:3, :3] @ INTR.rays(np.array([uv], float))[0]
@@ -63,9 +63,13 @@ def test_a_uniform_patch_has_lambert_radiance():
 def test_the_night_side_is_dark_and_the_terminator_crosses_the_disc():
     lighting = LightingSpec(earth_view=EarthViewSpec(texture="uniform", ocean_glint=False))
     back = bd.Backdrop(lighting, GEO_KM)
+
     # Sun at right angles to the line of sight: half the disc lit
-    img = back.image(INTR, _nadir_camera(), _frame(GEO_KM, np.array([0.0, 1.0, 0.0])), supersample=1)
-    disc = back.image(INTR, _nadir_camera(), _frame(GEO_KM, np.array([1.0, 0.0, 0.0])), supersample=1) > 0
+    def exact(sun):
+        return back.image(INTR, _nadir_camera(), _frame(GEO_KM, np.array(sun)), supersample=1, coarse_step=1)
+
+    img = exact([0.0, 1.0, 0.0])
+    disc = exact([1.0, 0.0, 0.0]) > 0
     lit = (img > 0) & disc
     assert 0.4 < lit.sum() / disc.sum() < 0.6
 
@@ -131,3 +135,17 @@ def test_envmap_directions_are_mitsubas():
         p = mi.traverse(env)
         padded = np.concatenate([img[:, -1:], img, img[:, :1]], axis=1)
         assert np.array_equal(np.asarray(p["data"]), padded)  # the layout the renderer writes
+
+
+@pytest.mark.parametrize("altitude_km", [500.0, GEO_KM])
+def test_the_interpolated_backdrop_is_the_exact_one(altitude_km):
+    lighting = LightingSpec(earth_view=EarthViewSpec(texture_seed=2), sun_disc=True)
+    back = bd.Backdrop(lighting, altitude_km)
+    T = _nadir_camera()
+    # the Sun low over the limb, in view at GEO: both edges cross the image
+    fr = _frame(altitude_km, np.array([-0.98, 0.15, 0.12]) if altitude_km > 1e4 else np.array([0.7, 0.4, 0.3]))
+    fast = back.image(INTR, T, fr)
+    exact = back.image(INTR, T, fr, coarse_step=1)
+    scale = np.percentile(exact[exact > 0], 99) if (exact > 0).any() else 1.0
+    assert np.abs(fast - exact).max() / scale < 0.01
+    assert np.abs(fast - exact).mean() / scale < 1e-3

@@ -9,7 +9,7 @@ from harness.core.conventions import mitsuba_to_world
 from renderers.backdrop import Backdrop, envmap_directions, frame_geometry
 from renderers.mitsuba.llvm import load_mitsuba
 from renderers.mitsuba.scene import EARTH_MAP_HEIGHT, earth_radiance, scene_dict
-from scenarios.scenario import Scenario
+from scenarios.scenario import Scenario, scenario_at_times, subframe_times
 
 RENDERER_VERSION = "mitsuba-1"
 LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
@@ -51,6 +51,9 @@ class MitsubaStereoRenderer:
         self._has_lamp = spec.lighting.camera_light is not None
         self.backdrop = Backdrop(spec.lighting, spec.orbit.altitude_km)
         self._frame = 0
+        # motion blur: the geometry at every sub-frame time, frame-major (N * K)
+        blur = spec.render.motion_blur_subframes > 1
+        self._sub = scenario_at_times(spec, scenario.model, subframe_times(spec).ravel()) if blur else None
         if spec.lighting.earth_view is not None:
             self._env_dirs = envmap_directions(EARTH_MAP_HEIGHT).reshape(-1, 3)
         self.material_names = sorted(s.id() for s in self.scene.shapes())
@@ -58,8 +61,17 @@ class MitsubaStereoRenderer:
 
     # -- per frame --------------------------------------------------------------------------
     def set_frame(self, i: int) -> None:
-        """Move the cameras and lights to frame i (parameter updates only: no recompilation)."""
-        mi, dr, sc, p = self.mi, self.dr, self.sc, self.params
+        """Move the cameras and lights to frame i (parameter updates only: no recompilation).
+        With motion blur the sub-frames' poses are set inside ``render``."""
+        self._frame = i
+        if self.backdrop.earth is not None:
+            self._paint_earth(frame_geometry(self.sc, i))
+        self._place(self.sc, i)
+
+    def _place(self, sc: Scenario, i: int) -> None:
+        """Cameras, Sun, Earth fill and lamp at index i of the geometry ``sc`` (the frames, or the
+        sub-frames of the exposures)."""
+        mi, dr, p = self.mi, self.dr, self.params
         T_tl = sc.T_target_left(i)
         T_tr = T_tl @ sc.rig.T_left_right
         R_tw = sc.T_world_target[i][:3, :3].T
@@ -69,14 +81,13 @@ class MitsubaStereoRenderer:
         p["sun.to_world"] = mi.Transform4f(frame_z_to(-sun_t))  # light travels away from the Sun
         f = float(sc.sun_fraction[i])
         p["sun.irradiance.value"] = dr.opaque(mi.Color3f, self._sun_E * f)
-        # the Earth's disc sits around the envmap's local +y: turn +y onto the Earth direction
-        earth_t = R_tw @ sc.earth_dir_world[i]
-        R = frame_z_to(earth_t)[:3, :3]
-        p["earth.to_world"] = mi.Transform4f(se3.make_T(np.column_stack([R[:, 0], R[:, 2], -R[:, 1]]), np.zeros(3)))
-        p["earth.scale"] = dr.opaque(mi.Float, self._earth_L * f)  # night side below in eclipse
-        self._frame = i
-        if self.backdrop.earth is not None:
-            self._paint_earth(frame_geometry(sc, i))
+        if self.backdrop.earth is None:
+            # the Earth's disc sits around the envmap's local +y: turn +y onto the Earth direction
+            earth_t = R_tw @ sc.earth_dir_world[i]
+            R = frame_z_to(earth_t)[:3, :3]
+            T_earth = se3.make_T(np.column_stack([R[:, 0], R[:, 2], -R[:, 1]]), np.zeros(3))
+            p["earth.to_world"] = mi.Transform4f(T_earth)
+            p["earth.scale"] = dr.opaque(mi.Float, self._earth_L * f)  # night side below in eclipse
         if self._has_lamp:
             cl = sc.spec.lighting.camera_light
             p["lamp.to_world"] = mi.Transform4f(T_tl @ se3.make_T(np.eye(3), np.asarray(cl.offset_m)))
@@ -99,13 +110,28 @@ class MitsubaStereoRenderer:
 
     def render(self, eye: str, seed: int) -> np.ndarray:
         """Mono radiance (H, W) float32 of one eye at the current frame, with the backdrop (the
-        Earth, the Sun) behind the target where the scenario draws one."""
-        img = np.asarray(self.mi.render(self.scene, sensor=self._sensor_index[eye], spp=self.spp, seed=int(seed)))
+        Earth, the Sun) behind the target where the scenario draws one. With motion blur: the
+        sample-weighted mean of the sub-frame renders (their seeds drawn from ``seed``)."""
+        if self._sub is None:
+            return self._render_at(self.sc, self._frame, eye, seed, self.spp)
+        k = self.sc.spec.render.motion_blur_subframes
+        spps = [self.spp // k + (j < self.spp % k) for j in range(k)]
+        seeds = np.random.SeedSequence([int(seed), 0x424C5552]).generate_state(k)  # "BLUR"
+        out = np.zeros((self.sc.rig.left.height_px, self.sc.rig.left.width_px), np.float32)
+        for j in range(k):
+            at = self._frame * k + j
+            self._place(self._sub, at)
+            out += np.float32(spps[j] / self.spp) * self._render_at(self._sub, at, eye, seeds[j], spps[j])
+        self._place(self.sc, self._frame)
+        return out
+
+    def _render_at(self, sc: Scenario, i: int, eye: str, seed: int, spp: int) -> np.ndarray:
+        img = np.asarray(self.mi.render(self.scene, sensor=self._sensor_index[eye], spp=spp, seed=int(seed)))
         lum = img[..., :3].astype(np.float32) @ LUMA
         if self.backdrop.active:
-            intr = self.sc.rig.left if eye == "left" else self.sc.rig.right
-            T_tc = self.sc.T_target_left(self._frame) if eye == "left" else self.sc.T_target_right(self._frame)
-            behind = self.backdrop.image(intr, T_tc, frame_geometry(self.sc, self._frame))
+            intr = sc.rig.left if eye == "left" else sc.rig.right
+            T_tc = sc.T_target_left(i) if eye == "left" else sc.T_target_right(i)
+            behind = self.backdrop.image(intr, T_tc, frame_geometry(sc, i))
             lum += (1.0 - img[..., 3].astype(np.float32)) * behind
         return lum
 
