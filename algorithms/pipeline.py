@@ -7,6 +7,9 @@ checks their agreement, picks the output and lets the supervisor reconfigure for
 
 from __future__ import annotations
 
+import dataclasses
+import time
+
 import numpy as np
 
 from algorithms.base import TARGETS
@@ -14,6 +17,7 @@ from algorithms.components import build
 from algorithms.config import VariantSpec
 from algorithms.medium import MediumRange
 from algorithms.model_index import mesh_hash
+from algorithms.rectify import Rectifier
 from algorithms.supervisor import Signals, Supervisor
 from harness.core import se3
 from harness.core.camera import StereoRig
@@ -26,6 +30,8 @@ class Pipeline:
     def __init__(self, variant: VariantSpec, rig: StereoRig, model: TargetModel, cache_dir=None):
         self.variant = variant
         self.model = mark_static(model, f"model-{mesh_hash(model)}")  # rebuilt, not stored, in checkpoints
+        self.rectifier = Rectifier(rig)  # the stages below see an ideal, row-aligned pair
+        rig = self.rectifier.rig
         self.medium = MediumRange(variant, rig, model, cache_dir)
         self.short = build(
             TARGETS, variant.targets.name, variant.targets.config, model=model, intrinsics=rig.left, rig=rig
@@ -35,6 +41,18 @@ class Pipeline:
         self.disagreed = 0
 
     def step(self, frame: StereoFrame) -> PoseEstimate:
+        # rectification with the given calibration (a pass-through for an ideal rig)
+        if self.rectifier.identity:
+            return self._step(frame)
+        t0 = time.perf_counter()
+        rectified = self.rectifier.frame(frame)
+        rect_ms = 1000 * (time.perf_counter() - t0)
+        est = self._step(rectified)
+        return dataclasses.replace(
+            est, T_cam_target=self.rectifier.to_camera(est.T_cam_target), stage_ms={"rectify": rect_ms} | est.stage_ms
+        )
+
+    def _step(self, frame: StereoFrame) -> PoseEstimate:
         sup = self.supervisor
         mode = sup.state
         ms: dict[str, float] = {}

@@ -84,7 +84,8 @@ def prepare_entry(scenario: str, overrides: dict, variant: str, cache: Path) -> 
     input; the model's off-line structures come from ``cache/models``)."""
     v, faults = load_variant_and_faults(variant)
     sc = render_job.prepare(scenario, overrides)
-    return Entry(sc, v, with_faults(build_pipeline(v, sc.model, sc.rig, cache), faults), faults)
+    # the system under test gets the calibration it is told (rig.json), not the rendering rig
+    return Entry(sc, v, with_faults(build_pipeline(v, sc.model, sc.rig_given, cache), faults), faults)
 
 
 def with_faults(pipeline, faults):

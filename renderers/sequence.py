@@ -367,7 +367,10 @@ def _finish(
     truths = [sc.truth(i) for i in range(sc.n_frames)]
     write_parquet(work / "truth.parquet", truth_table(truths))
     write_parquet(work / "frames.parquet", pd.DataFrame(rows))
-    atomic_write_json(work / "rig.json", sc.rig.to_dict())
+    # the calibration the system under test is given; the rig that rendered, where that differs
+    atomic_write_json(work / "rig.json", sc.rig_given.to_dict())
+    if spec.rig.calibration_error is not None:
+        atomic_write_json(work / "rig_true.json", sc.rig.to_dict())
     idx = preview_indices(sc.n_frames)
     sheet = contact_sheet(
         [

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -26,13 +26,39 @@ class ScenarioError(ValueError):
 
 
 def rig_from_spec(spec: ScenarioSpec) -> StereoRig:
+    """The rig that renders the images: one focal length, each camera's own lens distortion."""
     r = spec.rig
     if r.focal_px is not None:
         f = r.focal_px
         intr = CameraIntrinsics(r.width_px, r.height_px, f, f, (r.width_px - 1) / 2, (r.height_px - 1) / 2)
     else:
         intr = CameraIntrinsics.from_hfov(r.width_px, r.height_px, r.hfov_deg)
-    return StereoRig.parallel(intr, r.baseline_m)
+    rig = StereoRig.parallel(intr, r.baseline_m)
+    if r.distortion_left == r.distortion_right == (0.0,) * 5:
+        return rig
+    return StereoRig(
+        replace(intr, dist=tuple(r.distortion_left)), replace(intr, dist=tuple(r.distortion_right)), rig.T_left_right
+    )
+
+
+def given_rig(spec: ScenarioSpec, rig: StereoRig) -> StereoRig:
+    """The calibration the system under test is told (``rig.json``): ``rig`` itself, or ``rig``
+    with the scenario's ``calibration_error`` (``CalibrationErrorSpec``)."""
+    e = spec.rig.calibration_error
+    if e is None:
+        return rig
+
+    def cam(c: CameraIntrinsics) -> CameraIntrinsics:
+        s = 1.0 + e.focal_pct / 100.0
+        k = list(c.dist)
+        k[0] += e.k1_error
+        du, dv = e.principal_point_px
+        return replace(c, fx_px=c.fx_px * s, fy_px=c.fy_px * s, cx_px=c.cx_px + du, cy_px=c.cy_px + dv, dist=tuple(k))
+
+    T = rig.T_left_right.copy()
+    T[:3, :3] = T[:3, :3] @ se3.so3_exp(np.radians(e.right_rotation_deg))
+    T[:3, 3] *= 1.0 + e.baseline_pct / 100.0
+    return StereoRig(cam(rig.left), cam(rig.right), T)
 
 
 @dataclass(frozen=True)
@@ -53,6 +79,11 @@ class Scenario:
     @property
     def n_frames(self) -> int:
         return len(self.t_s)
+
+    @property
+    def rig_given(self) -> StereoRig:
+        """The calibration the system under test is given (the true rig without a calibration error)."""
+        return given_rig(self.spec, self.rig)
 
     def T_target_left(self, i: int) -> np.ndarray:
         return se3.invert(self.T_world_target[i]) @ self.T_world_left[i]

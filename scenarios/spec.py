@@ -169,11 +169,33 @@ class LightingSpec(_Strict):
         return self
 
 
+Dist5 = tuple[float, float, float, float, float]
+NO_DISTORTION: Dist5 = (0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+class CalibrationErrorSpec(_Strict):
+    """How the calibration the system under test is given (``rig.json``) differs from the rig that
+    rendered the images (``rig_true.json``): focal lengths scaled by ``focal_pct`` (both cameras,
+    both axes), principal points moved by ``principal_point_px`` (u, v), the baseline scaled by
+    ``baseline_pct``, the right camera turned by ``right_rotation_deg`` (rotation vector about
+    the left camera's x, y, z) and ``k1`` of both cameras moved by ``k1_error``. Typical residuals
+    of a good calibration: 0.05-0.2 %, 0.2-1 px, 0.1 %, 0.01-0.05 deg."""
+
+    focal_pct: float = Field(0.0, ge=-10, le=10)
+    principal_point_px: tuple[float, float] = (0.0, 0.0)
+    baseline_pct: float = Field(0.0, ge=-20, le=20)
+    right_rotation_deg: Vec3 = (0.0, 0.0, 0.0)
+    k1_error: float = Field(0.0, ge=-0.5, le=0.5)
+
+
 class RigSpec(_Strict):
-    """Stereo rig: two identical pinhole cameras, right one ``baseline_m`` along left +x.
+    """Stereo rig: two pinhole cameras of the same focal length, right one ``baseline_m`` along
+    left +x, each with an optional lens distortion (OpenCV's Brown-Conrady order: k1, k2, p1, p2,
+    k3), rendered exactly (an ideal wider image, remapped: ``renderers.distortion``).
 
     Give exactly one of ``hfov_deg`` and ``focal_px``. ``boresight_yaw_deg`` and
-    ``boresight_pitch_deg`` turn the rig away from the aim point (target off-centre)."""
+    ``boresight_pitch_deg`` turn the rig away from the aim point (target off-centre).
+    ``calibration_error``: the rig the system under test is told about differs from this one."""
 
     width_px: int = Field(1024, gt=0, le=8192)
     height_px: int = Field(768, gt=0, le=8192)
@@ -182,6 +204,17 @@ class RigSpec(_Strict):
     baseline_m: float = Field(0.3, gt=0)
     boresight_yaw_deg: float = Field(0.0, ge=-60, le=60)
     boresight_pitch_deg: float = Field(0.0, ge=-60, le=60)
+    distortion_left: Dist5 = NO_DISTORTION
+    distortion_right: Dist5 = NO_DISTORTION
+    calibration_error: CalibrationErrorSpec | None = None
+
+    @model_validator(mode="after")
+    def _moderate_distortion(self) -> RigSpec:
+        for name in ("distortion_left", "distortion_right"):
+            k1, k2, p1, p2, k3 = getattr(self, name)
+            if abs(k1) > 1 or abs(k2) > 1 or abs(k3) > 1 or abs(p1) > 0.05 or abs(p2) > 0.05:
+                raise ValueError(f"{name}: |k1|, |k2|, |k3| <= 1 and |p1|, |p2| <= 0.05 (a machine-vision lens)")
+        return self
 
     @model_validator(mode="after")
     def _one_focal(self) -> RigSpec:
@@ -292,6 +325,7 @@ def key_dump(sensor: SensorSpec) -> dict:
 
 LIGHTING_EFFECT_FIELDS = ("earth_view", "sun_disc")
 RENDER_EFFECT_FIELDS = ("motion_blur_subframes", "exposure_window_ms")
+RIG_EFFECT_FIELDS = ("distortion_left", "distortion_right", "calibration_error")
 
 
 def spec_key_dump(spec: ScenarioSpec) -> dict:
@@ -306,6 +340,9 @@ def spec_key_dump(spec: ScenarioSpec) -> dict:
     for f in RENDER_EFFECT_FIELDS:
         if _at_default(spec.render, f):
             d["render"].pop(f)
+    for f in RIG_EFFECT_FIELDS:
+        if _at_default(spec.rig, f):
+            d["rig"].pop(f)
     return d
 
 

@@ -42,16 +42,32 @@ class CameraIntrinsics:
     def hfov_deg(self) -> float:
         return math.degrees(2 * math.atan((self.width_px / 2.0) / self.fx_px))
 
+    @property
+    def distorted(self) -> bool:
+        return any(k != 0.0 for k in self.dist)
+
     def project(self, p_cam: np.ndarray) -> np.ndarray:
-        """Project points (N, 3) in this camera's frame to pixels (N, 2); no distortion."""
+        """Project points (N, 3) in this camera's frame to pixels (N, 2), through the lens
+        distortion when there is one (OpenCV's Brown-Conrady model, as ``cv2.projectPoints``)."""
         p = np.asarray(p_cam, dtype=float)
         z = p[:, 2]
-        return np.column_stack([self.fx_px * p[:, 0] / z + self.cx_px, self.fy_px * p[:, 1] / z + self.cy_px])
+        x, y = p[:, 0] / z, p[:, 1] / z
+        if self.distorted:
+            x, y = distort_normalised(x, y, self.dist)
+        return np.column_stack([self.fx_px * x + self.cx_px, self.fy_px * y + self.cy_px])
 
     def rays(self, uv: np.ndarray) -> np.ndarray:
-        """Unit ray directions (N, 3) in the camera frame through pixels uv (N, 2)."""
+        """Unit ray directions (N, 3) in the camera frame through pixels uv (N, 2) (undistorted
+        first when the lens distorts: ``cv2.undistortPoints``, iterated to 1e-12)."""
         uv = np.asarray(uv, dtype=float)
-        d = np.column_stack([(uv[:, 0] - self.cx_px) / self.fx_px, (uv[:, 1] - self.cy_px) / self.fy_px])
+        if self.distorted:
+            import cv2
+
+            crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+            xy = cv2.undistortPoints(uv.reshape(-1, 1, 2), self.K, np.asarray(self.dist), criteria=crit)
+            d = xy.reshape(-1, 2)
+        else:
+            d = np.column_stack([(uv[:, 0] - self.cx_px) / self.fx_px, (uv[:, 1] - self.cy_px) / self.fy_px])
         d = np.column_stack([d, np.ones(len(d))])
         return d / np.linalg.norm(d, axis=1, keepdims=True)
 
@@ -83,6 +99,16 @@ class CameraIntrinsics:
             float(d["cy_px"]),
             tuple(float(x) for x in d.get("dist", (0.0,) * 5)),
         )
+
+
+def distort_normalised(x: np.ndarray, y: np.ndarray, dist: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """OpenCV's distortion of normalised image coordinates (k1, k2, p1, p2, k3)."""
+    k1, k2, p1, p2, k3 = (list(dist) + [0.0] * 5)[:5]
+    r2 = x * x + y * y
+    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    return xd, yd
 
 
 @dataclass(frozen=True)

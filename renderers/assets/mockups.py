@@ -172,6 +172,43 @@ def cubesat(p: CubesatParams) -> tuple[list[Part], np.ndarray, float]:
     return parts, interface_frame(np.array([-0.05 * s, 0.05 * s, 0.0])), p.plate_m * s
 
 
+class CalboardParams(_Params):
+    squares: tuple[int, int] = (8, 6)
+    square_m: float = Field(0.1, gt=0.005, le=0.5)
+
+
+@register("calboard", CalboardParams)
+def calboard(p: CalboardParams) -> tuple[list[Part], np.ndarray, float]:
+    """A calibration target: a black board with white squares on its +y face in a checker pattern
+    of ``squares`` (nx, nz), so (nx - 1) x (nz - 1) inner corners (``cv2.findChessboardCorners``)
+    in the plane y = BOARD_FACE_M; the visual target sits on the back. The inner corner (i, j)
+    is at x = (i + 1 - nx / 2) * square, z = (j + 1 - nz / 2) * square (target frame, metres)."""
+    s = p.scale
+    nx, nz = p.squares
+    q = p.square_m * s
+    parts = [box("board", "target_plate", (nx * q, 2 * BOARD_FACE_M, nz * q), (0, 0, 0))]
+    for i, j in product(range(nx), range(nz)):
+        if (i + j) % 2 == 0:
+            x, z = (i + 0.5 - nx / 2) * q, (j + 0.5 - nz / 2) * q
+            parts.append(box(f"square_{i}_{j}", "target_dot", (q, SQUARE_THICKNESS_M, q), (x, BOARD_FACE_M, z)))
+    back = se3.make_T(np.column_stack([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]]), np.array([0.0, -BOARD_FACE_M, 0]))
+    return parts, back, min(0.12, 0.8 * nz * q)
+
+
+BOARD_FACE_M = 0.005
+SQUARE_THICKNESS_M = 0.0002  # the squares' faces lie 0.1 mm in front of the board face
+
+
+def calboard_corners(params: dict | None = None) -> np.ndarray:
+    """The board's inner corners (M, 3) in the target frame, metres: rows of constant z, x
+    increasing along a row."""
+    p = CalboardParams(**(params or {}))
+    nx, nz = p.squares
+    q = p.square_m * p.scale
+    y = BOARD_FACE_M + SQUARE_THICKNESS_M / 2
+    return np.array([[(i + 1 - nx / 2) * q, y, (j + 1 - nz / 2) * q] for j in range(nz - 1) for i in range(nx - 1)])
+
+
 def build_target_model(mockup: str, params: dict | None = None, n_surface_points: int = 20000) -> TargetModel:
     """Build the named mockup's TargetModel; raises UnknownNameError / pydantic ValidationError."""
     param_cls, fn = MOCKUPS.get(mockup)

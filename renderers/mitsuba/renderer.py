@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from harness.core import se3
+from harness.core.camera import StereoRig
 from harness.core.conventions import mitsuba_to_world
 from renderers.backdrop import Backdrop, envmap_directions, frame_geometry
+from renderers.distortion import lens_warp
 from renderers.mitsuba.llvm import load_mitsuba
 from renderers.mitsuba.scene import EARTH_MAP_HEIGHT, earth_radiance, scene_dict
 from scenarios.scenario import Scenario, scenario_at_times, subframe_times
@@ -40,7 +42,13 @@ class MitsubaStereoRenderer:
         self.sc = scenario
         spec = scenario.spec
         self.spp = spec.render.spp
-        self.scene = mi.load_dict(scene_dict(mi, spec, scenario.model, scenario.rig))
+        # a distorting lens: Mitsuba renders an ideal, wider pinhole image, remapped afterwards
+        self._warp = {"left": lens_warp(scenario.rig.left), "right": lens_warp(scenario.rig.right)}
+        self._render_intr = {
+            eye: w.ideal if w is not None else getattr(scenario.rig, eye) for eye, w in self._warp.items()
+        }
+        render_rig = StereoRig(self._render_intr["left"], self._render_intr["right"], scenario.rig.T_left_right)
+        self.scene = mi.load_dict(scene_dict(mi, spec, scenario.model, render_rig))
         self.params = mi.traverse(self.scene)
         # Sensor.id() is unreliable here (both report the first key); the placeholder poses of
         # scene_dict tell them apart: left at x = 0, right at x = 1.
@@ -112,12 +120,18 @@ class MitsubaStereoRenderer:
         """Mono radiance (H, W) float32 of one eye at the current frame, with the backdrop (the
         Earth, the Sun) behind the target where the scenario draws one. With motion blur: the
         sample-weighted mean of the sub-frame renders (their seeds drawn from ``seed``)."""
+        lum = self._render_exposure(eye, seed)
+        warp = self._warp[eye]
+        return warp.apply(lum) if warp is not None else lum
+
+    def _render_exposure(self, eye: str, seed: int) -> np.ndarray:
         if self._sub is None:
             return self._render_at(self.sc, self._frame, eye, seed, self.spp)
         k = self.sc.spec.render.motion_blur_subframes
         spps = [self.spp // k + (j < self.spp % k) for j in range(k)]
         seeds = np.random.SeedSequence([int(seed), 0x424C5552]).generate_state(k)  # "BLUR"
-        out = np.zeros((self.sc.rig.left.height_px, self.sc.rig.left.width_px), np.float32)
+        intr = self._render_intr[eye]
+        out = np.zeros((intr.height_px, intr.width_px), np.float32)
         for j in range(k):
             at = self._frame * k + j
             self._place(self._sub, at)
@@ -129,7 +143,7 @@ class MitsubaStereoRenderer:
         img = np.asarray(self.mi.render(self.scene, sensor=self._sensor_index[eye], spp=spp, seed=int(seed)))
         lum = img[..., :3].astype(np.float32) @ LUMA
         if self.backdrop.active:
-            intr = sc.rig.left if eye == "left" else sc.rig.right
+            intr = self._render_intr[eye]
             T_tc = sc.T_target_left(i) if eye == "left" else sc.T_target_right(i)
             behind = self.backdrop.image(intr, T_tc, frame_geometry(sc, i))
             lum += (1.0 - img[..., 3].astype(np.float32)) * behind
