@@ -77,8 +77,10 @@ def _halo_fft(shape: tuple[int, int], scale_px: float, slope: float) -> tuple[np
     from scipy import fft
 
     k = harvey_kernel(shape, scale_px, slope)
-    size = tuple(fft.next_fast_len(2 * n - 1 + n - 1, real=True) for n in shape)
-    return fft.rfft2(k, s=size, workers=1), size
+    # a circular convolution of 2n - 1 points: what wraps round lands outside the image's own
+    # rows and columns (n - 1 .. 2n - 2 of the linear result), so those are exact
+    size = tuple(fft.next_fast_len(2 * n - 1, real=True) for n in shape)
+    return fft.rfft2(k, s=size, workers=1).astype(np.complex64), size
 
 
 def optics(radiance: np.ndarray, spec: SensorSpec) -> np.ndarray:
@@ -95,7 +97,7 @@ def optics(radiance: np.ndarray, spec: SensorSpec) -> np.ndarray:
 
         h, w = out.shape
         kf, size = _halo_fft((h, w), spec.stray_light_scale_px, spec.stray_light_slope)
-        full = fft.irfft2(fft.rfft2(out, s=size, workers=1) * kf, s=size, workers=1)
+        full = fft.irfft2(fft.rfft2(out, s=size, workers=1) * kf, s=size, workers=1)  # float32 throughout
         halo = full[h - 1 : 2 * h - 1, w - 1 : 2 * w - 1]
         f = np.float32(spec.stray_light_fraction)
         out = (1 - f) * out + f * halo.astype(np.float32)
