@@ -182,7 +182,8 @@ def _thumbnails(run: Path, n: int = 6) -> str | None:
         return None
     z = np.load(model_file)
     V, E = z["vertices_m"], z["edges"]
-    cam = StereoRig.from_dict(json.loads((seq / RIG).read_text())).left
+    rig_file = seq / "rig_true.json" if (seq / "rig_true.json").is_file() else seq / RIG  # the rendering rig
+    cam = StereoRig.from_dict(json.loads(rig_file.read_text())).left
     f = pd.read_parquet(run / "frames_scored.parquet")
     est = pd.read_parquet(run / "estimates.parquet")
     pick = np.linspace(0, len(f) - 1, n).astype(int)

@@ -1,6 +1,7 @@
 """Stage 0: a distorted, slightly turned rig is rectified into the ideal pair the stages assume."""
 
 import numpy as np
+import pytest
 
 from algorithms.rectify import Rectifier, is_rectified
 from harness.core import se3
@@ -61,3 +62,19 @@ def test_distorted_turned_pair_lands_on_the_rectified_projections():
     T_left_target = se3.make_T(se3.so3_exp([0.1, 0.2, -0.3]), [0.2, -0.1, 4.0])
     T_rect_target = se3.make_T(rect.R1, np.zeros(3)) @ T_left_target
     np.testing.assert_allclose(rect.to_camera(T_rect_target), T_left_target, atol=1e-12)
+
+
+def test_the_calibration_error_is_what_the_system_is_given():
+    from harness import render_job
+
+    sc = render_job.prepare("medium_lens_calerr", {"frames": 2})
+    true, given = sc.rig, sc.rig_given
+    e = sc.spec.rig.calibration_error
+    assert true.left.dist[0] == -0.15 and given.left.dist[0] == -0.15 + e.k1_error
+    assert given.left.fx_px / true.left.fx_px - 1 == pytest.approx(e.focal_pct / 100)
+    assert given.left.cx_px - true.left.cx_px == pytest.approx(e.principal_point_px[0])
+    assert given.baseline_m / true.baseline_m - 1 == pytest.approx(e.baseline_pct / 100)
+    turn = true.T_left_right[:3, :3].T @ given.T_left_right[:3, :3]
+    assert se3.rotation_angle_deg(turn) == pytest.approx(float(np.linalg.norm(e.right_rotation_deg)), rel=1e-6)
+    plain = render_job.prepare("medium_approach", {"frames": 2})
+    assert plain.rig_given is plain.rig

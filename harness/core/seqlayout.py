@@ -3,7 +3,8 @@ in ``renderers/sequence_io.py``; scoring and reports read sequences through this
 importing ``renderers``. numpy at import; OpenCV and pandas inside the methods that need them.
 
 <root>/manifest.json  resolved spec, every file's size and sha256, versions, seed (written last)
-<root>/rig.json       OpenCV intrinsics and extrinsics
+<root>/rig.json       OpenCV intrinsics and extrinsics: the calibration the system under test is given
+<root>/rig_true.json  the rig that rendered the images, where the scenario sets a calibration error
 <root>/truth.parquet  per-frame ground truth (one row per frame)
 <root>/frames.parquet per-frame capture data: exposure, render seeds, saturation
 <root>/model.npz      the target's mesh, feature edges and the surface points scoring uses
@@ -98,7 +99,10 @@ class SequenceReader:
             )
         self.files: dict = self.manifest.get("files") or {}
         check_sizes(self.root, self.files)
-        self.rig = StereoRig.from_dict(json.loads(self._read("rig.json")))
+        self.rig = StereoRig.from_dict(json.loads(self._read("rig.json")))  # the calibration a system is given
+        # the rig that rendered the images: the same, unless the scenario gives a calibration error
+        true = "rig_true.json" in self.files
+        self.rig_true = StereoRig.from_dict(json.loads(self._read("rig_true.json"))) if true else self.rig
         self.truth_df = self._table("truth.parquet")
         self.frames_df = self._table("frames.parquet")
         self.bit_depth = int(self.manifest["image"]["bit_depth"])

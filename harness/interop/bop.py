@@ -67,7 +67,7 @@ def depth_png(depth_m: np.ndarray, scale: float) -> np.ndarray:
 def _write_split(seq: SequenceReader, eye: str, d: Path, verts_m: np.ndarray) -> None:
     import cv2
 
-    cam = seq.rig.left if eye == "left" else seq.rig.right
+    cam = seq.rig_true.left if eye == "left" else seq.rig_true.right  # ground truth: the rendering rig
     has_depth = all(f"depth/{eye}/{frame_name(i, 'npy')}" in seq.files for i in range(len(seq)))
     has_mask = all(f"mask/{eye}/{frame_name(i, 'png')}" in seq.files for i in range(len(seq)))
     for sub in ("gray", *(["depth"] if has_depth else []), *(["mask", "mask_visib"] if has_mask else [])):
