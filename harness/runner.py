@@ -152,13 +152,58 @@ def _frame_loop(seq, pipeline, idx, paths: RunPaths, ests: list[PoseEstimate], b
     if calibration is not None:
         calibration.warm_up()
     last = time.perf_counter()
+    todo = idx[len(ests) :]
+    # untimed runs read the next frames on a thread while the pipeline steps; the gate's timed runs
+    # read each frame in turn, so that nothing runs beside a timed frame
+    frames = (seq.frame(i) for i in todo) if calibration is not None else read_ahead(seq, todo)
     with gc_between_frames() as gc_pause:
-        for i in idx[len(ests) :]:
-            _frame(seq.frame(i), pipeline, ests, calibration, gc_pause)  # images only: never the truth
+        for frame in frames:
+            _frame(frame, pipeline, ests, calibration, gc_pause)  # images only: never the truth
             bar.update(1)
             if time.perf_counter() - last >= CHECKPOINT_S and len(ests) < len(idx):
                 _checkpoint(paths, ests, pipeline, info)
                 last = time.perf_counter()
+
+
+READ_AHEAD = 2  # frames decoded ahead of the pipeline (bounded: memory stays flat)
+
+
+def read_ahead(seq, indices: list[int], depth: int = READ_AHEAD):
+    """The frames ``seq.frame(i)`` in order, each read (PNG decode, size and hash checks) on one
+    worker thread up to ``depth`` frames ahead of the consumer. A read error is raised at the frame
+    it concerns; the worker stops when the consumer stops."""
+    import queue
+    import threading
+
+    q: queue.Queue = queue.Queue(maxsize=depth)
+    stop = threading.Event()
+
+    def work() -> None:
+        for i in indices:
+            try:
+                item = (seq.frame(i), None)
+            except BaseException as e:  # handed to the consumer at its frame
+                item = (None, e)
+            while not stop.is_set():
+                try:
+                    q.put(item, timeout=0.1)
+                    break
+                except queue.Full:
+                    continue
+            if stop.is_set() or item[1] is not None:
+                return
+
+    t = threading.Thread(target=work, name="proxbench-read-ahead", daemon=True)
+    t.start()
+    try:
+        for _ in indices:
+            frame, err = q.get()
+            if err is not None:
+                raise err
+            yield frame
+    finally:
+        stop.set()
+        t.join()
 
 
 def _frame(frame, pipeline, ests: list[PoseEstimate], calibration, gc_pause) -> None:
