@@ -73,6 +73,9 @@ def estimate_rows(ests: list[PoseEstimate]) -> tuple[pd.DataFrame, pd.DataFrame]
     return pd.DataFrame(rows), timings
 
 
+READ_AHEAD = 2  # frames decoded ahead of the pipeline (bounded: memory stays flat)
+
+
 def run_sequence(
     sequence_root: Path,
     pipeline,
@@ -82,6 +85,7 @@ def run_sequence(
     frames: list[int] | None = None,
     calibration: CalibrationWorkload | None = None,
     resume: bool = False,
+    read_ahead_frames: int = READ_AHEAD,
 ) -> RunPaths:
     """Run the pipeline over the sequence into ``run_root`` (which must not exist yet, unless
     ``resume``: then the run continues from its last checkpoint, and its results are those of a run
@@ -89,7 +93,8 @@ def run_sequence(
 
     With ``calibration``, one chunk of that fixed workload is timed right after every frame and
     stored as the ``calibration`` stage of ``timings.parquet``, so that latency can be judged as a
-    ratio that survives a slower or loaded machine (``metrics.rate.calibrated_latency``)."""
+    ratio that survives a slower or loaded machine (``metrics.rate.calibrated_latency``).
+    Without it, ``read_ahead_frames`` frames are read ahead on a thread (0: each in turn)."""
     seq = SequenceReader(sequence_root)  # the runner's: the pipeline gets frames from it, nothing else
     paths = RunPaths(Path(run_root))
     idx = list(range(len(seq))) if frames is None else list(frames)
@@ -103,7 +108,7 @@ def run_sequence(
     timing_mode = single_threaded() if calibration is not None else contextlib.nullcontext()
     try:
         with timing_mode:
-            _frame_loop(seq, pipeline, idx, paths, ests, bar, calibration, info)
+            _frame_loop(seq, pipeline, idx, paths, ests, bar, calibration, info, read_ahead_frames)
         info["status"] = FINISHED
     except BaseException as exc:
         info["status"] = "interrupted" if isinstance(exc, KeyboardInterrupt) else "crashed"
@@ -146,7 +151,7 @@ def start_run_folder(paths: RunPaths, seq: SequenceReader, sequence_root: Path, 
     return info
 
 
-def _frame_loop(seq, pipeline, idx, paths: RunPaths, ests: list[PoseEstimate], bar, calibration, info) -> None:
+def _frame_loop(seq, pipeline, idx, paths: RunPaths, ests, bar, calibration, info, depth: int = 0) -> None:
     """Step the pipeline frame by frame (timed), a calibration chunk after each when asked; a
     checkpoint (estimates, timings, the pipeline's state, run.json) every ``CHECKPOINT_S``."""
     if calibration is not None:
@@ -155,7 +160,8 @@ def _frame_loop(seq, pipeline, idx, paths: RunPaths, ests: list[PoseEstimate], b
     todo = idx[len(ests) :]
     # untimed runs read the next frames on a thread while the pipeline steps; the gate's timed runs
     # read each frame in turn, so that nothing runs beside a timed frame
-    frames = (seq.frame(i) for i in todo) if calibration is not None else read_ahead(seq, todo)
+    serial = calibration is not None or depth <= 0
+    frames = (seq.frame(i) for i in todo) if serial else read_ahead(seq, todo, depth)
     with gc_between_frames() as gc_pause:
         for frame in frames:
             _frame(frame, pipeline, ests, calibration, gc_pause)  # images only: never the truth
@@ -163,9 +169,6 @@ def _frame_loop(seq, pipeline, idx, paths: RunPaths, ests: list[PoseEstimate], b
             if time.perf_counter() - last >= CHECKPOINT_S and len(ests) < len(idx):
                 _checkpoint(paths, ests, pipeline, info)
                 last = time.perf_counter()
-
-
-READ_AHEAD = 2  # frames decoded ahead of the pipeline (bounded: memory stays flat)
 
 
 def read_ahead(seq, indices: list[int], depth: int = READ_AHEAD):
