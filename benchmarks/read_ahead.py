@@ -3,6 +3,7 @@ turn: wall time of ``run_sequence`` (best of N, alternating) and whether the est
 (every column but the timings).
 
     .venv/bin/python benchmarks/read_ahead.py [--scenario medium_approach] [--repeats 2]
+    .venv/bin/python benchmarks/read_ahead.py --scenario full_approach --frames 160 --spp 8   # make demo's run
 """
 
 from __future__ import annotations
@@ -24,8 +25,8 @@ from harness.runner import READ_AHEAD, run_sequence
 TIMING_COLUMNS = ("x_total_ms", "x_gc_ms")
 
 
-def one_run(scenario: str, cache: Path, depth: int, out: Path) -> tuple[float, pd.DataFrame]:
-    entry = prepare_entry(scenario, {}, "default", cache)
+def one_run(scenario: str, over: dict, cache: Path, depth: int, out: Path) -> tuple[float, pd.DataFrame]:
+    entry = prepare_entry(scenario, over, "default", cache)
     seq = render_job.render(entry.scenario, cache, progress=False)
     t0 = time.perf_counter()
     paths = run_sequence(seq.path, entry.pipeline, out, {}, progress=False, read_ahead_frames=depth)
@@ -39,13 +40,17 @@ def main() -> None:
     ap.add_argument("--scenario", default="medium_approach")
     ap.add_argument("--cache", type=Path, default=Path("cache"))
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--frames", type=int)
+    ap.add_argument("--spp", type=int)
     args = ap.parse_args()
+    over = {"frames": args.frames} if args.frames else {}
+    over |= {"render": {"spp": args.spp}} if args.spp else {}
     work = Path(tempfile.mkdtemp(prefix="proxbench-read-ahead-"))
     walls: dict[int, list[float]] = {0: [], READ_AHEAD: []}
     tables = {}
     for r in range(args.repeats):
         for depth in (0, READ_AHEAD):
-            wall, est = one_run(args.scenario, args.cache, depth, work / f"d{depth}-r{r}")
+            wall, est = one_run(args.scenario, over, args.cache, depth, work / f"d{depth}-r{r}")
             walls[depth].append(wall)
             tables.setdefault(depth, est)
     same = tables[0].equals(tables[READ_AHEAD])
