@@ -131,13 +131,12 @@ def ocean_glint(n: np.ndarray, v: np.ndarray, s: np.ndarray, wind_mps: float) ->
 
 
 class Backdrop:
-    """The Earth and the Sun behind the target for one scenario's lighting and orbit."""
+    """The Earth and the Sun behind the target for one scenario's lighting (the geometry of each
+    frame, the Earth's distance included, comes in a ``BackdropFrame``)."""
 
-    def __init__(self, lighting: LightingSpec, altitude_km: float):
-        self.lighting = lighting
+    def __init__(self, lighting: LightingSpec):
         self.earth = lighting.earth_view
         self.sun_disc = lighting.sun_disc
-        self.altitude_m = altitude_km * 1e3
         self.E = lighting.sun_irradiance_w_m2
         if self.earth is not None:
             self.albedo_map, self.cloud_map = surface_maps(self.earth, lighting.earth_albedo)

@@ -5,7 +5,8 @@ For each pixel centre (u, v) of the distorted image, ``cv2.undistortPoints`` (it
 gives the normalised ideal coordinates of its line of sight; the same focal length and a shifted
 principal point place them in the wide ideal image, which Mitsuba renders as a pinhole. Radiance
 is intensive (per solid angle), so resampling it needs no Jacobian; the bilinear interpolation
-adds at most half a pixel of blur. Truth stays exact: depth and masks are cast through the
+adds a little blur (dot centroids stay within 0.074 px RMS of the truth: ``benchmarks/geometry.py``).
+Truth stays exact: depth and masks are cast through the
 distorted pixels' own rays (``CameraIntrinsics.rays``), dots projected through the distortion
 (``CameraIntrinsics.project``, equal to ``cv2.projectPoints``).
 """
@@ -17,6 +18,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from harness.core.camera import CameraIntrinsics
+from scenarios.spec import NO_DISTORTION
 
 MARGIN_PX = 3  # ideal pixels beyond the outermost line of sight (the bilinear footprint, and some)
 
@@ -48,5 +50,5 @@ def lens_warp(intr: CameraIntrinsics) -> LensWarp | None:
     u0, v0 = np.floor(ui.min()) - MARGIN_PX, np.floor(vi.min()) - MARGIN_PX
     w = int(np.ceil(ui.max()) - u0) + MARGIN_PX + 1
     h = int(np.ceil(vi.max()) - v0) + MARGIN_PX + 1
-    ideal = replace(intr, width_px=w, height_px=h, cx_px=intr.cx_px - u0, cy_px=intr.cy_px - v0, dist=(0.0,) * 5)
+    ideal = replace(intr, width_px=w, height_px=h, cx_px=intr.cx_px - u0, cy_px=intr.cy_px - v0, dist=NO_DISTORTION)
     return LensWarp(ideal, (ui - u0).reshape(H, W).astype(np.float32), (vi - v0).reshape(H, W).astype(np.float32))

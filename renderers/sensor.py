@@ -42,7 +42,7 @@ def auto_exposure_ms(radiance: np.ndarray, spec: SensorSpec) -> float:
 
     Metered pixels (in ``auto_region``): with ``auto_metering`` ``lit`` (the reference), those
     above 1e-3 of the image maximum; with ``histogram``, all of them. A black image gets the
-    longest exposure. Meters the frame's own radiance (no lag: ``sensor_effects.ExposureMeter``
+    longest exposure. Meters the frame's own radiance (no lag: ``ExposureMeter``
     adds the control loop).
     """
     if spec.exposure == "fixed":

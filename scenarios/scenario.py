@@ -12,7 +12,7 @@ from harness.core.camera import CameraIntrinsics, StereoRig
 from harness.core.geometry import distance_to_mesh, ray_hit_count, ray_hits_triangles
 from harness.core.types import FrameTruth, TargetModel
 from scenarios import trajectories as tr
-from scenarios.spec import ApproachTrajectory, HoldTrajectory, LightingSpec, ScenarioSpec
+from scenarios.spec import NO_DISTORTION, ApproachTrajectory, HoldTrajectory, LightingSpec, ScenarioSpec
 
 MIN_CLEARANCE_M = 0.05
 
@@ -34,7 +34,7 @@ def rig_from_spec(spec: ScenarioSpec) -> StereoRig:
     else:
         intr = CameraIntrinsics.from_hfov(r.width_px, r.height_px, r.hfov_deg)
     rig = StereoRig.parallel(intr, r.baseline_m)
-    if r.distortion_left == r.distortion_right == (0.0,) * 5:
+    if r.distortion_left == r.distortion_right == NO_DISTORTION:
         return rig
     return StereoRig(
         replace(intr, dist=tuple(r.distortion_left)), replace(intr, dist=tuple(r.distortion_right)), rig.T_left_right

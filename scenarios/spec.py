@@ -293,7 +293,7 @@ class SensorSpec(_Strict):
     @property
     def has_effects(self) -> bool:
         """Any flight-camera effect or metering other than the reference's is on."""
-        return any(k in SENSOR_EFFECT_FIELDS for k in key_dump(self))
+        return not all(_at_default(self, f) for f in SENSOR_EFFECT_FIELDS)
 
 
 SENSOR_V2_FIELDS = (
@@ -319,30 +319,30 @@ def _at_default(model: BaseModel, field: str) -> bool:
 def key_dump(sensor: SensorSpec) -> dict:
     """The sensor's fields as content keys see them: an effect field at its default is left out, so
     that a sequence without effects keeps the key (and the cache entry) it had before they existed."""
-    d = sensor.model_dump(mode="json")
-    return {k: v for k, v in d.items() if k in SENSOR_V2_FIELDS or not _at_default(sensor, k)}
+    return _without_defaults(sensor, SENSOR_EFFECT_FIELDS)
 
 
-LIGHTING_EFFECT_FIELDS = ("earth_view", "sun_disc")
-RENDER_EFFECT_FIELDS = ("motion_blur_subframes", "exposure_window_ms")
-RIG_EFFECT_FIELDS = ("distortion_left", "distortion_right", "calibration_error")
+def _without_defaults(model: BaseModel, fields: tuple[str, ...]) -> dict:
+    d = model.model_dump(mode="json")
+    return {k: v for k, v in d.items() if k not in fields or not _at_default(model, k)}
+
+
+# the fields that effects added, per part of the scenario (besides the sensor's)
+EFFECT_FIELDS = {
+    "lighting": ("earth_view", "sun_disc"),
+    "render": ("motion_blur_subframes", "exposure_window_ms"),
+    "rig": ("distortion_left", "distortion_right", "calibration_error"),
+}
 
 
 def spec_key_dump(spec: ScenarioSpec) -> dict:
     """The scenario as content keys see it: ``model_dump`` less every effect field still at its
-    default (sensor effects, the Earth and the Sun in view), so that adding an effect re-keys no
-    sequence rendered without it."""
+    default (sensor effects, the Earth and the Sun in view, motion blur, lenses, calibration
+    error), so that adding an effect re-keys no sequence rendered without it."""
     d = spec.model_dump(mode="json")
     d["sensor"] = key_dump(spec.sensor)
-    for f in LIGHTING_EFFECT_FIELDS:
-        if _at_default(spec.lighting, f):
-            d["lighting"].pop(f)
-    for f in RENDER_EFFECT_FIELDS:
-        if _at_default(spec.render, f):
-            d["render"].pop(f)
-    for f in RIG_EFFECT_FIELDS:
-        if _at_default(spec.rig, f):
-            d["rig"].pop(f)
+    for part, fields in EFFECT_FIELDS.items():
+        d[part] = _without_defaults(getattr(spec, part), fields)
     return d
 
 

@@ -27,7 +27,7 @@ def _frame(altitude_km: float, sun_dir: np.ndarray, sun_fraction: float = 1.0) -
 
 def test_the_earth_disc_has_its_geometric_centre_and_radius():
     lighting = LightingSpec(earth_view=EarthViewSpec(texture="uniform", ocean_glint=False), earth_albedo=0.3)
-    back = bd.Backdrop(lighting, GEO_KM)
+    back = bd.Backdrop(lighting)
     T = _nadir_camera()
     img = back.image(INTR, T, _frame(GEO_KM, np.array([1.0, 0.0, 0.0])), supersample=1, coarse_step=1)
     disc = img > 0
@@ -42,7 +42,7 @@ def test_the_earth_disc_has_its_geometric_centre_and_radius():
 
 def test_a_uniform_patch_has_lambert_radiance():
     lighting = LightingSpec(earth_view=EarthViewSpec(texture="uniform", ocean_glint=False), earth_albedo=0.3)
-    back = bd.Backdrop(lighting, 500.0)
+    back = bd.Backdrop(lighting)
     sun = np.array([0.8, 0.3, 0.52])
     fr = _frame(500.0, sun)
     T = _nadir_camera()
@@ -62,7 +62,7 @@ def test_a_uniform_patch_has_lambert_radiance():
 
 def test_the_night_side_is_dark_and_the_terminator_crosses_the_disc():
     lighting = LightingSpec(earth_view=EarthViewSpec(texture="uniform", ocean_glint=False))
-    back = bd.Backdrop(lighting, GEO_KM)
+    back = bd.Backdrop(lighting)
 
     # Sun at right angles to the line of sight: half the disc lit
     def exact(sun):
@@ -76,7 +76,7 @@ def test_the_night_side_is_dark_and_the_terminator_crosses_the_disc():
 
 def test_the_sun_disc_has_its_angular_size_position_and_radiance():
     lighting = LightingSpec(sun_disc=True)
-    back = bd.Backdrop(lighting, 500.0)
+    back = bd.Backdrop(lighting)
     T = se3.look_at(np.zeros(3), np.array([0.0, 10.0, 0.0]), np.array([0.0, 0.0, 1.0]))
     sun = np.array([0.05, 1.0, 0.03])
     img = back.image(INTR, T, _frame(500.0, sun), supersample=8)
@@ -140,7 +140,7 @@ def test_envmap_directions_are_mitsubas():
 @pytest.mark.parametrize("altitude_km", [500.0, GEO_KM])
 def test_the_interpolated_backdrop_is_the_exact_one(altitude_km):
     lighting = LightingSpec(earth_view=EarthViewSpec(texture_seed=2), sun_disc=True)
-    back = bd.Backdrop(lighting, altitude_km)
+    back = bd.Backdrop(lighting)
     T = _nadir_camera()
     # the Sun low over the limb, in view at GEO: both edges cross the image
     fr = _frame(altitude_km, np.array([-0.98, 0.15, 0.12]) if altitude_km > 1e4 else np.array([0.7, 0.4, 0.3]))

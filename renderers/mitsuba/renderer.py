@@ -57,7 +57,7 @@ class MitsubaStereoRenderer:
         self._earth_L = earth_radiance(spec)
         self._sun_E = spec.lighting.sun_irradiance_w_m2
         self._has_lamp = spec.lighting.camera_light is not None
-        self.backdrop = Backdrop(spec.lighting, spec.orbit.altitude_km)
+        self.backdrop = Backdrop(spec.lighting)
         self._frame = 0
         # motion blur: the geometry at every sub-frame time, frame-major (N * K)
         blur = spec.render.motion_blur_subframes > 1
