@@ -49,6 +49,20 @@ class MediumRangeSettings(BaseModel):
         "diagonals), the best fit kept (0: the prediction only, as the seed)",
     )
     lateral_step_frac: float = Field(0.004, gt=0, description="those starts' offset, as a fraction of the range")
+    rotation_starts: int = Field(
+        0,
+        ge=0,
+        le=6,
+        description="tracking: extra ICP starts turned about the stereo points' centroid (2: +-camera y; 4: and "
+        "+-x; 6: and +-z), the best fit kept (0: none)",
+    )
+    rotation_step_deg: float = Field(2.0, gt=0, le=20, description="those starts' turn")
+    start_margin: float = Field(
+        0.02,
+        ge=0,
+        lt=1,
+        description="an extra start's fit replaces the prediction's only when its cost is lower by this fraction",
+    )
     flip_check_every: int = Field(
         0,
         ge=0,

@@ -30,6 +30,7 @@ from harness.core.estimates import PoseEstimate, PoseResult, SparseCloud, Status
 from harness.core.types import StereoFrame, TargetModel
 
 LATERAL_STARTS = ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (-1, -1), (1, -1), (-1, 1))  # camera x, y
+ROTATION_STARTS = ((0, 1, 0), (0, -1, 0), (1, 0, 0), (-1, 0, 0), (0, 0, 1), (0, 0, -1))  # camera axes
 
 
 @dataclass
@@ -79,8 +80,11 @@ class MediumRange:
             raise ValueError(
                 f"medium.flip_check_every needs an acquirer with half_turns ('{variant.acquisition.name}')"
             )
-        if self.cfg.lateral_starts and not hasattr(self.tracker, "fit_cost"):
-            raise ValueError(f"medium.lateral_starts needs a tracker with fit_cost ('{variant.tracking.name}': none)")
+        if (self.cfg.lateral_starts or self.cfg.rotation_starts) and not hasattr(self.tracker, "fit_cost"):
+            raise ValueError(
+                f"medium.lateral_starts and rotation_starts need a tracker with fit_cost"
+                f" ('{variant.tracking.name}': none)"
+            )
         self.mode = "motion"
         self.lost = 0
         self.motion_unsafe = False
@@ -257,11 +261,12 @@ class MediumRange:
                 why = f"jump of {dt_m:.2f} m / {dr:.1f} deg from the prediction"
             else:
                 self.lost = 0
-                self.predictor.update(frame.t_s, res.T_cam_target)
                 if self.hyps:  # still deciding between hypotheses
+                    self.predictor.update(frame.t_s, res.T_cam_target)
                     self.hyps[0].T_cam_target = res.T_cam_target
                     self._track_rivals(frame, cloud, ms)
                     return self._decide(frame, cloud, ms, res.confidence, "tracking", res)
+                self.predictor.update(frame.t_s, res.T_cam_target)
                 self.tracked += 1
                 T, extras = res.T_cam_target, {}
                 if self.cfg.flip_check_every and self.tracked % self.cfg.flip_check_every == 0:
@@ -312,34 +317,53 @@ class MediumRange:
         return r_px <= u <= intr.width_px - r_px and r_px <= v <= intr.height_px - r_px
 
     def _track_from(self, cloud: SparseCloud, T_pred: np.ndarray, ms: dict[str, float]) -> PoseResult:
-        """ICP from the prediction and, with ``lateral_starts``, from starts offset across the line
-        of sight; the best fit over all points (``fit_cost``) is kept. A flat face or a panel seen
-        face on barely constrains a sideways slide: ICP from the prediction stays wherever the
-        track drifted to (measured on full_approach: 5-6 cm sideways at 10-2.6 m, while the truth
-        fitted the same points better), and a start beyond the barrier finds the better fit."""
+        """ICP from the prediction and, with ``lateral_starts`` / ``rotation_starts``, from starts
+        offset across the line of sight or turned about the points' centroid; the best fit over all
+        points (``fit_cost``) is kept when it beats the prediction's by ``start_margin``.
+
+        ICP from the prediction stays in whichever basin the track is in. Measured on full_approach
+        (1024x768, 8 spp), 9-6 m: the track sat 5-6 cm and 1.0-1.4 deg off, turned about the camera's
+        vertical through the visible face, while ICP from the truth converged within 1 cm and fitted
+        the same points 1.3-1.5x better; no ICP setting (point-to-point, 4x the iterations, exact
+        passes) left that basin from the track's pose. Starts turned by 2 deg about the centroid of
+        the stereo points reach the better basin (median 4.9 -> 1.8 cm at 10-5 m in one frame),
+        sideways starts alone do not (the slide is coupled to the turn)."""
         res = self.tracker.track(cloud, T_pred)
         _add(ms, "tracking", res.stage_ms)
-        if not self.cfg.lateral_starts or not res.ok:
+        starts = self._starts(cloud, T_pred)
+        if not starts or not res.ok:
             return res
-        fit_ms = 0.0
         t0 = time.perf_counter()
         best, best_cost = res, self.tracker.fit_cost(cloud, res.T_cam_target)
-        fit_ms += (time.perf_counter() - t0) * 1e3
-        step_m = self.cfg.lateral_step_frac * float(np.linalg.norm(T_pred[:3, 3]))
-        for dx, dy in LATERAL_STARTS[: self.cfg.lateral_starts]:
-            T0 = T_pred.copy()
-            T0[:3, 3] += step_m * np.array([dx, dy, 0.0])
+        bar = (1.0 - self.cfg.start_margin) * best_cost
+        fit_ms = (time.perf_counter() - t0) * 1e3
+        for kind, T0 in starts:
             r = self.tracker.track(cloud, T0)
-            _add(ms, "lateral", r.stage_ms)
+            _add(ms, kind, r.stage_ms)
             if not r.ok:
                 continue
             t0 = time.perf_counter()
             c = self.tracker.fit_cost(cloud, r.T_cam_target)
             fit_ms += (time.perf_counter() - t0) * 1e3
-            if c < best_cost:
+            if c < bar and c < best_cost:
                 best, best_cost = r, c
-        ms["lateral.fit"] = ms.get("lateral.fit", 0.0) + fit_ms
+        ms["starts.fit"] = ms.get("starts.fit", 0.0) + fit_ms
         return best
+
+    def _starts(self, cloud: SparseCloud, T_pred: np.ndarray) -> list[tuple[str, np.ndarray]]:
+        """The extra ICP starts: (stage name, T_cam_target) offset sideways or turned about the centroid."""
+        out = []
+        step_m = self.cfg.lateral_step_frac * float(np.linalg.norm(T_pred[:3, 3]))
+        for dx, dy in LATERAL_STARTS[: self.cfg.lateral_starts]:
+            T0 = T_pred.copy()
+            T0[:3, 3] += step_m * np.array([dx, dy, 0.0])
+            out.append(("lateral", T0))
+        if self.cfg.rotation_starts:
+            c = cloud.points_cam_m.mean(axis=0)
+            for axis in ROTATION_STARTS[: self.cfg.rotation_starts]:
+                R = se3.so3_exp(np.radians(self.cfg.rotation_step_deg) * np.asarray(axis, float))
+                out.append(("rotation", se3.make_T(R, c - R @ c) @ T_pred))
+        return out
 
     def _estimate(
         self, frame, status, ms, T=None, conf=0.0, source="", res: PoseResult | None = None, reason="", extras=None

@@ -59,3 +59,16 @@ class ConstantVelocityPredictor:
     @property
     def omega_dps(self) -> np.ndarray:
         return np.degrees(self.omega_rps)
+
+
+def alpha_filter(T_meas: np.ndarray, T_pred: np.ndarray, alpha: float, gate_m: float, gate_deg: float) -> np.ndarray:
+    """A measured pose pulled towards its constant-velocity prediction (both T_cam_target (4, 4)):
+    ``alpha`` of the innovation is kept, in translation and in rotation (axis-angle, camera frame).
+    With the predictor updated by the result this is an alpha-beta tracker; independent noise
+    shrinks by sqrt(alpha / (2 - alpha)). An innovation beyond ``gate_m`` or ``gate_deg`` is a
+    manoeuvre or a new track, not noise: the measurement is returned as it is."""
+    dt = T_meas[:3, 3] - T_pred[:3, 3]
+    dr = se3.so3_log(T_meas[:3, :3] @ T_pred[:3, :3].T)
+    if alpha >= 1.0 or np.linalg.norm(dt) > gate_m or np.degrees(np.linalg.norm(dr)) > gate_deg:
+        return T_meas
+    return se3.make_T(se3.so3_exp(alpha * dr) @ T_pred[:3, :3], T_pred[:3, 3] + alpha * dt)

@@ -18,7 +18,7 @@ from pydantic import Field
 
 from algorithms.base import TARGETS, ComponentConfig, StageTimer
 from algorithms.imageops import image_problem
-from algorithms.predictors import ConstantVelocityConfig, ConstantVelocityPredictor
+from algorithms.predictors import ConstantVelocityConfig, ConstantVelocityPredictor, alpha_filter
 from algorithms.target_detect import blobs, blobs_multilevel, highpass, identify_in_clutter
 from algorithms.target_stereo import joint_refine
 from harness.core import se3
@@ -57,6 +57,9 @@ class DotTrackerConfig(ComponentConfig):
     highpass_px: int = Field(129, ge=3, description="local-mean box for the full-image search")
     filter_alpha: float = Field(0.35, gt=0, le=1, description="1: raw measurements; lower: smoother")
     filter_gate: float = Field(0.05, gt=0, description="innovation (fraction of range) that resets the filter")
+    filter_warmup: int = Field(
+        2, ge=1, description="measurements passed raw after a reset, so that the filter starts with a measured velocity"
+    )
     stereo: bool = Field(True, description="refine with the right camera's dots where it sees them")
     log_knee_dn: float = Field(8.0, gt=0, description="8-bit view: log(1 + DN / knee), so dim dots keep contrast")
 
@@ -224,16 +227,13 @@ class DotTracker:
     def _filter(self, T_meas: np.ndarray, T_pred: np.ndarray | None) -> np.ndarray:
         """Alpha filter about the constant-velocity prediction (with the predictor's velocity update,
         an alpha-beta tracker): noise shrinks by sqrt(alpha / (2 - alpha)); a jump beyond the gate
-        resets to the measurement."""
-        a = self.cfg.filter_alpha
-        if T_pred is None or a >= 1.0:
+        resets to the measurement. The first ``filter_warmup`` measurements after a reset pass raw:
+        filtered from a prediction at rest, a track that starts while the target approaches lagged
+        by up to 6 cm at 2.9 m (full_approach, 6.7 cm per frame), where the raw poses were within 1 cm."""
+        if T_pred is None or self.predictor.n_updates < self.cfg.filter_warmup:
             return T_meas
-        dt = T_meas[:3, 3] - T_pred[:3, 3]
-        dr = se3.so3_log(T_meas[:3, :3] @ T_pred[:3, :3].T)
-        rng = np.linalg.norm(T_meas[:3, 3])
-        if np.linalg.norm(dt) > self.cfg.filter_gate * rng or np.degrees(np.linalg.norm(dr)) > 5.0:
-            return T_meas
-        return se3.make_T(se3.so3_exp(a * dr) @ T_pred[:3, :3], T_pred[:3, 3] + a * dt)
+        gate_m = self.cfg.filter_gate * np.linalg.norm(T_meas[:3, 3])
+        return alpha_filter(T_meas, T_pred, self.cfg.filter_alpha, gate_m, 5.0)
 
     def _fail(self, status: Status, reason: str, t: StageTimer) -> TargetResult:
         self.lost += 1

@@ -413,7 +413,7 @@ def test_lateral_starts_pull_a_stuck_track_back_to_the_better_fit(model, starts)
         errs.append(float(np.linalg.norm(res.T_cam_target[:3, 3] - WORLD.T(i)[:3, 3])))
         T_pred = res.T_cam_target
     if starts:
-        assert errs[0] < 0.05 and errs[-1] < 0.02 and "lateral.fit" in ms
+        assert errs[0] < 0.05 and errs[-1] < 0.02 and "starts.fit" in ms
     else:
         assert errs == pytest.approx([0.05] * 4)
 
@@ -496,3 +496,71 @@ def test_the_flip_check_turns_a_half_turned_track_round(model, every):
     turned = [k for k, e in ok if e.extras.get("flipped") == 1.0]
     assert len(turned) == 1 and not any(f for (k, _), f in zip(ok, flipped, strict=True) if k >= turned[0])
     assert sum(e.extras.get("flip_check", 0.0) for _, e in ok) >= 2  # checked again later, kept
+
+
+@TRACKING.register("fake_tracking_turned")
+class TurnedTracking(FakeTracking):
+    """ICP that stays where it starts unless the start is turned less than 1 deg from the truth (a
+    basin turned about the visible face); ``fit_cost`` grows with the turn from the truth, 1e-4
+    below the start's cost for a start that did not move (the margin test)."""
+
+    def track(self, cloud, T_pred) -> PoseResult:
+        T = WORLD.T(WORLD.current)
+        if se3.rotation_angle_deg(T_pred[:3, :3].T @ T[:3, :3]) > 1.0:
+            T = T_pred
+        return PoseResult(status=Status.OK, confidence=0.8, T_cam_target=T, rms_m=0.01, inlier_fraction=0.8)
+
+    def fit_cost(self, cloud, T) -> float:
+        return 1.0 + se3.rotation_angle_deg(T[:3, :3].T @ WORLD.T(WORLD.current)[:3, :3])
+
+
+@pytest.mark.parametrize("starts", [0, 2])
+def test_rotation_starts_turn_a_stuck_track_into_the_better_basin(model, starts):
+    """A track turned 1.8 deg about the camera's vertical through the points stays there from the
+    prediction; with two starts turned +-2 deg about the points' centroid, the one that reaches the
+    truth's basin is kept, and the turn is about the points (the translation follows it)."""
+    from algorithms.config import MediumRangeSettings
+
+    global WORLD
+    WORLD = dataclasses.replace(World([10.0] * 4), T_target_interface=model.T_target_interface)
+    v = _variant(
+        tracking=StageChoice(name="fake_tracking_turned"),
+        medium=MediumRangeSettings(rotation_starts=starts, rotation_step_deg=2.0),
+    )
+    med = Pipeline(v, StereoRig.parallel(CameraIntrinsics.from_hfov(64, 48, 40.0), 0.3), model).medium
+    WORLD.current = 0
+    T = WORLD.T(0)
+    c = T[:3, 3] + np.array([0.0, 0.0, -1.0])  # the stereo points: a face 1 m in front of the origin
+    R = se3.so3_exp(np.radians(1.8) * np.array([0.0, 1.0, 0.0]))
+    T_pred = se3.make_T(R, c - R @ c) @ T
+    pts = c + np.random.default_rng(0).normal(0.0, 0.01, (50, 3))
+    ms: dict = {}
+    res = med._track_from(SparseCloud(status=Status.OK, points_cam_m=pts), T_pred, ms)
+    err_deg = se3.rotation_angle_deg(res.T_cam_target[:3, :3].T @ T[:3, :3])
+    err_m = float(np.linalg.norm(res.T_cam_target[:3, 3] - T[:3, 3]))
+    if starts:
+        assert err_deg < 1e-9 and err_m < 1e-9 and "starts.fit" in ms
+    else:
+        assert err_deg == pytest.approx(1.8) and err_m == pytest.approx(np.radians(1.8) * 1.0, rel=0.01)
+
+
+def test_a_start_that_fits_only_marginally_better_does_not_take_over(model):
+    """``start_margin``: a start's fit must beat the prediction's by that fraction."""
+    from algorithms.config import MediumRangeSettings
+
+    global WORLD
+    WORLD = dataclasses.replace(World([10.0] * 4), T_target_interface=model.T_target_interface)
+    rig = StereoRig.parallel(CameraIntrinsics.from_hfov(64, 48, 40.0), 0.3)
+    WORLD.current = 0
+    T = WORLD.T(0)
+    R = se3.so3_exp(np.radians(1.8) * np.array([0.0, 1.0, 0.0]))
+    T_pred = se3.make_T(R, np.zeros(3)) @ T  # cost 2.8; a start reaching the truth costs 1.0
+    cloud = SparseCloud(status=Status.OK, points_cam_m=T[:3, 3] + np.zeros((50, 3)))
+    for margin, taken in ((0.5, True), (0.7, False)):  # 1.0 < (1 - 0.5) * 2.8, 1.0 > (1 - 0.7) * 2.8
+        v = _variant(
+            tracking=StageChoice(name="fake_tracking_turned"),
+            medium=MediumRangeSettings(rotation_starts=2, start_margin=margin),
+        )
+        med = Pipeline(v, rig, model).medium
+        res = med._track_from(cloud, T_pred, {})
+        assert (se3.rotation_angle_deg(res.T_cam_target[:3, :3].T @ T[:3, :3]) < 1e-9) is taken
