@@ -57,6 +57,10 @@ class MediumRangeSettings(BaseModel):
         "+-x; 6: and +-z), the best fit kept (0: none)",
     )
     rotation_step_deg: float = Field(2.0, gt=0, le=20, description="those starts' turn")
+    start_points: int = Field(
+        500, ge=10, description="the extra starts run and are compared on this many of the points, spread evenly"
+    )
+    starts_every: int = Field(1, ge=1, description="the extra starts run on every this many tracked frames")
     start_margin: float = Field(
         0.02,
         ge=0,

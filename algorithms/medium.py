@@ -318,8 +318,9 @@ class MediumRange:
 
     def _track_from(self, cloud: SparseCloud, T_pred: np.ndarray, ms: dict[str, float]) -> PoseResult:
         """ICP from the prediction and, with ``lateral_starts`` / ``rotation_starts``, from starts
-        offset across the line of sight or turned about the points' centroid; the best fit over all
-        points (``fit_cost``) is kept when it beats the prediction's by ``start_margin``.
+        offset across the line of sight or turned about the points' centroid. The starts run, and are
+        compared by ``fit_cost``, on ``start_points`` of the points (4x cheaper at 2000 points); the
+        best start that beats the prediction's fit by ``start_margin`` is refined on all of them.
 
         ICP from the prediction stays in whichever basin the track is in. Measured on full_approach
         (1024x768, 8 spp), 9-6 m: the track sat 5-6 cm and 1.0-1.4 deg off, turned about the camera's
@@ -327,28 +328,36 @@ class MediumRange:
         the same points 1.3-1.5x better; no ICP setting (point-to-point, 4x the iterations, exact
         passes) left that basin from the track's pose. Starts turned by 2 deg about the centroid of
         the stereo points reach the better basin (median 4.9 -> 1.8 cm at 10-5 m in one frame),
-        sideways starts alone do not (the slide is coupled to the turn)."""
+        sideways starts alone do not (the slide is coupled to the turn). Four starts (+-y, +-x) on
+        every second frame, on 500 points, do as well as six on every frame on all of them (10-5 m
+        0.23 % of range, 5-2 m 0.19 %) at 86 ms per tracked frame on average instead of 290 ms."""
         res = self.tracker.track(cloud, T_pred)
         _add(ms, "tracking", res.stage_ms)
-        starts = self._starts(cloud, T_pred)
+        starts = self._starts(cloud, T_pred) if self.tracked % self.cfg.starts_every == 0 else []
         if not starts or not res.ok:
             return res
         t0 = time.perf_counter()
-        best, best_cost = res, self.tracker.fit_cost(cloud, res.T_cam_target)
+        p = cloud.points_cam_m
+        sub = p[np.unique(np.linspace(0, len(p) - 1, min(len(p), self.cfg.start_points)).astype(int))]
+        best_T, best_cost = None, self.tracker.fit_cost(sub, res.T_cam_target)
         bar = (1.0 - self.cfg.start_margin) * best_cost
         fit_ms = (time.perf_counter() - t0) * 1e3
-        for kind, T0 in starts:
-            r = self.tracker.track(cloud, T0)
+        for kind, T0 in starts:  # each start on the subset; the best one, if any, refined on all points
+            r = self.tracker.track(sub, T0)
             _add(ms, kind, r.stage_ms)
             if not r.ok:
                 continue
             t0 = time.perf_counter()
-            c = self.tracker.fit_cost(cloud, r.T_cam_target)
+            c = self.tracker.fit_cost(sub, r.T_cam_target)
             fit_ms += (time.perf_counter() - t0) * 1e3
             if c < bar and c < best_cost:
-                best, best_cost = r, c
+                best_T, best_cost = r.T_cam_target, c
         ms["starts.fit"] = ms.get("starts.fit", 0.0) + fit_ms
-        return best
+        if best_T is None:
+            return res
+        polished = self.tracker.track(cloud, best_T)
+        _add(ms, "starts.polish", polished.stage_ms)
+        return polished if polished.ok else res
 
     def _starts(self, cloud: SparseCloud, T_pred: np.ndarray) -> list[tuple[str, np.ndarray]]:
         """The extra ICP starts: (stage name, T_cam_target) offset sideways or turned about the centroid."""

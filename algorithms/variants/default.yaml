@@ -8,7 +8,7 @@ tracking: {name: grid_icp, config: {error: point_to_plane, point_weight: 0.1, ma
 predictor: {name: constant_velocity}
 # rivals decided by inliers x the crease score (the model's visible creases against the image's
 # edges), and every 5th tracked frame checked against its half turns: over 126 CI-suite runs
-# (36 baseline, 90 fresh seeds) 2 runs with 47 flipped frames became 1 run with 1; six ICP starts
-# turned 2 deg about the points' centroid each tracked frame, the best fit kept: full_approach
-# 10-5 m median 0.79 -> 0.26 % of range, 5-2 m 1.07 -> 0.18 % (see issue 9's note)
-medium: {rotation_starts: 6, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5}
+# (36 baseline, 90 fresh seeds) 2 runs with 47 flipped frames became 1 run with 1; four ICP starts
+# turned 2 deg about the points' centroid every 2nd tracked frame, the best fit kept: full_approach
+# 10-5 m median 0.79 -> 0.23 % of range, 5-2 m 1.07 -> 0.19 % (see issue 9's note)
+medium: {rotation_starts: 4, starts_every: 2, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5}
