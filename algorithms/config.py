@@ -62,7 +62,7 @@ class MediumRangeSettings(BaseModel):
     )
     starts_every: int = Field(1, ge=1, description="the extra starts run on every this many tracked frames")
     start_margin: float = Field(
-        0.02,
+        0.05,
         ge=0,
         lt=1,
         description="an extra start's fit replaces the prediction's only when its cost is lower by this fraction",

@@ -46,6 +46,12 @@ class ConstantVelocityPredictor:
         self.t_s, self.T = t_s, T_cam_target.copy()
         self.n_updates += 1
 
+    def shift(self, dT_cam: np.ndarray) -> None:
+        """Move the last pose by a camera-frame correction ``dT_cam`` (T' = dT T), velocity kept: a
+        track moved into another basin mid-course is the same motion, not a jump to learn from."""
+        if self.T is not None:
+            self.T = dT_cam @ self.T
+
     def predict(self, t_s: float) -> np.ndarray | None:
         """Predicted T_cam_target at ``t_s``, or None before the first update."""
         if self.T is None or self.t_s is None:

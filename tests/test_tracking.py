@@ -108,3 +108,23 @@ def test_constant_velocity_predictor_is_exact_on_constant_twist(rng):
     T = pred.predict(2.0)
     assert np.allclose(T, pose(2.0), atol=1e-9)
     assert np.allclose(pred.omega_dps, np.degrees(w))
+
+
+def test_a_shifted_predictor_keeps_its_velocity():
+    """``shift``: the last pose moves by a camera-frame correction; the learnt velocity does not."""
+    from algorithms.predictors import ConstantVelocityPredictor
+
+    rng = np.random.default_rng(3)
+    p = ConstantVelocityPredictor()
+    T0 = se3.make_T(se3.so3_exp(rng.normal(0, 0.1, 3)), rng.normal(0, 1, 3) + np.array([0.0, 0.0, 8.0]))
+    T1 = se3.make_T(se3.so3_exp([0.0, 0.02, 0.0]) @ T0[:3, :3], T0[:3, 3] + [0.0, 0.0, -0.5])
+    p.update(0.0, T0)
+    p.update(0.5, T1)
+    v, w = p.v_mps.copy(), p.omega_rps.copy()
+    dT = se3.make_T(se3.so3_exp([0.0, 0.03, 0.0]), [0.04, 0.0, 0.0])
+    p.shift(dT)
+    np.testing.assert_allclose(p.v_mps, v)
+    np.testing.assert_allclose(p.omega_rps, w)
+    T2 = p.predict(1.0)
+    np.testing.assert_allclose(T2[:3, 3], (dT @ T1)[:3, 3] + 0.5 * v, atol=1e-12)
+    np.testing.assert_allclose(T2[:3, :3], se3.so3_exp(0.5 * w) @ (dT @ T1)[:3, :3], atol=1e-12)

@@ -1,4 +1,4 @@
-description: the default with 4 lateral ICP starts per tracked frame, the best fit over all points kept (medium.lateral_starts); measured in the note of issue 9, not the default
+description: the default with 4 lateral ICP starts per tracked frame as well (medium.lateral_starts), the best fit kept; measured in the notes of issue 9, not the default
 stereo: {name: edges, config: {n_points: 2000}}
 motion: {name: rigid_3d, config: {estimator: ransac}}
 acquisition:
