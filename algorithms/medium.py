@@ -330,10 +330,11 @@ class MediumRange:
         vertical through the visible face, while ICP from the truth converged within 1 cm and fitted
         the same points 1.3-1.5x better; no ICP setting (point-to-point, 4x the iterations, exact
         passes) left that basin from the track's pose. Starts turned by 2 deg about the centroid of
-        the stereo points reach the better basin (median 4.9 -> 1.8 cm at 10-5 m in one frame),
-        sideways starts alone do not (the slide is coupled to the turn). Four starts (+-y, +-x) on
-        every second frame, on 500 points, do as well as six on every frame on all of them (10-5 m
-        0.23 % of range, 5-2 m 0.19 %) at 86 ms per tracked frame on average instead of 290 ms.
+        the stereo points reach the better basin (on those frames at 10-5 m from the target's
+        origin: median 4.9 -> 1.8 cm in one frame); sideways starts alone do not (the slide is
+        coupled to the turn). Four starts (+-y, +-x) on every second frame, on 500 points, gave the
+        bands of six on every frame on all of them, at 65-88 ms per tracked frame on average
+        instead of 290 ms (`make demo`: 10-5 m 0.761 -> 0.383 % of range, 5-2 m 1.642 -> 0.217 %).
         A start's win moves the predictor's last pose with it (no velocity is learnt from the move:
         learnt, it sent a 640x480 CI run 11 cm off at 3 m), and must beat the prediction's fit by
         5 %: at 640x480 the fit cannot tell 2 cm apart, and a 2 % margin made 5-2 m worse there."""

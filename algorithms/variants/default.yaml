@@ -10,5 +10,5 @@ predictor: {name: constant_velocity}
 # edges), and every 5th tracked frame checked against its half turns: over 126 CI-suite runs
 # (36 baseline, 90 fresh seeds) 2 runs with 47 flipped frames became 1 run with 1; four ICP starts
 # turned 2 deg about the points' centroid every 2nd tracked frame, the best fit kept: full_approach
-# 10-5 m median 0.79 -> 0.23 % of range, 5-2 m 1.07 -> 0.19 % (see issue 9's note)
+# (`make demo`) 10-5 m median 0.761 -> 0.383 % of range, 5-2 m 1.642 -> 0.217 % (issue 9's note)
 medium: {rotation_starts: 4, starts_every: 2, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5}
