@@ -345,26 +345,10 @@ class MediumRange:
         starts = self._starts(cloud, T_pred) if due else []
         if not starts or not res.ok:
             return res
-        t0 = time.perf_counter()
-        p = cloud.points_cam_m
-        sub = p[np.unique(np.linspace(0, len(p) - 1, min(len(p), self.cfg.start_points)).astype(int))]
-        best_T, best_cost = None, self.tracker.fit_cost(sub, res.T_cam_target)
-        bar = (1.0 - self.cfg.start_margin) * best_cost
-        fit_ms = (time.perf_counter() - t0) * 1e3
-        for kind, T0 in starts:  # each start on the subset; the best one, if any, refined on all points
-            r = self.tracker.track(sub, T0)
-            _add(ms, kind, r.stage_ms)
-            if not r.ok:
-                continue
-            t0 = time.perf_counter()
-            c = self.tracker.fit_cost(sub, r.T_cam_target)
-            fit_ms += (time.perf_counter() - t0) * 1e3
-            if c < bar and c < best_cost:
-                best_T, best_cost = r.T_cam_target, c
-        ms["starts.fit"] = ms.get("starts.fit", 0.0) + fit_ms
-        if best_T is None:
+        T_start = self._best_start(cloud, res, starts, ms)
+        if T_start is None:
             return res
-        polished = self.tracker.track(cloud, best_T)
+        polished = self.tracker.track(cloud, T_start)
         _add(ms, "starts.polish", polished.stage_ms)
         if not polished.ok:
             return res
@@ -375,6 +359,28 @@ class MediumRange:
             return res
         self.moved_by = polished.T_cam_target @ se3.invert(res.T_cam_target)  # for the predictor's history
         return polished
+
+    def _best_start(self, cloud: SparseCloud, res: PoseResult, starts, ms: dict[str, float]) -> np.ndarray | None:
+        """The extra starts tracked on ``start_points`` of the points; the pose of the one whose fit
+        there beats the prediction's result by ``start_margin``, the best such, or None."""
+        t0 = time.perf_counter()
+        p = cloud.points_cam_m
+        sub = p[np.unique(np.linspace(0, len(p) - 1, min(len(p), self.cfg.start_points)).astype(int))]
+        best_T, best_cost = None, self.tracker.fit_cost(sub, res.T_cam_target)
+        bar = (1.0 - self.cfg.start_margin) * best_cost
+        fit_ms = (time.perf_counter() - t0) * 1e3
+        for kind, T0 in starts:
+            r = self.tracker.track(sub, T0)
+            _add(ms, kind, r.stage_ms)
+            if not r.ok:
+                continue
+            t0 = time.perf_counter()
+            c = self.tracker.fit_cost(sub, r.T_cam_target)
+            fit_ms += (time.perf_counter() - t0) * 1e3
+            if c < bar and c < best_cost:
+                best_T, best_cost = r.T_cam_target, c
+        ms["starts.fit"] = ms.get("starts.fit", 0.0) + fit_ms
+        return best_T
 
     def _starts(self, cloud: SparseCloud, T_pred: np.ndarray) -> list[tuple[str, np.ndarray]]:
         """The extra ICP starts: (stage name, T_cam_target) offset sideways or turned about the centroid."""
