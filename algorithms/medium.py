@@ -92,7 +92,6 @@ class MediumRange:
         self.prev_t_s: float | None = None
         self.hyps: list[Hypothesis] = []  # [winner, rivals...] while deciding
         self.tracked = 0  # frames tracked since the track began (the flip check's clock)
-        self.moved_by: np.ndarray | None = None  # this frame's correction by an extra ICP start
 
     def reset(self, keep_stereo: bool = False) -> None:
         """Back to motion estimation. ``keep_stereo`` (after a lost track): the stereo keeps its
@@ -254,7 +253,7 @@ class MediumRange:
     def _track(self, frame: StereoFrame, cloud: SparseCloud, ms: dict[str, float]) -> PoseEstimate:
         # predicted pose from the velocity tracker, refined by ICP against the model
         T_pred = self.predictor.predict(frame.t_s)
-        res = self._track_from(cloud, T_pred, ms)
+        res, moved_by = self._track_from(cloud, T_pred, ms)
         why = res.reason
         if res.ok:
             dt_m, dr = _jump(T_pred, res.T_cam_target)
@@ -267,8 +266,8 @@ class MediumRange:
                     self.hyps[0].T_cam_target = res.T_cam_target
                     self._track_rivals(frame, cloud, ms)
                     return self._decide(frame, cloud, ms, res.confidence, "tracking", res)
-                if self.moved_by is not None and hasattr(self.predictor, "shift"):
-                    self.predictor.shift(self.moved_by)  # a start took the track elsewhere: no velocity from it
+                if moved_by is not None and hasattr(self.predictor, "shift"):
+                    self.predictor.shift(moved_by)  # a start took the track elsewhere: no velocity from it
                 self.predictor.update(frame.t_s, res.T_cam_target)
                 self.tracked += 1
                 T, extras = res.T_cam_target, {}
@@ -319,7 +318,9 @@ class MediumRange:
         r_px = intr.fx_px * r_m / (c[2] - r_m)
         return r_px <= u <= intr.width_px - r_px and r_px <= v <= intr.height_px - r_px
 
-    def _track_from(self, cloud: SparseCloud, T_pred: np.ndarray, ms: dict[str, float]) -> PoseResult:
+    def _track_from(
+        self, cloud: SparseCloud, T_pred: np.ndarray, ms: dict[str, float]
+    ) -> tuple[PoseResult, np.ndarray | None]:
         """ICP from the prediction and, with ``lateral_starts`` / ``rotation_starts``, from starts
         offset across the line of sight or turned about the points' centroid. The starts run, and are
         compared by ``fit_cost``, on ``start_points`` of the points (4x cheaper at 2000 points); the
@@ -333,32 +334,31 @@ class MediumRange:
         the stereo points reach the better basin (on those frames at 10-5 m from the target's
         origin: median 4.9 -> 1.8 cm in one frame); sideways starts alone do not (the slide is
         coupled to the turn). Four starts (+-y, +-x) on every second frame, on 500 points, gave the
-        bands of six on every frame on all of them, at 65-88 ms per tracked frame on average
-        instead of 290 ms (`make demo`: 10-5 m 0.761 -> 0.383 % of range, 5-2 m 1.642 -> 0.217 %).
+        bands of six on every frame on all of them, at 65-88 ms per tracked frame on average (six on
+        every frame: 290 ms on 500 points, 693 ms on all of them); `make demo`: 10-5 m 0.761 ->
+        0.383 % of range, 5-2 m 1.642 -> 0.217 %. Returns (result, the correction a start made or None).
         A start's win moves the predictor's last pose with it (no velocity is learnt from the move:
         learnt, it sent a 640x480 CI run 11 cm off at 3 m), and must beat the prediction's fit by
         5 %: at 640x480 the fit cannot tell 2 cm apart, and a 2 % margin made 5-2 m worse there."""
-        self.moved_by = None
         res = self.tracker.track(cloud, T_pred)
         _add(ms, "tracking", res.stage_ms)
         due = self.tracked % self.cfg.starts_every == 0 and not self.hyps  # rivals: each tracked from its own
         starts = self._starts(cloud, T_pred) if due else []
         if not starts or not res.ok:
-            return res
+            return res, None
         T_start = self._best_start(cloud, res, starts, ms)
         if T_start is None:
-            return res
+            return res, None
         polished = self.tracker.track(cloud, T_start)
         _add(ms, "starts.polish", polished.stage_ms)
         if not polished.ok:
-            return res
+            return res, None
         t0 = time.perf_counter()  # the subset's verdict, checked on all the points
         better = self.tracker.fit_cost(cloud, polished.T_cam_target) < self.tracker.fit_cost(cloud, res.T_cam_target)
         ms["starts.fit"] += (time.perf_counter() - t0) * 1e3
         if not better:
-            return res
-        self.moved_by = polished.T_cam_target @ se3.invert(res.T_cam_target)  # for the predictor's history
-        return polished
+            return res, None
+        return polished, polished.T_cam_target @ se3.invert(res.T_cam_target)
 
     def _best_start(self, cloud: SparseCloud, res: PoseResult, starts, ms: dict[str, float]) -> np.ndarray | None:
         """The extra starts tracked on ``start_points`` of the points; the pose of the one whose fit

@@ -409,7 +409,7 @@ def test_lateral_starts_pull_a_stuck_track_back_to_the_better_fit(model, starts)
     for i in range(4):
         WORLD.current = i
         ms: dict = {}
-        res = med._track_from(SparseCloud(status=Status.OK, points_cam_m=np.zeros((50, 3))), T_pred, ms)
+        res, _ = med._track_from(SparseCloud(status=Status.OK, points_cam_m=np.zeros((50, 3))), T_pred, ms)
         errs.append(float(np.linalg.norm(res.T_cam_target[:3, 3] - WORLD.T(i)[:3, 3])))
         T_pred = res.T_cam_target
     if starts:
@@ -535,7 +535,7 @@ def test_rotation_starts_turn_a_stuck_track_into_the_better_basin(model, starts)
     T_pred = se3.make_T(R, c - R @ c) @ T
     pts = c + np.random.default_rng(0).normal(0.0, 0.01, (50, 3))
     ms: dict = {}
-    res = med._track_from(SparseCloud(status=Status.OK, points_cam_m=pts), T_pred, ms)
+    res, _ = med._track_from(SparseCloud(status=Status.OK, points_cam_m=pts), T_pred, ms)
     err_deg = se3.rotation_angle_deg(res.T_cam_target[:3, :3].T @ T[:3, :3])
     err_m = float(np.linalg.norm(res.T_cam_target[:3, 3] - T[:3, 3]))
     if starts:
@@ -562,5 +562,5 @@ def test_a_start_that_fits_only_marginally_better_does_not_take_over(model):
             medium=MediumRangeSettings(rotation_starts=2, start_margin=margin),
         )
         med = Pipeline(v, rig, model).medium
-        res = med._track_from(cloud, T_pred, {})
+        res, _ = med._track_from(cloud, T_pred, {})
         assert (se3.rotation_angle_deg(res.T_cam_target[:3, :3].T @ T[:3, :3]) < 1e-9) is taken
