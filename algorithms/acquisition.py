@@ -35,7 +35,7 @@ from harness.core.camera import CameraIntrinsics
 from harness.core.estimates import PoseResult, SparseCloud, Status
 from harness.core.types import TargetModel
 
-TEMPLATE_VERSION = 1
+TEMPLATE_VERSION = 2
 
 
 class VoxelAcquisitionConfig(ComponentConfig):
@@ -47,6 +47,13 @@ class VoxelAcquisitionConfig(ComponentConfig):
     icp_iterations: int = Field(60, ge=1)
     icp_points: int = Field(4000, ge=MIN_POINTS, description="points each hypothesis' ICP uses (subsampled)")
     icp_exact_iterations: int = Field(4, ge=0, description="exact passes of each hypothesis' ICP (0: grid only)")
+    coarse_points: int = Field(
+        0,
+        ge=0,
+        description="coarse-to-fine refinement: every hypothesis' ICP first runs on this many points, and only "
+        "the coarse_keep best (shared-gate inliers) go on to icp_points (0: all hypotheses on icp_points)",
+    )
+    coarse_keep: int = Field(6, ge=1, description="hypotheses refined on icp_points after the coarse pass")
     fft_workers: int = Field(1, ge=1, description="threads of the correlation's FFTs (scipy.fft)")
     max_points: int = Field(
         8000, ge=MIN_POINTS, description="accumulated points beyond this are subsampled (seeded) before acquiring"
@@ -82,9 +89,9 @@ class Templates:
     c_model: np.ndarray  # (3,) model centroid (target frame)
     R_canon_target: np.ndarray  # (3, 3) major axis onto x
     voxel_m: float
-    n: int  # grid side
+    shape: tuple[int, int, int]  # grid cells along the canonical x, y, z
     angles_rad: np.ndarray  # (n_rot,)
-    spectra: np.ndarray  # (n_rot, n, n, n//2+1) complex64, conjugated
+    spectra: np.ndarray  # (n_rot, nx, ny, nz//2+1) complex64, conjugated
 
 
 def pca_frame(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -102,24 +109,40 @@ def rot_x(a: float) -> np.ndarray:
     return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
 
 
-def voxelize(points: np.ndarray, voxel_m: float, n: int) -> np.ndarray:
-    """Binary (n, n, n) occupancy of points centred on the grid's middle."""
-    ijk = np.floor(points / voxel_m).astype(np.int64) + n // 2
-    ok = np.all((ijk >= 0) & (ijk < n), axis=1)
-    g = np.zeros((n, n, n), np.float32)
+def voxelize(points: np.ndarray, voxel_m: float, shape: tuple[int, int, int]) -> np.ndarray:
+    """Binary occupancy (float32 ``shape``) of points (N, 3) centred on the grid's middle; points
+    outside the grid are dropped."""
+    dims = np.asarray(shape)
+    ijk = np.floor(points / voxel_m).astype(np.int64) + dims // 2
+    ok = np.all((ijk >= 0) & (ijk < dims), axis=1)
+    g = np.zeros(shape, np.float32)
     g[ijk[ok, 0], ijk[ok, 1], ijk[ok, 2]] = 1.0
     return g
+
+
+def grid_shape(canon: np.ndarray, voxel_m: float) -> tuple[int, int, int]:
+    """Correlation grid (cells) for a model whose points are ``canon`` (N, 3) in its canonical frame.
+
+    A circular correlation shows a shift s without wrapping when the grid spans the template's
+    extent plus the data's (each as far from the centre as the model reaches, 2.2 x that for a
+    margin). The rolls turn the model about x, so y and z share the largest distance from the x
+    axis: an elongated model gets a slender grid (radarsat 44 x 28 x 28 cells instead of 44^3 at
+    10 voxels per radius, comms 44 x 14 x 14)."""
+    r_x = float(np.abs(canon[:, 0]).max())
+    r_perp = float(np.hypot(canon[:, 1], canon[:, 2]).max())
+    nx, nyz = (int(2 * np.ceil(2.2 * r / voxel_m)) for r in (r_x, r_perp))
+    return nx, nyz, nyz
 
 
 def build_templates(model: TargetModel, cfg: VoxelAcquisitionConfig) -> Templates:
     pts, _ = sample_surface(model, model.bounding_radius_m / cfg.voxels_per_radius / 4.0)
     c, R = pca_frame(pts)
     voxel = model.bounding_radius_m / cfg.voxels_per_radius
-    n = int(2 * np.ceil(2.2 * cfg.voxels_per_radius))
     angles = 2 * np.pi * np.arange(cfg.n_rotations) / cfg.n_rotations
     canon = (pts - c) @ R.T
-    spectra = np.stack([np.conj(np.fft.rfftn(voxelize(canon @ rot_x(a).T, voxel, n))) for a in angles])
-    return Templates(c, R, voxel, n, angles, spectra.astype(np.complex64))
+    shape = grid_shape(canon, voxel)
+    spectra = np.stack([np.conj(np.fft.rfftn(voxelize(canon @ rot_x(a).T, voxel, shape))) for a in angles])
+    return Templates(c, R, voxel, shape, angles, spectra.astype(np.complex64))
 
 
 def load_or_build_templates(model: TargetModel, cfg: VoxelAcquisitionConfig, cache_dir: Path | None = None):
@@ -127,14 +150,15 @@ def load_or_build_templates(model: TargetModel, cfg: VoxelAcquisitionConfig, cac
     key = f"templates-v{TEMPLATE_VERSION}-{mesh_hash(model)}-{cfg.n_rotations}-{cfg.voxels_per_radius:.6g}"
 
     def load(z) -> Templates:
-        return Templates(z["c"], z["R"], float(z["voxel"]), int(z["n"]), z["angles"], z["spectra"])
+        shape = tuple(int(v) for v in z["shape"])
+        return Templates(z["c"], z["R"], float(z["voxel"]), shape, z["angles"], z["spectra"])
 
     def arrays(t: Templates) -> dict:
         return {
             "c": t.c_model,
             "R": t.R_canon_target,
             "voxel": t.voxel_m,
-            "n": t.n,
+            "shape": np.asarray(t.shape),
             "angles": t.angles_rad,
             "spectra": t.spectra,
         }
@@ -174,6 +198,27 @@ class VoxelAcquisition:
             exact_iterations=config.icp_exact_iterations,
         )
         self.icp = GridICP(icp_cfg, model, grid=icp.grid if icp is not None else None, cache_dir=cache_dir)
+        coarse_cfg = icp_cfg.model_copy(update={"max_points": max(MIN_POINTS, config.coarse_points)})
+        self.coarse_icp = GridICP(coarse_cfg, model, grid=self.icp.grid) if config.coarse_points else None
+
+    def _refine(self, p: np.ndarray, inits: list[np.ndarray]) -> list[PoseResult]:
+        """ICP from every hypothesis (``track_many``); with ``coarse_points``, coarse to fine: all on
+        that many points, then the ``coarse_keep`` that bring the most points within the shared gate
+        on ``icp_points`` from where the coarse pass ended (the rest keep their coarse result)."""
+        if self.coarse_icp is None or len(inits) <= self.cfg.coarse_keep:
+            return self.icp.track_many(p, inits)
+        coarse = self.coarse_icp.track_many(p, inits)
+        ok = [i for i, r in enumerate(coarse) if r.T_cam_target is not None]
+        if not ok:
+            return coarse
+        sub = p[np.linspace(0, len(p) - 1, min(len(p), self.cfg.coarse_points)).astype(int)]
+        scores = self.score_poses(sub, [coarse[i].T_cam_target for i in ok], None, silhouette=False)
+        best = [ok[j] for j in np.argsort(scores)[::-1][: self.cfg.coarse_keep]]
+        fine = self.icp.track_many(p, [coarse[i].T_cam_target for i in best])
+        out = list(coarse)
+        for i, r in zip(best, fine, strict=True):
+            out[i] = r
+        return out
 
     def acquire(self, cloud: SparseCloud | np.ndarray, image: np.ndarray | None = None) -> PoseResult:
         """Pose from the points (camera frame) with no prior; ``image`` (the left image, DN) is used by
@@ -193,7 +238,7 @@ class VoxelAcquisition:
                 perm = [k, (k + 1) % 3, (k + 2) % 3]  # a cyclic permutation: still a rotation
                 hyps += self._hypotheses(p, c_data, R_data[perm])
         with t("refine"):  # ICP from each peak; the most inliers wins
-            results = [self.icp.track(p, T) for T, _ in hyps]
+            results = self._refine(p, [T for T, _ in hyps])
         verified = self.scorer is not None and image is not None
         if verified:
             with t("verify"):  # what the camera would see under each hypothesis
@@ -201,7 +246,7 @@ class VoxelAcquisition:
             with t("half_turns"):  # the winner turned half round about its likely symmetries, scored too
                 k = int(np.argmax(scores))
                 if results[k].T_cam_target is not None:
-                    turned = [self.icp.track(p, T) for T in self.half_turns(results[k].T_cam_target, p)]
+                    turned = self.icp.track_many(p, self.half_turns(results[k].T_cam_target, p))
                     results, scores = results + turned, scores + self._verify(p, turned, image)
         else:
             scores = [r.inlier_fraction if r.T_cam_target is not None else -1.0 for r in results]
@@ -234,8 +279,8 @@ class VoxelAcquisition:
         out = []
         for flip in (np.eye(3), np.diag([-1.0, -1.0, 1.0])):  # both signs of the major axis
             R_cd = flip @ R_data  # camera -> data canonical
-            D = sfft.rfftn(voxelize((p - c_data) @ R_cd.T, tp.voxel_m, tp.n)).astype(np.complex64)
-            corr = sfft.irfftn(tp.spectra * D[None], s=(tp.n,) * 3, axes=(1, 2, 3), workers=self.cfg.fft_workers)
+            D = sfft.rfftn(voxelize((p - c_data) @ R_cd.T, tp.voxel_m, tp.shape)).astype(np.complex64)
+            corr = sfft.irfftn(tp.spectra * D[None], s=tp.shape, axes=(1, 2, 3), workers=self.cfg.fft_workers)
             flat = corr.reshape(n_roll, -1)
             j_best = np.argmax(flat, axis=1)
             score = flat[np.arange(n_roll), j_best]
@@ -246,7 +291,8 @@ class VoxelAcquisition:
                 if len(chosen) == per_sign:
                     break
             for j in chosen:
-                s = (np.array(np.unravel_index(j_best[j], (tp.n,) * 3)) + tp.n // 2) % tp.n - tp.n // 2
+                dims = np.asarray(tp.shape)
+                s = (np.array(np.unravel_index(j_best[j], tp.shape)) + dims // 2) % dims - dims // 2
                 R = R_cd.T @ rot_x(tp.angles_rad[j]) @ tp.R_canon_target
                 t = c_data + R_cd.T @ (s * tp.voxel_m) - R @ tp.c_model
                 out.append((se3.make_T(R, t), float(score[j])))

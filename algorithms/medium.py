@@ -369,9 +369,11 @@ class MediumRange:
         best_T, best_cost = None, self.tracker.fit_cost(sub, res.T_cam_target)
         bar = (1.0 - self.cfg.start_margin) * best_cost
         fit_ms = (time.perf_counter() - t0) * 1e3
-        for kind, T0 in starts:
-            r = self.tracker.track(sub, T0)
-            _add(ms, kind, r.stage_ms)
+        inits = [T0 for _, T0 in starts]
+        many = getattr(self.tracker, "track_many", None)  # one batch where the tracker has one
+        results = many(sub, inits) if many is not None else [self.tracker.track(sub, T0) for T0 in inits]
+        _add(ms, "starts", results[0].stage_ms if many is not None else _summed(r.stage_ms for r in results))
+        for r in results:
             if not r.ok:
                 continue
             t0 = time.perf_counter()
@@ -429,6 +431,15 @@ def _same(a: Hypothesis, b: Hypothesis) -> bool:
 def _jump(T_pred: np.ndarray, T: np.ndarray) -> tuple[float, float]:
     """(metres, degrees) between a prediction and a tracked pose."""
     return float(np.linalg.norm(T[:3, 3] - T_pred[:3, 3])), se3.rotation_angle_deg(T_pred[:3, :3].T @ T[:3, :3])
+
+
+def _summed(stage_ms) -> dict[str, float]:
+    """Stage timings (an iterable of dicts) added up by stage."""
+    out: dict[str, float] = {}
+    for d in stage_ms:
+        for k, v in d.items():
+            out[k] = out.get(k, 0.0) + v
+    return out
 
 
 def _add(ms: dict[str, float], prefix: str, stage_ms: dict[str, float]) -> None:

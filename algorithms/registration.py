@@ -78,3 +78,49 @@ def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.nd
     out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
     out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
     return out
+
+
+def point_to_plane_steps(
+    src: np.ndarray, dst: np.ndarray, normals: np.ndarray, mask: np.ndarray, point_weight: float = 0.0
+) -> np.ndarray:
+    """``point_to_plane_step`` for K problems at once, each on the points its ``mask`` keeps.
+
+    src, dst, normals (K, N, 3); mask (K, N) bool; returns (K, 4, 4). The normal equations of each
+    problem are summed over its masked points, so problem k gives what
+    ``point_to_plane_step(src[k][mask[k]], dst[k][mask[k]], normals[k][mask[k]])`` gives, up to the
+    order of the floating-point sums.
+    """
+    m = mask.astype(float)
+    A = np.concatenate([_cross_rows(src, normals), normals], axis=2)  # (K, N, 6)
+    d = dst - src
+    b = (d * normals).sum(axis=2)
+    AmT = np.transpose(A * m[..., None], (0, 2, 1))  # (K, 6, N); batched matmul beats einsum here
+    H = AmT @ A + 1e-9 * np.eye(6)
+    g = (AmT @ b[..., None])[..., 0]
+    if point_weight > 0:
+        S = (src * m[..., None]).sum(axis=1)
+        PtP = np.transpose(src * m[..., None], (0, 2, 1)) @ src
+        Hrr = np.trace(PtP, axis1=1, axis2=2)[:, None, None] * np.eye(3) - PtP
+        Hrt = np.stack([se3.skew(s) for s in S])
+        H[:, :3, :3] += point_weight * Hrr
+        H[:, :3, 3:] += point_weight * Hrt
+        H[:, 3:, :3] += point_weight * np.transpose(Hrt, (0, 2, 1))
+        H[:, 3:, 3:] += point_weight * m.sum(axis=1)[:, None, None] * np.eye(3)
+        g[:, :3] += point_weight * (_cross_rows(src, d) * m[..., None]).sum(axis=1)
+        g[:, 3:] += point_weight * (d * m[..., None]).sum(axis=1)
+    x = np.linalg.solve(H, g[..., None])[..., 0]
+    return np.stack([se3.make_T(se3.so3_exp(xk[:3]), xk[3:]) for xk in x])
+
+
+def kabsch_many(src: np.ndarray, dst: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``kabsch`` for K problems (K, N, 3), each on its masked points (K, N); returns (K, 4, 4)."""
+    return np.stack([kabsch(s[m], d[m]) for s, d, m in zip(src, dst, mask, strict=True)])
+
+
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a x b for (..., 3) arrays."""
+    out = np.empty_like(a)
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out

@@ -13,7 +13,15 @@ from pydantic import Field
 
 from algorithms.base import TRACKING, ComponentConfig, StageTimer
 from algorithms.model_index import ClosestPointGrid, load_or_build_grid
-from algorithms.registration import MIN_POINTS, cloud_points, kabsch, point_to_plane_step, too_few
+from algorithms.registration import (
+    MIN_POINTS,
+    cloud_points,
+    kabsch,
+    kabsch_many,
+    point_to_plane_step,
+    point_to_plane_steps,
+    too_few,
+)
 from harness.core import se3
 from harness.core.estimates import PoseResult, SparseCloud, Status
 from harness.core.types import TargetModel
@@ -74,6 +82,33 @@ class GridICP:
                 it += it2
             return self._result(p_cam, T_target_cam, it, t, closest)
 
+    def track_many(self, cloud: SparseCloud | np.ndarray, inits: list[np.ndarray]) -> list[PoseResult]:
+        """``[track(cloud, T) for T in inits]`` as one batch: each iteration looks up, gates and solves
+        every unconverged pose's points in one set of array calls, which on 1000 points and 18
+        acquisition hypotheses is several times cheaper than one call per pose (numpy's per-call
+        overhead dominates at that size). The results equal ``track``'s up to the order of
+        floating-point sums (``tests/test_tracking.py``); each carries the whole batch's timings."""
+        t = StageTimer()
+        p_cam = cloud_points(cloud)
+        if not len(inits):
+            return []
+        if (few := too_few(p_cam, t.ms)) is not None:
+            return [few] * len(inits)
+        if len(p_cam) > self.cfg.max_points:
+            p_cam = p_cam[np.linspace(0, len(p_cam) - 1, self.cfg.max_points).astype(int)]
+        T = np.stack([se3.invert(T0) for T0 in inits])  # (K, 4, 4) target <- camera
+        with t("icp"):
+            lookup = lambda p, rows: self.grid.lookup(p)  # noqa: E731
+            its = self._iterate_many(p_cam, T, lookup, self.cfg.max_iterations, self.cfg.grid_tol_factor)
+        with t("exact"):
+            closest = self._exact_closest_many(len(inits), len(p_cam))
+            if self.cfg.exact_iterations:
+                its += self._iterate_many(p_cam, T, closest, self.cfg.exact_iterations, 1.0)
+            p = _moved(T, p_cam)
+            q, _, inside = closest(p.reshape(-1, 3), np.arange(len(T)))
+            q, inside = q.reshape(p.shape), inside.reshape(p.shape[:2])
+        return [self._pose_result(q[k], p[k], inside[k], T[k], int(its[k]), t) for k in range(len(T))]
+
     def fit_cost(self, cloud: SparseCloud | np.ndarray, T_cam_target: np.ndarray) -> float:
         """How well the model at ``T_cam_target`` explains the cloud, over all its points: the mean
         squared distance to the model, each truncated at ``fit_trunc_frac`` of the range (m^2;
@@ -126,9 +161,58 @@ class GridICP:
                 break
         return T_target_cam, it
 
+    def _exact_closest_many(self, k: int, n: int):
+        """``_exact_closest`` for K poses of the same N points: the faces found on the first call are
+        kept per pose, so later calls on any subset of the poses (``rows``) project onto them."""
+        found: dict[str, np.ndarray] = {}
+
+        def closest(p: np.ndarray, rows: np.ndarray):
+            if not found:
+                q, nrm, inside, f = self.grid.exact_fast(p)
+                if len(rows) == k:
+                    found["faces"], found["inside"] = f.reshape(k, n), inside.reshape(k, n)
+                    return q, nrm, inside
+                found["faces"], found["inside"] = np.zeros((k, n), int), np.zeros((k, n), bool)
+                found["faces"][rows], found["inside"][rows] = f.reshape(-1, n), inside.reshape(-1, n)
+                return q, nrm, inside
+            q, nrm = self.grid.on_faces(p, found["faces"][rows].ravel())
+            return q, nrm, found["inside"][rows].ravel()
+
+        return closest
+
+    def _iterate_many(self, p_cam, T_target_cam, closest, n_iter, tol_factor) -> np.ndarray:
+        """``_iterate`` for K poses (K, 4, 4), updated in place; returns the iterations (K,) each took."""
+        cfg = self.cfg
+        active = np.ones(len(T_target_cam), bool)
+        its = np.zeros(len(T_target_cam), int)
+        for _ in range(n_iter):
+            rows = np.flatnonzero(active)
+            if not len(rows):
+                break
+            its[rows] += 1
+            p = _moved(T_target_cam[rows], p_cam)  # (k, N, 3)
+            q, n, inside = closest(p.reshape(-1, 3), rows)  # 1. closest model points
+            q, n, inside = q.reshape(p.shape), n.reshape(p.shape), inside.reshape(p.shape[:2])
+            r = np.linalg.norm(q - p, axis=2)
+            keep = inside & (r < _gate_rows(r, inside, cfg)[:, None])  # 2. adaptive outlier gate
+            enough = np.count_nonzero(keep, axis=1) >= MIN_POINTS
+            if cfg.error == "point_to_plane":  # 3. registration
+                dT = point_to_plane_steps(p, q, n, keep, cfg.point_weight)
+            else:
+                dT = kabsch_many(p, q, keep | ~enough[:, None])
+            T_target_cam[rows[enough]] = dT[enough] @ T_target_cam[rows[enough]]  # 4. move the data
+            step_m = np.linalg.norm(dT[:, :3, 3], axis=1)
+            cos = np.clip((np.trace(dT[:, :3, :3], axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+            small = (step_m < tol_factor * cfg.tol_m) & (np.degrees(np.arccos(cos)) < tol_factor * cfg.tol_deg)
+            active[rows[~enough | small]] = False  # 5. converged (or too few points)
+        return its
+
     def _result(self, p_cam, T_target_cam, iterations, t: StageTimer, closest) -> PoseResult:
         p = p_cam @ T_target_cam[:3, :3].T + T_target_cam[:3, 3]
         q, _, inside = closest(p)
+        return self._pose_result(q, p, inside, T_target_cam, iterations, t)
+
+    def _pose_result(self, q, p, inside, T_target_cam, iterations, t: StageTimer) -> PoseResult:
         r = np.linalg.norm(q - p, axis=1)
         keep = inside & (r < _gate(r[inside], self.cfg))
         frac = float(np.mean(keep))
@@ -148,6 +232,22 @@ class GridICP:
             inlier_fraction=frac,
             iterations=iterations,
         )
+
+
+def _moved(T_target_cam: np.ndarray, p_cam: np.ndarray) -> np.ndarray:
+    """The points (N, 3) moved by each of K poses (K, 4, 4): (K, N, 3)."""
+    return p_cam @ np.transpose(T_target_cam[:, :3, :3], (0, 2, 1)) + T_target_cam[:, None, :3, 3]
+
+
+def _gate_rows(r: np.ndarray, inside: np.ndarray, cfg: GridICPConfig) -> np.ndarray:
+    """``_gate`` of each row of residuals (K, N) over its inside points: (K,)."""
+    m = np.count_nonzero(inside, axis=1)
+    rows = np.arange(len(r))
+    mid = np.minimum(m // 2, r.shape[1] - 1)
+    med = np.sort(np.where(inside, r, np.inf), axis=1)[rows, mid]
+    mad = np.sort(np.where(inside, np.abs(r - med[:, None]), np.inf), axis=1)[rows, mid]
+    gate = np.clip(med + cfg.gate_k * 1.4826 * mad, cfg.min_gate_m, cfg.max_gate_m)
+    return np.where(m > 0, gate, cfg.max_gate_m)
 
 
 def _gate(r: np.ndarray, cfg: GridICPConfig) -> float:

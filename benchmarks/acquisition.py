@@ -1,4 +1,4 @@
-"""Pose acquisition: success rate (< 10 cm and < 5 deg) and time at 4000 points, full and single
+"""Pose acquisition: success rate (within 1 % of range and 3 deg) and time at 4000 points, full and single
 views of the radarsat mockup (5 mm noise, 5 % outliers), for pca_voxel and (when Open3D is
 installed) the FPFH + RANSAC alternative. Target: median <= 1 s at 4000 points. ``--variant``
 takes pca_voxel's settings from a variant file (the pipeline's own: ``default``), so the figure is

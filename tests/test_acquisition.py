@@ -16,9 +16,10 @@ INTR = CameraIntrinsics.from_hfov(1024, 768, 40.0)
 
 
 def success(T, T_true) -> bool:
-    """The acceptance criterion: < 10 cm and < 5 deg (the radarsat mockup has no symmetry)."""
+    """Issue 9's criterion: within 1 % of the range and 3 deg (the radarsat mockup has no symmetry)."""
     et = np.linalg.norm(T[:3, 3] - T_true[:3, 3])
-    return bool(et < 0.10 and se3.rotation_angle_deg(T[:3, :3].T @ T_true[:3, :3]) < 5.0)
+    range_m = np.linalg.norm(T_true[:3, 3])
+    return bool(et < 0.01 * range_m and se3.rotation_angle_deg(T[:3, :3].T @ T_true[:3, :3]) < 3.0)
 
 
 @pytest.fixture(scope="module")

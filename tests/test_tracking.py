@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from algorithms.predictors import ConstantVelocityPredictor
-from algorithms.registration import kabsch, point_to_plane_step
+from algorithms.registration import kabsch, kabsch_many, point_to_plane_step, point_to_plane_steps
 from algorithms.tracking import GridICP, GridICPConfig
 from harness.core import se3
 from harness.core.estimates import Status
@@ -91,6 +91,50 @@ def test_degenerate_inputs_give_a_status_not_an_exception(radarsat, radarsat_gri
     assert empty.status is Status.NO_ESTIMATE
     far = icp.track(rng.normal(size=(500, 3)) + np.array([0, 0, 80.0]), T)  # nothing near the model
     assert far.status in (Status.REJECTED, Status.NO_ESTIMATE)
+
+
+@pytest.mark.parametrize("point_weight", [0.0, 0.1])
+def test_batched_steps_equal_one_problem_at_a_time(rng, point_weight):
+    """Each of K masked problems gives what the single-problem solver gives on its kept points."""
+    src = rng.normal(size=(5, 60, 3))
+    dst = src + rng.normal(scale=0.01, size=src.shape)
+    nrm = rng.normal(size=src.shape)
+    nrm /= np.linalg.norm(nrm, axis=2, keepdims=True)
+    mask = rng.random((5, 60)) < 0.7
+    many = point_to_plane_steps(src, dst, nrm, mask, point_weight)
+    for k in range(5):
+        m = mask[k]
+        np.testing.assert_allclose(
+            many[k], point_to_plane_step(src[k][m], dst[k][m], nrm[k][m], point_weight), atol=1e-12
+        )
+        np.testing.assert_allclose(kabsch_many(src, dst, mask)[k], kabsch(src[k][m], dst[k][m]), atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "config",
+    [
+        {"error": "point_to_plane", "max_iterations": 30, "exact_iterations": 0, "max_points": 500},
+        {"error": "point_to_plane", "point_weight": 0.1, "exact_iterations": 4},
+        {"error": "point_to_point", "exact_iterations": 4},
+    ],
+)
+def test_track_many_equals_track_one_pose_at_a_time(radarsat, radarsat_grid, rng, config):
+    """The batch (acquisition's hypotheses, medium range's starts) against the one-pose reference:
+    the same poses, iterations and inliers from starts up to 20 cm / 15 deg off, some of which
+    converge early and some of which fail."""
+    icp = GridICP(GridICPConfig(**config), radarsat, grid=radarsat_grid)
+    p, T_true = model_cloud(radarsat, rng, n=800)
+    p = np.vstack([p, rng.normal(size=(80, 3)) * 2.0 + T_true[:3, 3]])  # outliers
+    inits = [perturbed(T_true, rng, 0.2, 15.0) for _ in range(7)] + [T_true, se3.make_T(np.eye(3), [0, 0, 40.0])]
+    one = [icp.track(p, T0) for T0 in inits]
+    many = icp.track_many(p, inits)
+    assert [r.status for r in many] == [r.status for r in one]
+    assert [r.iterations for r in many] == [r.iterations for r in one]
+    for a, b in zip(one, many, strict=True):
+        np.testing.assert_allclose(b.T_cam_target, a.T_cam_target, atol=1e-9)
+        assert b.inlier_fraction == pytest.approx(a.inlier_fraction, abs=1e-12)
+    assert icp.track_many(p, []) == []
+    assert all(r.status is Status.NO_ESTIMATE for r in icp.track_many(p[:3], inits[:2]))
 
 
 def test_constant_velocity_predictor_is_exact_on_constant_twist(rng):
