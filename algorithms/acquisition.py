@@ -53,7 +53,10 @@ class VoxelAcquisitionConfig(ComponentConfig):
         description="coarse-to-fine refinement: every hypothesis' ICP first runs on this many points, and only "
         "the coarse_keep best (shared-gate inliers) go on to icp_points (0: all hypotheses on icp_points)",
     )
-    coarse_keep: int = Field(6, ge=1, description="hypotheses refined on icp_points after the coarse pass")
+    coarse_iterations: int = Field(0, ge=0, description="iterations of the coarse pass (0: icp_iterations)")
+    coarse_keep: int = Field(
+        6, ge=1, description="hypotheses refined on icp_points after the coarse pass (a third of it for half turns)"
+    )
     fft_workers: int = Field(1, ge=1, description="threads of the correlation's FFTs (scipy.fft)")
     max_points: int = Field(
         8000, ge=MIN_POINTS, description="accumulated points beyond this are subsampled (seeded) before acquiring"
@@ -198,14 +201,17 @@ class VoxelAcquisition:
             exact_iterations=config.icp_exact_iterations,
         )
         self.icp = GridICP(icp_cfg, model, grid=icp.grid if icp is not None else None, cache_dir=cache_dir)
-        coarse_cfg = icp_cfg.model_copy(update={"max_points": max(MIN_POINTS, config.coarse_points)})
+        coarse = {"max_points": max(MIN_POINTS, config.coarse_points)}
+        coarse["max_iterations"] = config.coarse_iterations or config.icp_iterations
+        coarse_cfg = icp_cfg.model_copy(update=coarse)
         self.coarse_icp = GridICP(coarse_cfg, model, grid=self.icp.grid) if config.coarse_points else None
 
-    def _refine(self, p: np.ndarray, inits: list[np.ndarray]) -> list[PoseResult]:
+    def _refine(self, p: np.ndarray, inits: list[np.ndarray], keep: int) -> list[PoseResult]:
         """ICP from every hypothesis (``track_many``); with ``coarse_points``, coarse to fine: all on
-        that many points, then the ``coarse_keep`` that bring the most points within the shared gate
-        on ``icp_points`` from where the coarse pass ended (the rest keep their coarse result)."""
-        if self.coarse_icp is None or len(inits) <= self.cfg.coarse_keep:
+        that many points, then only the ``keep`` that bring the most points within the shared gate
+        go on to ``icp_points`` from where the coarse pass ended, and only those are returned (the
+        rest lost on the coarse pass and are not verified)."""
+        if self.coarse_icp is None or len(inits) <= keep:
             return self.icp.track_many(p, inits)
         coarse = self.coarse_icp.track_many(p, inits)
         ok = [i for i, r in enumerate(coarse) if r.T_cam_target is not None]
@@ -213,12 +219,8 @@ class VoxelAcquisition:
             return coarse
         sub = p[np.linspace(0, len(p) - 1, min(len(p), self.cfg.coarse_points)).astype(int)]
         scores = self.score_poses(sub, [coarse[i].T_cam_target for i in ok], None, silhouette=False)
-        best = [ok[j] for j in np.argsort(scores)[::-1][: self.cfg.coarse_keep]]
-        fine = self.icp.track_many(p, [coarse[i].T_cam_target for i in best])
-        out = list(coarse)
-        for i, r in zip(best, fine, strict=True):
-            out[i] = r
-        return out
+        best = [ok[j] for j in np.argsort(scores, kind="stable")[::-1][:keep]]
+        return self.icp.track_many(p, [coarse[i].T_cam_target for i in sorted(best)])
 
     def acquire(self, cloud: SparseCloud | np.ndarray, image: np.ndarray | None = None) -> PoseResult:
         """Pose from the points (camera frame) with no prior; ``image`` (the left image, DN) is used by
@@ -238,7 +240,7 @@ class VoxelAcquisition:
                 perm = [k, (k + 1) % 3, (k + 2) % 3]  # a cyclic permutation: still a rotation
                 hyps += self._hypotheses(p, c_data, R_data[perm])
         with t("refine"):  # ICP from each peak; the most inliers wins
-            results = self._refine(p, [T for T, _ in hyps])
+            results = self._refine(p, [T for T, _ in hyps], self.cfg.coarse_keep)
         verified = self.scorer is not None and image is not None
         if verified:
             with t("verify"):  # what the camera would see under each hypothesis
@@ -246,7 +248,8 @@ class VoxelAcquisition:
             with t("half_turns"):  # the winner turned half round about its likely symmetries, scored too
                 k = int(np.argmax(scores))
                 if results[k].T_cam_target is not None:
-                    turned = self.icp.track_many(p, self.half_turns(results[k].T_cam_target, p))
+                    turns = [T for T in self.half_turns(results[k].T_cam_target, p) if self._new(T, results)]
+                    turned = self._refine(p, turns, max(1, self.cfg.coarse_keep // 3))
                     results, scores = results + turned, scores + self._verify(p, turned, image)
         else:
             scores = [r.inlier_fraction if r.T_cam_target is not None else -1.0 for r in results]
@@ -317,6 +320,12 @@ class VoxelAcquisition:
             if through_points:
                 out.append(T_cam_target @ _half_turn(axis, c_target))
         return out
+
+    @staticmethod
+    def _new(T: np.ndarray, results: list[PoseResult]) -> bool:
+        """Whether ``T`` is farther than ``RIVAL_DISTANCE`` from every refined pose (a half turn that
+        lands on a hypothesis already refined would converge where that one did)."""
+        return all(r.T_cam_target is None or _pose_distance(T, r.T_cam_target) > RIVAL_DISTANCE for r in results)
 
     def _verify(self, p: np.ndarray, results: list[PoseResult], image: np.ndarray) -> list[float]:
         """Per hypothesis: ``score_poses`` (-1 for a hypothesis without a pose)."""

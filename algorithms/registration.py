@@ -109,7 +109,23 @@ def point_to_plane_steps(
         g[:, :3] += point_weight * (_cross_rows(src, d) * m[..., None]).sum(axis=1)
         g[:, 3:] += point_weight * (d * m[..., None]).sum(axis=1)
     x = np.linalg.solve(H, g[..., None])[..., 0]
-    return np.stack([se3.make_T(se3.so3_exp(xk[:3]), xk[3:]) for xk in x])
+    T = np.zeros((len(x), 4, 4))
+    T[:, :3, :3], T[:, :3, 3], T[:, 3, 3] = _so3_exp_many(x[:, :3]), x[:, 3:], 1.0
+    return T
+
+
+def _so3_exp_many(w: np.ndarray) -> np.ndarray:
+    """``se3.so3_exp`` of each rotation vector (K, 3): (K, 3, 3), Rodrigues' formula (its series
+    below 1e-8 rad, as there)."""
+    theta = np.linalg.norm(w, axis=1)
+    K = np.zeros((len(w), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
+    small = theta < 1e-8
+    t = np.where(small, 1.0, theta)
+    a = np.where(small, 1.0, np.sin(t) / t)
+    b = np.where(small, 0.5, (1 - np.cos(t)) / t**2)
+    return np.eye(3) + a[:, None, None] * K + b[:, None, None] * (K @ K)
 
 
 def kabsch_many(src: np.ndarray, dst: np.ndarray, mask: np.ndarray) -> np.ndarray:

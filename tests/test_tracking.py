@@ -95,9 +95,10 @@ def test_degenerate_inputs_give_a_status_not_an_exception(radarsat, radarsat_gri
 
 @pytest.mark.parametrize("point_weight", [0.0, 0.1])
 def test_batched_steps_equal_one_problem_at_a_time(rng, point_weight):
-    """Each of K masked problems gives what the single-problem solver gives on its kept points."""
+    """Each of K masked problems gives what the single-problem solver gives on its kept points
+    (large motions too: Rodrigues' formula in the batch against ``se3.so3_exp``)."""
     src = rng.normal(size=(5, 60, 3))
-    dst = src + rng.normal(scale=0.01, size=src.shape)
+    dst = src + rng.normal(scale=[[[0.01]], [[0.01]], [[0.3]], [[1e-12]], [[0.01]]], size=src.shape)
     nrm = rng.normal(size=src.shape)
     nrm /= np.linalg.norm(nrm, axis=2, keepdims=True)
     mask = rng.random((5, 60)) < 0.7
