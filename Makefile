@@ -6,6 +6,9 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 DEMO_SCENARIO ?= full_approach
 DEMO_ARGS     ?= --frames 160 --spp 8
+# pytest-xdist processes; one test file per process (module fixtures such as the calibration renders
+# are built once): the suite took 1145 s in one process and 616 s in two on this 2-core machine
+TEST_WORKERS  ?= auto
 
 .PHONY: setup llvm chromium demo test test-fast gate lint format bench bench-gate bench-gate-stats bench-sweep bench-interop fuzz kill9 coverage clean
 
@@ -29,14 +32,14 @@ demo: setup
 
 test: setup chromium
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 # the CI regression gate: scenarios/suites/ci.yaml against the committed baseline (exit 1 on regression)
 gate: setup
 	$(BIN)/proxbench gate --suite ci --baseline results/baselines/ci.json
 
 test-fast: setup
-	$(BIN)/python -m pytest -q -m "not render and not slow"
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "not render and not slow"
 
 lint: setup
 	$(BIN)/ruff check .
