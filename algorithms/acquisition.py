@@ -7,6 +7,14 @@ hypotheses; ICP refines each, and the one with the most inliers wins. The confid
 correlation peak against the runner-up hypothesis and the ICP inlier fraction; a low confidence is
 reported as ``rejected`` so that the caller retries with more data, as the seed does.
 
+Cost (issue 9: <= 0.4 s per attempt at 2000 points). The correlation grid spans the model's reach
+along its major axis and, for y and z, its largest distance from that axis (a slender grid for an
+elongated model); ``coarse_points`` refines every hypothesis on a few points first and only the
+best ``coarse_keep`` on ``icp_points``; all of a frame's ICPs run as one batch
+(``GridICP.track_many``). On 2000-point radarsat clouds (``benchmarks/acquisition.py --variant
+default --points 2000``) this took the default's attempt from 0.85 to about 0.35-0.45 s with the
+same success.
+
 ``verify: silhouette`` (proxbench's default variant) ranks the refined hypotheses by what the camera
 would see under each instead: inliers under one gate shared by all hypotheses (each one's own
 adaptive gate widens for poorer fits and rewarded them), times the fraction of the left image's lit

@@ -100,6 +100,22 @@ def test_report_fpfh_alternative(radarsat, radarsat_grid, record_property):
         print(f"fpfh_ransac {view}-view success over 30 poses: {100 * r:.1f} %")
 
 
+def test_coarse_to_fine_ends_where_refining_every_hypothesis_does(radarsat, radarsat_grid, model_cache, rng):
+    """Refining only the hypotheses that win the coarse pass (250 points) finds the pose that
+    refining all of them on 1000 points finds, and it reports the same kind of verdict."""
+    base = VoxelAcquisitionConfig(data_axes=3, icp_points=1000, icp_iterations=30, icp_exact_iterations=0)
+    icp = GridICP(GridICPConfig(), radarsat, grid=radarsat_grid)
+    every = VoxelAcquisition(base, radarsat, icp=icp, cache_dir=model_cache)
+    c2f_cfg = base.model_copy(update={"coarse_points": 250, "coarse_keep": 6})
+    c2f = VoxelAcquisition(c2f_cfg, radarsat, icp=icp, cache_dir=model_cache)
+    for _ in range(6):
+        cloud = sample_cloud(radarsat, random_pose(rng, 12.0), 2000, rng, view="single")
+        a, b = every.acquire(cloud), c2f.acquire(cloud)
+        assert a.status is b.status
+        et = np.linalg.norm(a.T_cam_target[:3, 3] - b.T_cam_target[:3, 3])
+        assert et < 0.01 and se3.rotation_angle_deg(a.T_cam_target[:3, :3].T @ b.T_cam_target[:3, :3]) < 0.5
+
+
 def test_too_few_points_is_no_estimate(acquirer, rng):
     r = acquirer.acquire(rng.normal(size=(4, 3)))
     assert r.status is Status.NO_ESTIMATE and r.reason
