@@ -100,20 +100,25 @@ def test_report_fpfh_alternative(radarsat, radarsat_grid, record_property):
         print(f"fpfh_ransac {view}-view success over 30 poses: {100 * r:.1f} %")
 
 
-def test_coarse_to_fine_ends_where_refining_every_hypothesis_does(radarsat, radarsat_grid, model_cache, rng):
-    """Refining only the hypotheses that win the coarse pass (250 points) finds the pose that
-    refining all of them on 1000 points finds, and it reports the same kind of verdict."""
+def test_coarse_to_fine_is_as_good_as_refining_every_hypothesis(radarsat, radarsat_grid, model_cache, rng):
+    """Refining only the hypotheses that win the coarse pass (250 points) succeeds wherever refining
+    all of them on 1000 points does, and ends as close to the truth (within 1 cm). Measured on these
+    8 poses: the same pose on most, closer where 30 iterations from a correlation peak had not
+    converged (4.7 -> 0.1 cm, 1.2 -> 0.1 cm)."""
     base = VoxelAcquisitionConfig(data_axes=3, icp_points=1000, icp_iterations=30, icp_exact_iterations=0)
     icp = GridICP(GridICPConfig(), radarsat, grid=radarsat_grid)
     every = VoxelAcquisition(base, radarsat, icp=icp, cache_dir=model_cache)
     c2f_cfg = base.model_copy(update={"coarse_points": 250, "coarse_keep": 6})
     c2f = VoxelAcquisition(c2f_cfg, radarsat, icp=icp, cache_dir=model_cache)
-    for _ in range(6):
-        cloud = sample_cloud(radarsat, random_pose(rng, 12.0), 2000, rng, view="single")
+    for _ in range(8):
+        T = random_pose(rng, 12.0)
+        cloud = sample_cloud(radarsat, T, 2000, rng, view="single")
         a, b = every.acquire(cloud), c2f.acquire(cloud)
-        assert a.status is b.status
-        et = np.linalg.norm(a.T_cam_target[:3, 3] - b.T_cam_target[:3, 3])
-        assert et < 0.01 and se3.rotation_angle_deg(a.T_cam_target[:3, :3].T @ b.T_cam_target[:3, :3]) < 0.5
+        assert b.ok or not a.ok
+        if a.ok and success(a.T_cam_target, T):
+            assert success(b.T_cam_target, T)
+            err_m = [np.linalg.norm(r.T_cam_target[:3, 3] - T[:3, 3]) for r in (a, b)]
+            assert err_m[1] < err_m[0] + 0.01, err_m
 
 
 def test_too_few_points_is_no_estimate(acquirer, rng):
