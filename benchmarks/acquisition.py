@@ -1,9 +1,11 @@
 """Pose acquisition: success rate (within 1 % of range and 3 deg) and time at 4000 points, full and single
 views of the radarsat mockup (5 mm noise, 5 % outliers), for pca_voxel and (when Open3D is
-installed) the FPFH + RANSAC alternative. Target: median <= 1 s at 4000 points. ``--variant``
-takes pca_voxel's settings from a variant file (the pipeline's own: ``default``), so the figure is
-the one the pipeline pays per attempt (without the image term, which needs an image: about 5 ms per
-hypothesis, ``acquisition.verify`` in a run's timings).
+installed) the FPFH + RANSAC alternative. Targets: median <= 1 s at 4000 points, and
+inside the pipeline <= 0.4 s at 2000 points (issue 9). ``--variant`` takes pca_voxel's settings
+from a variant file (the pipeline's own: ``default``), so the stages timed are the ones the
+pipeline runs per attempt, without the image terms, which need an image (``verify`` and
+``half_turns`` in a run's timings: 200 of the 652 ms of `make demo`'s attempt). Inside the
+pipeline the same stages took about twice this benchmark's figure (issue 9's note).
 
     .venv/bin/python benchmarks/acquisition.py [--poses 100] [--points 2000] [--variant default]
 """
