@@ -62,6 +62,9 @@ class VoxelAcquisitionConfig(ComponentConfig):
         "the coarse_keep best (shared-gate inliers) go on to icp_points (0: all hypotheses on icp_points)",
     )
     coarse_iterations: int = Field(0, ge=0, description="iterations of the coarse pass (0: icp_iterations)")
+    coarse_by_group: bool = Field(
+        False, description="coarse pass: keep the best of each data axis and sign before a second of one"
+    )
     coarse_keep: int = Field(
         6, ge=1, description="hypotheses refined on icp_points after the coarse pass (a third of it for half turns)"
     )
@@ -214,11 +217,18 @@ class VoxelAcquisition:
         coarse_cfg = icp_cfg.model_copy(update=coarse)
         self.coarse_icp = GridICP(coarse_cfg, model, grid=self.icp.grid) if config.coarse_points else None
 
-    def _refine(self, p: np.ndarray, inits: list[np.ndarray], keep: int) -> list[PoseResult]:
+    def _refine(
+        self, p: np.ndarray, inits: list[np.ndarray], keep: int, groups: list[int] | None = None
+    ) -> list[PoseResult]:
         """ICP from every hypothesis (``track_many``); with ``coarse_points``, coarse to fine: all on
         that many points, then only the ``keep`` that bring the most points within the shared gate
         go on to ``icp_points`` from where the coarse pass ended, and only those are returned (the
-        rest lost on the coarse pass and are not verified)."""
+        rest lost on the coarse pass and are not verified). With ``groups`` (a label per
+        hypothesis), the best of each group is kept before any second of a group: the hypotheses of
+        one data axis and sign are rolls of one another, and the point fit alone prefers the
+        half-turned pose of a near-symmetric target about as often as the right one (a CI
+        medium_approach run kept six of the wrong kind, re-acquired 7 frames later and turned
+        180 deg; kept by group it re-acquired at the next frame within 1 deg)."""
         if self.coarse_icp is None or len(inits) <= keep:
             return self.icp.track_many(p, inits)
         coarse = self.coarse_icp.track_many(p, inits)
@@ -227,7 +237,8 @@ class VoxelAcquisition:
             return coarse
         sub = p[np.linspace(0, len(p) - 1, min(len(p), self.cfg.coarse_points)).astype(int)]
         scores = self.score_poses(sub, [coarse[i].T_cam_target for i in ok], None, silhouette=False)
-        best = [ok[j] for j in np.argsort(scores, kind="stable")[::-1][:keep]]
+        ranked = [ok[j] for j in np.argsort(scores, kind="stable")[::-1]]
+        best = _diverse(ranked, groups, keep) if groups is not None and self.cfg.coarse_by_group else ranked[:keep]
         return self.icp.track_many(p, [coarse[i].T_cam_target for i in sorted(best)])
 
     def acquire(self, cloud: SparseCloud | np.ndarray, image: np.ndarray | None = None) -> PoseResult:
@@ -246,9 +257,9 @@ class VoxelAcquisition:
             hyps = []
             for k in range(self.cfg.data_axes):  # the k-th principal axis of the data as the model's major
                 perm = [k, (k + 1) % 3, (k + 2) % 3]  # a cyclic permutation: still a rotation
-                hyps += self._hypotheses(p, c_data, R_data[perm])
+                hyps += self._hypotheses(p, c_data, R_data[perm], k)
         with t("refine"):  # ICP from each peak; the most inliers wins
-            results = self._refine(p, [T for T, _ in hyps], self.cfg.coarse_keep)
+            results = self._refine(p, [T for T, _, _ in hyps], self.cfg.coarse_keep, [g for _, _, g in hyps])
         verified = self.scorer is not None and image is not None
         if verified:
             with t("verify"):  # what the camera would see under each hypothesis
@@ -281,14 +292,17 @@ class VoxelAcquisition:
             alternatives=tuple(results[i].T_cam_target for i in rivals),
         )
 
-    def _hypotheses(self, p: np.ndarray, c_data: np.ndarray, R_data: np.ndarray) -> list[tuple[np.ndarray, float]]:
+    def _hypotheses(
+        self, p: np.ndarray, c_data: np.ndarray, R_data: np.ndarray, axis: int = 0
+    ) -> list[tuple[np.ndarray, float, tuple[int, int]]]:
         """Pose hypotheses from the correlation peaks: the same number for each sign of the major
-        axis (a view of one face often fits both), distinct in roll (non-maximum suppression)."""
+        axis (a view of one face often fits both), distinct in roll (non-maximum suppression). Each
+        comes with its group, (``axis``: the data axis taken as the major one, the sign)."""
         tp = self.templates
         n_roll = len(tp.angles_rad)
         per_sign = max(1, self.cfg.n_hypotheses // 2)
         out = []
-        for flip in (np.eye(3), np.diag([-1.0, -1.0, 1.0])):  # both signs of the major axis
+        for sign, flip in enumerate((np.eye(3), np.diag([-1.0, -1.0, 1.0]))):  # both signs of the major axis
             R_cd = flip @ R_data  # camera -> data canonical
             D = sfft.rfftn(voxelize((p - c_data) @ R_cd.T, tp.voxel_m, tp.shape)).astype(np.complex64)
             corr = sfft.irfftn(tp.spectra * D[None], s=tp.shape, axes=(1, 2, 3), workers=self.cfg.fft_workers)
@@ -306,7 +320,7 @@ class VoxelAcquisition:
                 s = (np.array(np.unravel_index(j_best[j], tp.shape)) + dims // 2) % dims - dims // 2
                 R = R_cd.T @ rot_x(tp.angles_rad[j]) @ tp.R_canon_target
                 t = c_data + R_cd.T @ (s * tp.voxel_m) - R @ tp.c_model
-                out.append((se3.make_T(R, t), float(score[j])))
+                out.append((se3.make_T(R, t), float(score[j]), (axis, sign)))
         return out
 
     def half_turns(
@@ -403,6 +417,19 @@ def _confidence(results: list[PoseResult], scores: list[float], k: int, relative
         margin = float(np.clip((scores[k] - max(rivals)) / 0.2, 0.0, 1.0))
     base = best.inlier_fraction if relative else scores[k]
     return float(base * (0.5 + 0.5 * margin))
+
+
+def _diverse(ranked: list[int], groups: list, keep: int) -> list[int]:
+    """``keep`` of the indices ``ranked`` best first: the best of each group first, then the next
+    best overall."""
+    firsts, seen = [], set()
+    for i in ranked:
+        if groups[i] not in seen:
+            seen.add(groups[i])
+            firsts.append(i)
+    rest = [i for i in ranked if i not in firsts]
+    chosen = set((firsts + rest)[:keep]) if len(firsts) < keep else set(firsts[:keep])
+    return [i for i in ranked if i in chosen]
 
 
 def _half_turn(axis: np.ndarray, through: np.ndarray) -> np.ndarray:
