@@ -121,6 +121,17 @@ def test_coarse_to_fine_is_as_good_as_refining_every_hypothesis(radarsat, radars
             assert err_m[1] < err_m[0] + 0.01, err_m
 
 
+def test_keep_by_group_takes_the_best_of_each_group_first():
+    from algorithms.acquisition import _diverse
+
+    ranked = [4, 0, 1, 5, 2, 3]  # best first
+    groups = ["a", "a", "b", "b", "c", "c"]
+    assert _diverse(ranked, groups, 3) == [4, 0, 2]  # the best of c, a and b, in rank order
+    assert _diverse(ranked, groups, 2) == [4, 0]
+    assert _diverse(ranked, groups, 4) == [4, 0, 1, 2]  # then the next best overall (1, of a)
+    assert _diverse(ranked, groups, 9) == ranked
+
+
 def test_too_few_points_is_no_estimate(acquirer, rng):
     r = acquirer.acquire(rng.normal(size=(4, 3)))
     assert r.status is Status.NO_ESTIMATE and r.reason
