@@ -11,8 +11,8 @@ Cost (issue 9: <= 0.4 s per attempt at 2000 points). The correlation grid spans 
 along its major axis and, for y and z, its largest distance from that axis (a slender grid for an
 elongated model); ``coarse_points`` refines every hypothesis on a few points first and only the
 best ``coarse_keep`` on ``icp_points``; all of a frame's ICPs run as one batch
-(``GridICP.track_many``). On 2000-point radarsat clouds this took the default's attempt from about
-0.85 s (100 poses, a scratch run) to 0.30 s full view / 0.36 s single view, success 100 / 99 %
+(``GridICP.track_many``). On 2000-point radarsat clouds this took the default's attempt from 1.5-1.7 s
+(40 poses, a scratch run) to 0.30 s full view / 0.36 s single view, success 100 / 99 %
 (``benchmarks/acquisition.py --variant default --points 2000``); inside the pipeline it costs
 about twice that.
 

@@ -4,8 +4,8 @@ motion: {name: rigid_3d, config: {estimator: ransac}}
 acquisition:
   name: pca_voxel
   # 10 voxels per radius, a slender correlation grid, coarse-to-fine ICP (all hypotheses on 500 points
-  # for 15 iterations, the best of each data axis and sign on 1000), two FFT threads: about 1.9 ->
-  # 0.65 s per attempt inside the pipeline (issue 9's note; 250 coarse points re-acquired one CI
+  # for 15 iterations, the best 6 on 1000), two FFT threads: about 1.9 ->
+  # 0.6-0.75 s per attempt inside the pipeline (issue 9's note; 250 coarse points re-acquired two CI
   # medium_approach run half turned)
   config:
     {data_axes: 3, verify: silhouette, max_rivals: 5, max_points: 2000, icp_points: 1000, icp_iterations: 30,
