@@ -6,7 +6,7 @@ acquisition:
   # 10 voxels per radius, a slender correlation grid, coarse-to-fine ICP (all hypotheses on 500 points
   # for 15 iterations, the best 6 on 1000), two FFT threads: about 1.9 ->
   # 0.6-0.75 s per attempt inside the pipeline (issue 9's note; 250 coarse points re-acquired two CI
-  # medium_approach run half turned)
+  # fresh-seed medium_approach runs half turned)
   config:
     {data_axes: 3, verify: silhouette, max_rivals: 5, max_points: 2000, icp_points: 1000, icp_iterations: 30,
      icp_exact_iterations: 0, voxels_per_radius: 10, coarse_points: 500, coarse_iterations: 15, coarse_keep: 6,
