@@ -219,17 +219,17 @@ class VoxelAcquisition:
         self.coarse_icp = GridICP(coarse_cfg, model, grid=self.icp.grid) if config.coarse_points else None
 
     def _refine(
-        self, p: np.ndarray, inits: list[np.ndarray], keep: int, groups: list[int] | None = None
+        self, p: np.ndarray, inits: list[np.ndarray], keep: int, groups: list[tuple[int, int]] | None = None
     ) -> list[PoseResult]:
         """ICP from every hypothesis (``track_many``); with ``coarse_points``, coarse to fine: all on
         that many points, then only the ``keep`` that bring the most points within the shared gate
         go on to ``icp_points`` from where the coarse pass ended, and only those are returned (the
-        rest lost on the coarse pass and are not verified). With ``groups`` (a label per
-        hypothesis), the best of each group is kept before any second of a group: the hypotheses of
-        one data axis and sign are rolls of one another, and the point fit alone prefers the
-        half-turned pose of a near-symmetric target about as often as the right one (a CI
-        medium_approach run kept six of the wrong kind, re-acquired 7 frames later and turned
-        180 deg; kept by group it re-acquired at the next frame within 1 deg)."""
+        rest lost on the coarse pass and are not verified). With ``coarse_by_group`` and ``groups``
+        (a label per hypothesis: its data axis and sign), the best of each group is kept before any
+        second of a group. Measured (issue 9's note): at 250 coarse points it did not save a
+        fresh-seed CI medium_approach run that re-acquired half turned, and at 500 it cost
+        single-view success in ``benchmarks/acquisition.py`` (99 -> 89 %), so the default leaves
+        it off."""
         if self.coarse_icp is None or len(inits) <= keep:
             return self.icp.track_many(p, inits)
         coarse = self.coarse_icp.track_many(p, inits)
@@ -429,7 +429,7 @@ def _diverse(ranked: list[int], groups: list, keep: int) -> list[int]:
             seen.add(groups[i])
             firsts.append(i)
     rest = [i for i in ranked if i not in firsts]
-    chosen = set((firsts + rest)[:keep]) if len(firsts) < keep else set(firsts[:keep])
+    chosen = set((firsts + rest)[:keep])
     return [i for i in ranked if i in chosen]
 
 

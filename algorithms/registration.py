@@ -72,11 +72,11 @@ def point_to_plane_step(src: np.ndarray, dst: np.ndarray, normals: np.ndarray, p
 
 
 def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """Row-wise a x b for (N, 3) arrays (np.cross is several times slower on small inputs)."""
+    """Row-wise a x b for (..., 3) arrays (np.cross is several times slower on small inputs)."""
     out = np.empty_like(a) if out is None else out
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
     return out
 
 
@@ -91,7 +91,7 @@ def point_to_plane_steps(
     order of the floating-point sums.
     """
     m = mask.astype(float)
-    A = np.concatenate([_cross_rows(src, normals), normals], axis=2)  # (K, N, 6)
+    A = np.concatenate([_cross(src, normals), normals], axis=2)  # (K, N, 6)
     d = dst - src
     b = (d * normals).sum(axis=2)
     AmT = np.transpose(A * m[..., None], (0, 2, 1))  # (K, 6, N); batched matmul beats einsum here
@@ -106,7 +106,7 @@ def point_to_plane_steps(
         H[:, :3, 3:] += point_weight * Hrt
         H[:, 3:, :3] += point_weight * np.transpose(Hrt, (0, 2, 1))
         H[:, 3:, 3:] += point_weight * m.sum(axis=1)[:, None, None] * np.eye(3)
-        g[:, :3] += point_weight * (_cross_rows(src, d) * m[..., None]).sum(axis=1)
+        g[:, :3] += point_weight * (_cross(src, d) * m[..., None]).sum(axis=1)
         g[:, 3:] += point_weight * (d * m[..., None]).sum(axis=1)
     x = np.linalg.solve(H, g[..., None])[..., 0]
     T = np.zeros((len(x), 4, 4))
@@ -131,12 +131,3 @@ def _so3_exp_many(w: np.ndarray) -> np.ndarray:
 def kabsch_many(src: np.ndarray, dst: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """``kabsch`` for K problems (K, N, 3), each on its masked points (K, N); returns (K, 4, 4)."""
     return np.stack([kabsch(s[m], d[m]) for s, d, m in zip(src, dst, mask, strict=True)])
-
-
-def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a x b for (..., 3) arrays."""
-    out = np.empty_like(a)
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out

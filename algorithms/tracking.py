@@ -84,9 +84,9 @@ class GridICP:
 
     def track_many(self, cloud: SparseCloud | np.ndarray, inits: list[np.ndarray]) -> list[PoseResult]:
         """``[track(cloud, T) for T in inits]`` as one batch: each iteration looks up, gates and solves
-        every unconverged pose's points in one set of array calls, which on 1000 points and 18
-        acquisition hypotheses is several times cheaper than one call per pose (numpy's per-call
-        overhead dominates at that size). The results equal ``track``'s up to the order of
+        every unconverged pose's points in one set of array calls (numpy's per-call overhead
+        dominates at 1000 points): 18 poses of 1000 points, 30 iterations, took 327 ms against 591 ms
+        one pose at a time (scratch timing, issue 9's note). The results equal ``track``'s up to the order of
         floating-point sums (``tests/test_tracking.py``); each carries the whole batch's timings."""
         t = StageTimer()
         p_cam = cloud_points(cloud)
@@ -167,13 +167,10 @@ class GridICP:
         found: dict[str, np.ndarray] = {}
 
         def closest(p: np.ndarray, rows: np.ndarray):
-            if not found:
+            if not found:  # the first call is on every pose (an exact pass starts with all active)
+                assert len(rows) == k
                 q, nrm, inside, f = self.grid.exact_fast(p)
-                if len(rows) == k:
-                    found["faces"], found["inside"] = f.reshape(k, n), inside.reshape(k, n)
-                    return q, nrm, inside
-                found["faces"], found["inside"] = np.zeros((k, n), int), np.zeros((k, n), bool)
-                found["faces"][rows], found["inside"][rows] = f.reshape(-1, n), inside.reshape(-1, n)
+                found["faces"], found["inside"] = f.reshape(k, n), inside.reshape(k, n)
                 return q, nrm, inside
             q, nrm = self.grid.on_faces(p, found["faces"][rows].ravel())
             return q, nrm, found["inside"][rows].ravel()
