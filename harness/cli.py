@@ -49,6 +49,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--dry-run", action="store_true", help="validate the scenario and variant; write nothing")
     run.add_argument("--no-progress", action="store_true")
     run.add_argument(
+        "--no-stream",
+        action="store_true",
+        help="render the whole sequence before the pipeline starts (default: a sequence that is not "
+        "cached yet is run frame by frame as it renders)",
+    )
+    run.add_argument(
         "--estimator",
         metavar="CMD",
         help="run this command as the estimator instead of the pipeline (JSON lines: harness/interop/protocol.py)",

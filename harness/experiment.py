@@ -7,6 +7,7 @@ a reader that could reach the truth.
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -111,20 +112,26 @@ def run_entry(
     config_extra: dict | None = None,
     on_sequence=None,
     threads: int | None = None,
+    stream: bool = False,
 ) -> Result:
     """Render the entry's sequence (cached), run the pipeline into ``run_root``, copy the model,
-    score. ``on_sequence(RenderResult)`` is called once the sequence is ready."""
+    score. ``on_sequence(RenderResult)`` is called once the sequence is ready.
+
+    ``stream``: a sequence that is not cached yet is run as it renders (``harness.stream``), the
+    pipeline beside the render; a cached one, a timed run (``calibration``) or an external
+    estimator (which is sent the finished sequence's paths) is rendered first, as without it."""
     from harness.calibration import CalibrationWorkload
     from harness.core.seqlayout import SequenceReader
     from harness.runner import copy_model, run_sequence, score_run
 
-    seq = render_job.render(entry.scenario, cache, None, progress=progress, threads=threads)
-    if on_sequence is not None:
+    seq, live = _sequence(entry, cache, progress, threads, stream and not calibration)
+    if seq is not None and on_sequence is not None:
         on_sequence(seq)
+    root = seq.path if seq is not None else live.root
     config = {
         "scenario": entry.scenario.spec.name,
         "variant": None if entry.variant is None else entry.variant.model_dump(mode="json"),
-        "sequence": str(seq.path),
+        "sequence": str(root),
     } | (config_extra or {})
     if hasattr(entry.pipeline, "bind"):  # an external estimator: it is sent the sequence's paths
         entry.pipeline.bind(seq.path, entry.scenario.spec.target.model_dump(mode="json"))
@@ -134,14 +141,63 @@ def run_entry(
     t0 = time.perf_counter()
     cal = CalibrationWorkload() if calibration else None
     try:
-        paths = run_sequence(seq.path, entry.pipeline, run_root, config, progress, calibration=cal)
+        paths = run_sequence(root, entry.pipeline, run_root, config, progress, calibration=cal, live=live)
+        if live is not None:
+            seq = live.finish()
+    except BaseException:
+        if live is not None:
+            live.cancel()
+        raise
     finally:
         if hasattr(entry.pipeline, "close"):
             entry.pipeline.close()
     dt = time.perf_counter() - t0
+    if live is not None:
+        _record_sequence(paths.root, seq.path)
+        if on_sequence is not None:
+            on_sequence(seq)
     copy_model(paths.root, SequenceReader(seq.path))
     frames, bands = score_run(paths.root)
     return Result(paths, seq, frames, bands, dt)
+
+
+def _sequence(entry: Entry, cache: Path, progress: bool, threads: int | None, stream: bool):
+    """(RenderResult, None) for a sequence that is ready (cached, or rendered now), or (None,
+    LiveSequence) for one that renders while the pipeline runs."""
+    cached = render_job.cached(entry.scenario, cache)
+    if cached is not None:
+        return render_job.RenderResult(cached, True, entry.scenario.n_frames), None
+    if stream and not hasattr(entry.pipeline, "bind"):
+        from harness.stream import LiveSequence
+
+        print(
+            f"{render_job.plan_line(entry.scenario, cache)}; the pipeline runs on each frame as it renders",
+            file=sys.stderr,
+        )
+        return None, LiveSequence(entry.scenario, cache, threads)
+    return render_job.render(entry.scenario, cache, None, progress=progress, threads=threads), None
+
+
+def _record_sequence(run_root: Path, sequence: Path) -> None:
+    """A streamed run's record of its sequence once the render has ended: where it is and its
+    manifest's hash (the manifest did not exist when the run started)."""
+    from harness.core.fileio import file_sha256
+    from harness.core.rundir import read_run_info, write_run_info
+
+    info = read_run_info(run_root)
+    info["sequence"] = str(Path(sequence).resolve())
+    info["inputs"] = dict(info.get("inputs") or {}, **{"manifest.json": file_sha256(Path(sequence) / "manifest.json")})
+    write_run_info(run_root, info)
+
+
+def _finished_sequence(info: dict, cache: Path, progress: bool) -> Path:
+    """The run's sequence; a streamed run stopped before its render ended renders it first (from
+    the spec it recorded; the radiance rendered so far comes from the cache)."""
+    path = Path(info["sequence"])
+    if (path / "manifest.json").exists() or not info.get("scenario_spec"):
+        return path
+    sc = render_job.scenario_of(render_job.validate_spec(info["scenario_spec"]))
+    return render_job.render(sc, cache, None, progress=progress).path
 
 
 def resume_entry(run_root: Path, cache: Path, *, progress: bool = True) -> Result:
@@ -160,7 +216,10 @@ def resume_entry(run_root: Path, cache: Path, *, progress: bool = True) -> Resul
     cfg = yaml.safe_load((root / CONFIG).read_text())
     if isinstance(cfg, dict) and cfg.get("estimator"):
         raise UsageError(f"{root}: a run of an external estimator cannot be resumed (its state is its own)")
-    seq = SequenceReader(Path(info["sequence"]))
+    seq_path = _finished_sequence(info, cache, progress)
+    if info.get("scenario_spec") and info.get("inputs", {}).get("manifest.json") is None:
+        _record_sequence(root, seq_path)
+    seq = SequenceReader(seq_path)
     try:
         variant = VariantSpec.model_validate(cfg["variant"])
     except (ValidationError, KeyError, TypeError):

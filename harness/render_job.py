@@ -86,7 +86,11 @@ def validate_spec(data: dict) -> ScenarioSpec:
 
 def prepare(scenario: str, overrides: dict[str, Any] | None = None) -> Scenario:
     """Validated scenario with its truth; raises SpecError (one line per problem)."""
-    spec = load_spec(scenario, overrides)
+    return scenario_of(load_spec(scenario, overrides))
+
+
+def scenario_of(spec: ScenarioSpec) -> Scenario:
+    """The scenario (model and truth) of a validated spec; SpecError when it cannot be built."""
     model = build_model(spec)
     import numpy as np
 
@@ -112,7 +116,10 @@ def render(
     threads: int | None = None,
     progress: bool = True,
     force: bool = False,
+    hooks=None,
 ) -> RenderResult:
+    """Render the scenario's sequence, or re-use it from the cache. ``hooks``:
+    ``renderers.sequence.RenderHooks`` (``harness.stream`` follows the render with them)."""
     from renderers.mitsuba.renderer import RENDERER_VERSION, MitsubaStereoRenderer
     from renderers.sequence import render_sequence
 
@@ -125,5 +132,14 @@ def render(
         progress=progress,
         out_dir=out_dir,
         force=force,
+        hooks=hooks,
     )
     return RenderResult(path, reused, sc.n_frames)
+
+
+def cached(sc: Scenario, cache_root: Path, variant: str = DEFAULT_VARIANT) -> Path | None:
+    """The cached sequence of the scenario when one is finished and intact, else None."""
+    from renderers.mitsuba.renderer import RENDERER_VERSION
+    from renderers.sequence import cached_sequence
+
+    return cached_sequence(sc, Path(cache_root), RENDERER_VERSION, variant)

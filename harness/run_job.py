@@ -82,7 +82,7 @@ def run_and_report(args: argparse.Namespace) -> int:
         how = "re-used from the cache" if res.reused else "rendered"
         print(f"sequence: {res.path.resolve()}  ({res.n_frames} frames, {how})")
 
-    r = run_entry(entry, root, cache, progress=not args.no_progress, on_sequence=said)
+    r = run_entry(entry, root, cache, progress=not args.no_progress, on_sequence=said, stream=not args.no_stream)
     print(f"run:      {r.run.root.resolve()}  (pipeline {r.pipeline_s:.1f} s, {len(r.frames)} frames)")
     print(format_summary(r.frames, r.bands))
     return 0

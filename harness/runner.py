@@ -46,8 +46,16 @@ CALIBRATION_STAGE = "calibration"
 GC_STAGE = "gc"  # Python's garbage collection, run between frames (harness.calibration.BetweenFrames)
 
 
+# the runner's clocks, kept in the estimate's extras while the run goes; written to timings.parquet
+# only, so that estimates.parquet is a function of the inputs (the same bytes on any machine, load
+# or threading: its hash compares a streamed, read-ahead or serial run)
+TIMING_EXTRAS = ("total_ms", "gc_ms", "calibration_ms")
+
+
 def estimate_rows(ests: list[PoseEstimate]) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(estimates, timings) tables; T_cam_target is stored row-major as 16 floats (NaN when none)."""
+    """(estimates, timings) tables; T_cam_target is stored row-major as 16 floats (NaN when none).
+    Wall-clock figures (the stages, the total, the collection, the calibration chunk) go to the
+    timings table only."""
     rows, times = [], []
     for e in ests:
         T = np.full(16, np.nan) if e.T_cam_target is None else np.asarray(e.T_cam_target, float).ravel()
@@ -61,7 +69,7 @@ def estimate_rows(ests: list[PoseEstimate]) -> tuple[pd.DataFrame, pd.DataFrame]
             "reason": e.reason,
             "T_cam_target": T.tolist(),
         }
-        row |= {f"x_{k}": float(v) for k, v in e.extras.items()}
+        row |= {f"x_{k}": float(v) for k, v in e.extras.items() if k not in TIMING_EXTRAS}
         rows.append(row)
         times += [{"frame": e.index, "stage": k, "ms": float(v)} for k, v in e.stage_ms.items()]
         times.append({"frame": e.index, "stage": "total", "ms": float(e.extras.get("total_ms", np.nan))})
@@ -86,6 +94,7 @@ def run_sequence(
     calibration: CalibrationWorkload | None = None,
     resume: bool = False,
     read_ahead_frames: int = READ_AHEAD,
+    live=None,
 ) -> RunPaths:
     """Run the pipeline over the sequence into ``run_root`` (which must not exist yet, unless
     ``resume``: then the run continues from its last checkpoint, and its results are those of a run
@@ -94,8 +103,12 @@ def run_sequence(
     With ``calibration``, one chunk of that fixed workload is timed right after every frame and
     stored as the ``calibration`` stage of ``timings.parquet``, so that latency can be judged as a
     ratio that survives a slower or loaded machine (``metrics.rate.calibrated_latency``).
-    Without it, ``read_ahead_frames`` frames are read ahead on a thread (0: each in turn)."""
-    seq = SequenceReader(sequence_root)  # the runner's: the pipeline gets frames from it, nothing else
+    Without it, ``read_ahead_frames`` frames are read ahead on a thread (0: each in turn).
+    ``live`` (``harness.stream.LiveSequence``): the sequence is still rendering into
+    ``sequence_root``, and each frame is run as soon as it is written (the run folder says
+    ``streamed``: its latencies were taken beside the render)."""
+    # the runner's: the pipeline gets frames from it, nothing else
+    seq = live if live is not None else SequenceReader(sequence_root)
     paths = RunPaths(Path(run_root))
     idx = list(range(len(seq))) if frames is None else list(frames)
     if resume:
@@ -133,13 +146,17 @@ def start_run_folder(paths: RunPaths, seq: SequenceReader, sequence_root: Path, 
         "frame_list": None if idx == list(range(len(seq))) else idx,
         "sequence": str(Path(sequence_root).resolve()),
         "sequence_hash": seq.manifest.get("sequence_hash"),
-        "inputs": {"manifest.json": file_sha256(Path(sequence_root) / "manifest.json")},
+        # a streamed run's sequence has no manifest until its render ends (harness.experiment fills it in)
+        "inputs": {"manifest.json": _sha_or_none(Path(sequence_root) / "manifest.json")},
         "scenario_seed": seq.manifest.get("seed"),
         "git_commit": git_commit(),
         "packages": package_versions(),
         "environment": environment(),
         "started_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
+    if hasattr(seq, "stream"):
+        info["streamed"] = "the pipeline ran on each frame as it rendered: its latencies were taken beside the render"
+        info["scenario_spec"] = seq.manifest["spec"]  # to render it again should the run stop before its render ends
     if calibration is not None:
         info["calibration"] = {
             "workload_version": WORKLOAD_VERSION,
@@ -149,6 +166,10 @@ def start_run_folder(paths: RunPaths, seq: SequenceReader, sequence_root: Path, 
         }
     write_run_info(paths.root, info)
     return info
+
+
+def _sha_or_none(path: Path) -> str | None:
+    return file_sha256(path) if path.exists() else None
 
 
 def _frame_loop(seq, pipeline, idx, paths: RunPaths, ests, bar, calibration, info, depth: int = 0) -> None:
@@ -161,7 +182,10 @@ def _frame_loop(seq, pipeline, idx, paths: RunPaths, ests, bar, calibration, inf
     # untimed runs read the next frames on a thread while the pipeline steps; the gate's timed runs
     # read each frame in turn, so that nothing runs beside a timed frame
     serial = calibration is not None or depth <= 0
-    frames = (seq.frame(i) for i in todo) if serial else read_ahead(seq, todo, depth)
+    if hasattr(seq, "stream"):  # a sequence still rendering: each frame as soon as it is written
+        frames = seq.stream(todo)
+    else:
+        frames = (seq.frame(i) for i in todo) if serial else read_ahead(seq, todo, depth)
     with gc_between_frames() as gc_pause:
         for frame in frames:
             _frame(frame, pipeline, ests, calibration, gc_pause)  # images only: never the truth

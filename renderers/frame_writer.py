@@ -7,6 +7,8 @@ thread goes on to render the next frame: the renderer's thread does nothing but 
 (``depth`` frames waiting), so memory stays flat whatever the renderer's pace: ``submit`` blocks
 when the worker is behind. An exception in the worker stops the render: the next ``submit`` (or
 ``close``) raises ``FrameWriteError`` naming the frame, and nothing queued after it is written.
+When the render fails instead, the frames already handed over are written before its error
+propagates.
 
 The work is the same as the serial path's, frame by frame and with the same seeded generators
 (``renderers.sensor.sensor_rng``), so the images are byte-identical whatever the threading;
@@ -58,8 +60,10 @@ class FrameWriter:
         scenario_seed: int,
         row_of: Callable[[int], dict],
         depth: int = 2,
+        on_written: Callable[[int, dict, dict[str, np.ndarray]], None] | None = None,
     ):
         self.work, self.sensor, self.seed, self.row_of = Path(work), sensor, scenario_seed, row_of
+        self.on_written = on_written  # (i, row, eye -> DN image) once frame i's files are written
         self.rows: dict[int, dict] = {}
         self.radiance_records: dict[Path, dict] = {}
         self.cpu_s = dict.fromkeys(STAGES, 0.0)
@@ -108,27 +112,17 @@ class FrameWriter:
             self._thread = None
         self._raise()
 
-    def abort(self) -> None:
-        """Stop the worker without raising (the render failed elsewhere)."""
-        if self._q is not None and self._thread is not None:
-            self._error = self._error or FrameWriteError(-1, RuntimeError("render aborted"))
-            while True:  # drop what waits, then let the worker see the end
-                try:
-                    self._q.get_nowait()
-                except queue.Empty:
-                    break
-            self._q.put(None)
-            self._thread.join()
-            self._thread = None
-
     def __enter__(self) -> FrameWriter:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
         if exc_type is None:
             self.close()
-        else:
-            self.abort()
+            return
+        # the render failed: the frames it finished are still written (a rerun re-uses their
+        # radiance, a streamed run gets their images); the render's own error is the one raised
+        with contextlib.suppress(FrameWriteError):
+            self.close()
 
     def _raise(self) -> None:
         if self._error is not None and self._error.frame >= 0:
@@ -149,11 +143,13 @@ class FrameWriter:
             with _Stage(self, "radiance_write"):
                 for eye, path in save.items():
                     self.radiance_records[path] = save_radiance(path, radiance[eye])
-            self.rows[i] = self._frame(i, radiance)
+            self.rows[i], dn = self._frame(i, radiance)
+            if self.on_written is not None:
+                self.on_written(i, self.rows[i], dn)
         except Exception as e:  # every failure stops the render, named by its frame
             self._error = FrameWriteError(i, e)
 
-    def _frame(self, i: int, radiance: dict[str, np.ndarray]) -> dict:
+    def _frame(self, i: int, radiance: dict[str, np.ndarray]) -> tuple[dict, dict[str, np.ndarray]]:
         spec = self.sensor
         with _Stage(self, "sensor"):
             exposure = self.meter.exposure_for(i, radiance["left"])
@@ -171,7 +167,7 @@ class FrameWriter:
                 write_png16(self.work / eye / frame_name(i, "png"), dn[eye], spec.bit_depth)
                 row[f"render_seed_{eye}"] = base[f"render_seed_{eye}"]
                 row[f"saturated_fraction_{eye}"] = float(np.mean(dn[eye] == full))
-        return row
+        return row, dn
 
 
 WORKER_NICE = 19  # the worker yields a core to the renderer's threads whenever they want it

@@ -14,7 +14,7 @@ import shutil
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -99,6 +99,26 @@ def sequence_keys(sc: Scenario, renderer_version: str, variant: str) -> Sequence
         }
     )
     return SequenceKeys(rhash, shash, spec, mh)
+
+
+class RenderCancelledError(RuntimeError):
+    """The render was stopped from outside (``RenderHooks.cancel``); finished radiance is kept."""
+
+
+@dataclass(frozen=True)
+class RenderHooks:
+    """Callbacks into a render: benchmarks sample it, ``harness.stream`` runs a pipeline beside it.
+
+    ``on_start(work, final)``: before the first frame, the folder the frames are written into and the
+    one it becomes when the render finishes. ``on_frame(i)``: frame i rendered and handed to the
+    writer (render thread). ``on_written(i, row, dn)``: frame i's images are written; ``row`` is its
+    ``frames.parquet`` row, ``dn`` eye -> the DN image the PNG holds (writer thread).
+    ``cancel()``: asked before each frame; True stops the render with ``RenderCancelledError``."""
+
+    on_start: Callable[[Path, Path], None] | None = None
+    on_frame: Callable[[int], None] | None = None
+    on_written: Callable[[int, dict, dict], None] | None = None
+    cancel: Callable[[], bool] | None = None
 
 
 WRITER_DEPTH = 2  # frames queued for the sensor / PNG worker (bounded: memory stays flat)
@@ -187,6 +207,14 @@ def _reusable(final: Path, keys: SequenceKeys) -> bool:
     return True
 
 
+def cached_sequence(sc: Scenario, cache_root: Path, renderer_version: str, variant: str) -> Path | None:
+    """The cache's finished, intact sequence of the scenario, or None (it would be rendered)."""
+    keys = sequence_keys(sc, renderer_version, variant)
+    final = Path(cache_root) / "sequences" / keys.sequence_hash
+    recover_dir(final)
+    return final if _reusable(final, keys) else None
+
+
 def check_disk_space(folder: Path, need_bytes: float) -> None:
     """MachineError when the file system holding ``folder`` has less free space than needed."""
     probe = Path(folder)
@@ -210,14 +238,16 @@ def render_sequence(
     force: bool = False,
     writer_depth: int = WRITER_DEPTH,
     on_frame: Callable[[int], None] | None = None,
+    hooks: RenderHooks | None = None,
 ) -> tuple[Path, bool]:
     """Render (or re-use) the sequence of a scenario. Returns (directory, reused).
 
     One render per radiance key at a time (a file lock): a second process waits, then re-uses.
     ``writer_depth``: frames queued for the sensor / PNG worker thread (0: inline, the serial
     reference; the images are the same). ``on_frame(i)`` is called once frame i is rendered and
-    handed to the worker (benchmarks sample memory there). The manifest records the CPU and wall
-    seconds of each stage (``stage_cpu_s``, ``stage_wall_s``)."""
+    handed to the worker (benchmarks sample memory there); ``hooks`` (``RenderHooks``) adds the
+    others. The manifest records the CPU and wall seconds of each stage (``stage_cpu_s``,
+    ``stage_wall_s``)."""
     from filelock import FileLock
 
     keys = sequence_keys(sc, renderer_version, variant)
@@ -236,8 +266,12 @@ def render_sequence(
         work = final.with_name(final.name + ".partial")
         if work.exists():
             shutil.rmtree(work)  # a killed render's images: redone from the radiance cache
-        hooks = (writer_depth, on_frame)
-        _render_into(sc, keys, Path(cache_root), work, make_renderer, renderer_version, variant, progress, hooks)
+        hooks = hooks or RenderHooks()
+        hooks = replace(hooks, on_frame=on_frame) if on_frame is not None else hooks
+        if hooks.on_start is not None:
+            hooks.on_start(work, final)
+        run = (writer_depth, hooks)
+        _render_into(sc, keys, Path(cache_root), work, make_renderer, renderer_version, variant, progress, run)
         replace_dir(work, final)
     return final, False
 
@@ -255,7 +289,7 @@ def _render_into(sc, keys, cache_root, work, make_renderer, renderer_version, va
     renderer = None
     bar = progress_bar(sc.n_frames, progress, f"render {spec.name}")
     t_render = 0.0
-    writer_depth, on_frame = hooks
+    writer_depth, hooks = hooks
     cpu = {"render": 0.0}  # process CPU in the render calls (Dr.Jit's threads), less the worker's
 
     def row_of(i: int) -> dict:
@@ -266,8 +300,10 @@ def _render_into(sc, keys, cache_root, work, make_renderer, renderer_version, va
         return {"frame": i, "t_s": float(sc.t_s[i])} | seeds | blur
 
     # the sensor and the PNG writes of frame i run on a worker thread while frame i + 1 renders
-    with FrameWriter(work, spec.sensor, spec.seed, row_of, depth=writer_depth) as writer:
+    with FrameWriter(work, spec.sensor, spec.seed, row_of, writer_depth, hooks.on_written) as writer:
         for i in range(sc.n_frames):
+            if hooks.cancel is not None and hooks.cancel():
+                raise RenderCancelledError(f"render of {spec.name} stopped before frame {i}")
             names = {eye: f"{eye}/{frame_name(i, 'npy')}" for eye in EYES}
             rad = {eye: load_radiance(rad_dir / names[eye], shape, rad_records.get(names[eye])) for eye in EYES}
             fresh = {}
@@ -284,8 +320,8 @@ def _render_into(sc, keys, cache_root, work, make_renderer, renderer_version, va
                 cpu["render"] += time.process_time() - writer.thread_cpu_s() - c0
                 t_render += time.perf_counter() - t0
             writer.submit(i, rad, fresh)  # the worker writes the new radiance, then the images
-            if on_frame is not None:
-                on_frame(i)
+            if hooks.on_frame is not None:
+                hooks.on_frame(i)
             if spec.render.depth or spec.render.mask:
                 renderer = renderer or make_renderer()
                 _write_aovs(renderer, work, i, spec.render.depth, spec.render.mask)

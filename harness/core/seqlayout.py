@@ -72,6 +72,17 @@ def truth_from_row(row) -> FrameTruth:
     )
 
 
+def decode_png16(data: bytes, bit_depth: int, shape: tuple[int, int], path: Path) -> np.ndarray:
+    """DN image (H, W) uint16 from a sequence's 16-bit PNG bytes (DN = value >> (16 - bit_depth));
+    DamagedFileError naming ``path`` when it is not a 16-bit image of ``shape``."""
+    import cv2
+
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    if img is None or img.dtype != np.uint16 or img.shape != tuple(shape):
+        raise DamagedFileError(path, f"not a 16-bit {shape[1]}x{shape[0]} image")
+    return (img >> (16 - bit_depth)).astype(np.uint16)
+
+
 class SequenceReader:
     """Reads a finished sequence directory; yields (StereoFrame, FrameTruth) per frame.
 
@@ -126,14 +137,8 @@ class SequenceReader:
         return pd.read_parquet(io.BytesIO(self._read(rel)))
 
     def _image(self, rel: str) -> np.ndarray:
-        import cv2
-
-        buf = np.frombuffer(self._read(rel), np.uint8)
-        img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
         shape = (self.rig.left.height_px, self.rig.left.width_px)
-        if img is None or img.dtype != np.uint16 or img.shape != shape:
-            raise DamagedFileError(self.root / rel, f"not a 16-bit {shape[1]}x{shape[0]} image")
-        return (img >> (16 - self.bit_depth)).astype(np.uint16)
+        return decode_png16(self._read(rel), self.bit_depth, shape, self.root / rel)
 
     def __len__(self) -> int:
         return len(self.truth_df)

@@ -71,7 +71,8 @@ def _bop(seq: SequenceReader, run, out: Path) -> list[str]:
         frames, T, est = run_poses(run)
         ok = est[est["status"] == "ok"]
         conf = ok["confidence"].to_numpy(float)
-        time_s = ok["x_total_ms"].to_numpy(float) / 1e3 if "x_total_ms" in ok else None
+        total = _latency_ms(run)
+        time_s = ok["frame"].map(total).to_numpy(float) / 1e3 if total else None
         wrote.append(str(bop.write_results_csv(out / "proxbench_estimates-test.csv", frames, T, conf, time_s)))
         wrote.append(_frames_info(run, out))
     return wrote
@@ -109,6 +110,7 @@ def _csv(seq: SequenceReader | None, run, out: Path, name: str = "estimates.csv"
     est = load_estimates(run)
     T = estimate_poses(est)
     tim = read_parquet(Path(run) / TIMINGS)
+    total = _latency_ms(run)
     tim = tim[tim["stage"] != "total"]
     stages = {int(f): dict(zip(g["stage"], g["ms"].astype(float), strict=True)) for f, g in tim.groupby("frame")}
     path = out / name
@@ -120,10 +122,20 @@ def _csv(seq: SequenceReader | None, run, out: Path, name: str = "estimates.csv"
             ok = r.status == "ok"
             q = se3.rotmat_to_quat(T[k][:3, :3]) if ok else [""] * 4
             t = T[k][:3, 3] if ok else [""] * 3
-            lat = getattr(r, "x_total_ms", float("nan"))
+            lat = total.get(int(r.frame), float("nan"))
             st = json.dumps(stages.get(int(r.frame), {}))
             w.writerow([r.frame, *(_g(v) for v in (*q, *t)), r.status, r.reason, _g(r.confidence), _g(lat), r.mode, st])
     return [str(path)]
+
+
+def _latency_ms(run) -> dict[int, float]:
+    """frame -> the pipeline's wall-clock ms for it (``timings.parquet``, stage ``total``)."""
+    from harness.core.fileio import read_parquet
+    from harness.core.rundir import TIMINGS
+
+    tim = read_parquet(Path(run) / TIMINGS)
+    tot = tim[tim["stage"] == "total"]
+    return dict(zip(tot["frame"].astype(int), tot["ms"].astype(float), strict=True))
 
 
 def _g(v) -> str:
