@@ -10,6 +10,7 @@ import threading
 import time
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from harness import render_job
@@ -18,6 +19,7 @@ from harness.core.fileio import file_sha256
 from harness.core.seqlayout import SequenceReader
 
 pytestmark = [pytest.mark.render, pytest.mark.slow]
+SCENARIO = "short_capture"  # poses at 320x240 from the first frames: the estimates compared are not all misses
 FRAMES = 10
 OVER = {"frames": FRAMES, "rig": {"width_px": 320, "height_px": 240}, "render": {"spp": 2}}
 
@@ -25,7 +27,7 @@ OVER = {"frames": FRAMES, "rig": {"width_px": 320, "height_px": 240}, "render": 
 def _args(cache, runs, run_id, *extra):
     return [
         "run",
-        "medium_approach",
+        SCENARIO,
         "--frames",
         str(FRAMES),
         "--resolution",
@@ -59,11 +61,12 @@ def test_a_streamed_run_gives_the_cached_runs_estimates(tmp_path, capsys):
     seq = SequenceReader(streamed["sequence"])
     assert streamed["inputs"]["manifest.json"] == file_sha256(seq.root / "manifest.json")
     assert file_sha256(runs / "streamed" / "estimates.parquet") == file_sha256(runs / "cached" / "estimates.parquet")
+    assert (pd.read_parquet(runs / "streamed" / "estimates.parquet")["status"] == "ok").sum() >= FRAMES // 2
     assert main(["verify", str(runs / "streamed")]) == 0
 
 
 def _scenario():
-    return render_job.prepare("medium_approach", OVER)
+    return render_job.prepare(SCENARIO, OVER)
 
 
 def test_frames_read_back_from_their_pngs_equal_the_sequence(tmp_path):
@@ -120,10 +123,18 @@ def test_a_consumer_that_stops_stops_the_render(tmp_path):
 def test_a_run_killed_mid_stream_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch):
     import harness.runner as runner
     from algorithms.pipeline import Pipeline
+    from renderers.mitsuba.renderer import MitsubaStereoRenderer
 
     runs = tmp_path / "runs"
     assert main(_args(tmp_path / "cache1", runs, "whole")) == 0
     monkeypatch.setattr(runner, "CHECKPOINT_S", 0.0)
+    real_frame = MitsubaStereoRenderer.set_frame
+
+    def slow_frame(self, i):  # the render stays behind the pipeline: the kill comes before it ends
+        time.sleep(0.5)
+        return real_frame(self, i)
+
+    monkeypatch.setattr(MitsubaStereoRenderer, "set_frame", slow_frame)
     real_step = Pipeline.step
 
     def dying_step(self, frame):
