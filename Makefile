@@ -10,7 +10,7 @@ DEMO_ARGS     ?= --frames 160 --spp 8
 # are built once): the suite took 1145 s in one process and 616 s in two on this 2-core machine
 TEST_WORKERS  ?= auto
 
-.PHONY: setup llvm chromium demo test test-fast gate lint format bench bench-gate bench-gate-stats bench-sweep bench-interop fuzz kill9 coverage clean
+.PHONY: setup llvm chromium demo test test-fast gate lint format bench bench-demo bench-gate bench-gate-stats bench-sweep bench-interop fuzz kill9 coverage clean
 
 setup: $(STAMP) llvm
 
@@ -71,6 +71,10 @@ kill9: setup
 	$(BIN)/python benchmarks/kill9.py --trials 20
 
 # reruns of the unchanged gate (idle, both cores loaded) and a 2x slowdown: the latency ratio's spread
+# make demo's command on a cached install, against another checkout (OTHER=path with its own .venv)
+bench-demo: setup
+	$(BIN)/python benchmarks/demo_time.py $(if $(OTHER),--other $(OTHER)) --stream
+
 bench-gate: setup
 	$(BIN)/python benchmarks/gate_latency.py
 
