@@ -1,0 +1,118 @@
+"""Acquisition on rendered frames: one attempt on every medium-range frame of the untuned views
+(``scenarios/suites/medium_views.yaml``) from the first frame where the target fills >= 5 % of
+the left image, each judged after the ICP polish that precedes tracking (within 3 deg and 1 % of
+range, issue 9), with its time.
+
+Per scene the frames go through the pipeline's own medium-range stages in order (stereo, then the
+model-free motion's accumulation, as ``algorithms.medium.MediumRange`` runs them), and every frame
+that the motion stage passes is given an attempt (``acquire`` on the accumulated points and the
+left image, then ``track`` on the frame's cloud), whatever earlier attempts did: a pipeline would
+stop at the first accepted one. A rejected attempt counts as a failure. The fill is the share of
+the image inside the convex hull of the model's projected vertices (the truth pose), medium range
+is 20 m to 2 m.
+
+    .venv/bin/python benchmarks/acquisition_frames.py [--suite medium_views] [--variant default] [--every 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from harness import render_job
+from harness.core.seqlayout import SequenceReader
+from harness.experiment import build_pipeline, load_variant_or_fail
+from harness.results_cli import load_suite
+from metrics.pose import rotation_error_deg, translation_error_m
+
+MIN_FILL, MEDIUM_M = 0.05, (2.0, 20.0)
+
+
+def fill_fraction(model_vertices_m: np.ndarray, T_cam_target: np.ndarray, intr) -> float:
+    """Share of the image inside the convex hull of the model's vertices projected at the pose."""
+    import cv2
+
+    p = model_vertices_m @ T_cam_target[:3, :3].T + T_cam_target[:3, 3]
+    p = p[p[:, 2] > 1e-3]
+    if len(p) < 3:
+        return 0.0
+    uv = intr.project(p).astype(np.float32)
+    hull = cv2.convexHull(uv)
+    img = np.zeros((intr.height_px, intr.width_px), np.uint8)
+    cv2.fillConvexPoly(img, np.round(hull).astype(np.int32), 1)
+    return float(img.mean())
+
+
+def attempts(name: str, entry: dict, variant: str | None, cache: Path, every: int) -> list[dict]:
+    sc = render_job.prepare(entry["scenario"], entry.get("overrides") or {})
+    seq = SequenceReader(render_job.render(sc, cache, progress=False).path)
+    v = load_variant_or_fail(variant or entry.get("variant", "default"))
+    medium = build_pipeline(v, sc.model, seq.rig, cache).medium
+    verts, rows, started = sc.model.vertices_m, [], False
+    for i in range(len(seq)):
+        truth = seq.truth(i)
+        started = started or fill_fraction(verts, truth.T_left_target, seq.rig.left) >= MIN_FILL
+        frame = seq.frame(i)
+        cloud = medium.stereo.compute(frame)
+        if not cloud.ok:
+            continue
+        mot = medium.motion.update(frame, cloud)
+        medium_range = MEDIUM_M[0] <= truth.range_m <= MEDIUM_M[1]
+        if not (started and medium_range and mot.ok and mot.n_frames >= medium.cfg.motion_frames and i % every == 0):
+            continue
+        t0 = time.perf_counter()
+        acq = medium.acquirer.acquire(mot.points_cam_m, frame.left)
+        dt = time.perf_counter() - t0
+        row = {"scene": name, "frame": i, "range_m": truth.range_m, "attempt_s": dt, "accepted": acq.ok}
+        if acq.ok:
+            res = medium.tracker.track(cloud, acq.T_cam_target)
+            T = res.T_cam_target if res.ok else acq.T_cam_target
+            row["r_err_deg"] = float(rotation_error_deg(T[None], truth.T_left_target[None])[0])
+            row["t_err_pct"] = float(100 * translation_error_m(T[None], truth.T_left_target[None])[0] / truth.range_m)
+        row["success"] = bool(acq.ok and row["r_err_deg"] <= 3.0 and row["t_err_pct"] <= 1.0)
+        rows.append(row)
+    return rows
+
+
+def main() -> None:
+    import pandas as pd
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--suite", default="medium_views")
+    ap.add_argument("--variant", default=None, help="every entry with this variant (default: the entry's)")
+    ap.add_argument("--cache", type=Path, default=None)
+    ap.add_argument("--every", type=int, default=1, help="an attempt on every k-th eligible frame")
+    ap.add_argument("--only", nargs="*", help="these entries only")
+    args = ap.parse_args()
+    cache = args.cache or render_job.default_cache_root()
+    rows = []
+    for name, entry in load_suite(args.suite)["entries"].items():
+        if args.only and name not in args.only:
+            continue
+        got = attempts(name, entry, args.variant, cache, args.every)
+        rows += got
+        d = pd.DataFrame(got)
+        flipped = int((d["r_err_deg"] > 90).sum()) if "r_err_deg" in d else 0
+        if len(d):
+            print(
+                f"{name:28s} attempts {len(d):3d}  success {100 * d['success'].mean():5.1f} %  "
+                f"accepted {100 * d['accepted'].mean():5.1f} %  flipped {flipped:2d}  "
+                f"time median {d['attempt_s'].median():.3f} s, p95 {d['attempt_s'].quantile(0.95):.3f} s",
+                flush=True,
+            )
+        else:
+            print(f"{name:28s} no eligible frame", flush=True)
+    d = pd.DataFrame(rows)
+    ok, acc, t = 100 * d["success"].mean(), 100 * d["accepted"].mean(), d["attempt_s"]
+    print(f"all: {len(d)} attempts, success {ok:.1f} %, accepted {acc:.1f} %, ", end="")
+    print(f"time median {t.median():.3f} s, p95 {t.quantile(0.95):.3f} s")
+
+
+if __name__ == "__main__":
+    main()
