@@ -293,12 +293,9 @@ class MediumRange:
         if not self._whole_target_in_view(T):
             return T, {"flip_check": 0.0}
         t0 = time.perf_counter()
-        cands = [T]
-        for T_turn in self.acquirer.half_turns(T, cloud.points_cam_m, through_points=True):
-            r = self.tracker.track(cloud, T_turn)
-            _add(ms, "flip_check", r.stage_ms)
-            if r.ok:
-                cands.append(r.T_cam_target)
+        results, stage_ms = self._track_all(cloud, self.acquirer.half_turns(T, cloud.points_cam_m, through_points=True))
+        _add(ms, "flip_check", stage_ms)
+        cands = [T] + [r.T_cam_target for r in results if r.ok]
         scores = self.acquirer.score_poses(cloud, cands, frame.left, False, edges=True, bit_depth=frame.bit_depth)
         k = int(np.argmax(scores))
         ms["flip_check.score"] = ms.get("flip_check.score", 0.0) + (time.perf_counter() - t0) * 1e3
@@ -369,10 +366,8 @@ class MediumRange:
         best_T, best_cost = None, self.tracker.fit_cost(sub, res.T_cam_target)
         bar = (1.0 - self.cfg.start_margin) * best_cost
         fit_ms = (time.perf_counter() - t0) * 1e3
-        inits = [T0 for _, T0 in starts]
-        many = getattr(self.tracker, "track_many", None)  # one batch where the tracker has one
-        results = many(sub, inits) if many is not None else [self.tracker.track(sub, T0) for T0 in inits]
-        _add(ms, "starts", results[0].stage_ms if many is not None else _summed(r.stage_ms for r in results))
+        results, stage_ms = self._track_all(sub, [T0 for _, T0 in starts])
+        _add(ms, "starts", stage_ms)
         for r in results:
             if not r.ok:
                 continue
@@ -383,6 +378,18 @@ class MediumRange:
                 best_T, best_cost = r.T_cam_target, c
         ms["starts.fit"] = ms.get("starts.fit", 0.0) + fit_ms
         return best_T
+
+    def _track_all(self, cloud, inits) -> tuple[list[PoseResult], dict[str, float]]:
+        """``[tracker.track(cloud, T) for T in inits]``, as one batch where the tracker has one
+        (``track_many``: the same poses up to the order of floating-point sums), and the stage
+        timings of them all."""
+        inits = list(inits)
+        many = getattr(self.tracker, "track_many", None)
+        if many is not None:
+            results = many(cloud, inits)
+            return results, (results[0].stage_ms if results else {})  # each carries the whole batch's
+        results = [self.tracker.track(cloud, T0) for T0 in inits]
+        return results, _summed(r.stage_ms for r in results)
 
     def _starts(self, cloud: SparseCloud, T_pred: np.ndarray) -> list[tuple[str, np.ndarray]]:
         """The extra ICP starts: (stage name, T_cam_target) offset sideways or turned about the centroid."""

@@ -80,11 +80,12 @@ class Result:
     extra: dict = field(default_factory=dict)
 
 
-def prepare_entry(scenario: str, overrides: dict, variant: str, cache: Path) -> Entry:
+def prepare_entry(scenario: str, overrides: dict, variant: str, cache: Path, prepared=None) -> Entry:
     """Validate the scenario and the variant and build the pipeline (SpecError, exit 2, on bad
-    input; the model's off-line structures come from ``cache/models``)."""
+    input; the model's off-line structures come from ``cache/models``). ``prepared``: the
+    scenario's ``render_job.prepare(scenario, overrides)`` when the caller has it already."""
     v, faults = load_variant_and_faults(variant)
-    sc = render_job.prepare(scenario, overrides)
+    sc = prepared if prepared is not None else render_job.prepare(scenario, overrides)
     # the system under test gets the calibration it is told (rig.json), not the rendering rig
     return Entry(sc, v, with_faults(build_pipeline(v, sc.model, sc.rig_given, cache), faults), faults)
 
@@ -95,11 +96,12 @@ def with_faults(pipeline, faults):
     return FaultyPipeline(pipeline, faults) if faults is not None and faults.active else pipeline
 
 
-def prepare_external(scenario: str, overrides: dict, command: str, timeout_s: float) -> Entry:
+def prepare_external(scenario: str, overrides: dict, command: str, timeout_s: float, prepared=None) -> Entry:
     """An entry whose pipeline is another process (``harness.interop.protocol``)."""
     from harness.interop.protocol import ExternalProcessPipeline
 
-    return Entry(render_job.prepare(scenario, overrides), None, ExternalProcessPipeline(command, timeout_s))
+    sc = prepared if prepared is not None else render_job.prepare(scenario, overrides)
+    return Entry(sc, None, ExternalProcessPipeline(command, timeout_s))
 
 
 def run_entry(
@@ -141,7 +143,10 @@ def run_entry(
     t0 = time.perf_counter()
     cal = CalibrationWorkload() if calibration else None
     try:
-        paths = run_sequence(root, entry.pipeline, run_root, config, progress, calibration=cal, live=live)
+        # a ready sequence was hashed whole just now (cache check) or written by this render
+        paths = run_sequence(
+            root, entry.pipeline, run_root, config, progress, calibration=cal, live=live, verified=True
+        )
         if live is not None:
             seq = live.finish()
     except BaseException:

@@ -73,9 +73,9 @@ def run_and_report(args: argparse.Namespace) -> int:
     if root.exists():
         raise UsageError(f"run: {root} exists; choose another --run-id (or --resume {root})")
     if args.estimator:
-        entry = prepare_external(args.scenario, overrides, args.estimator, args.estimator_timeout_s)
+        entry = prepare_external(args.scenario, overrides, args.estimator, args.estimator_timeout_s, sc)
     else:
-        entry = prepare_entry(args.scenario, overrides, args.variant, cache)
+        entry = prepare_entry(args.scenario, overrides, args.variant, cache, sc)
     print(f"run:      {root.resolve()}  (written as the pipeline goes)", file=sys.stderr)
 
     def said(res) -> None:

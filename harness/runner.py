@@ -95,6 +95,7 @@ def run_sequence(
     resume: bool = False,
     read_ahead_frames: int = READ_AHEAD,
     live=None,
+    verified: bool = False,
 ) -> RunPaths:
     """Run the pipeline over the sequence into ``run_root`` (which must not exist yet, unless
     ``resume``: then the run continues from its last checkpoint, and its results are those of a run
@@ -106,9 +107,10 @@ def run_sequence(
     Without it, ``read_ahead_frames`` frames are read ahead on a thread (0: each in turn).
     ``live`` (``harness.stream.LiveSequence``): the sequence is still rendering into
     ``sequence_root``, and each frame is run as soon as it is written (the run folder says
-    ``streamed``: its latencies were taken beside the render)."""
+    ``streamed``: its latencies were taken beside the render). ``verified``: the caller has just
+    hashed every file of the sequence, so frames are read without hashing them again."""
     # the runner's: the pipeline gets frames from it, nothing else
-    seq = live if live is not None else SequenceReader(sequence_root)
+    seq = live if live is not None else SequenceReader(sequence_root, verified=verified)
     paths = RunPaths(Path(run_root))
     idx = list(range(len(seq))) if frames is None else list(frames)
     if resume:

@@ -54,6 +54,18 @@ def test_a_frame_copied_over_another_is_caught_on_read(cache, tmp_path):
         SequenceReader(seq).frame(1)
 
 
+def test_a_verified_reader_still_checks_every_size(cache, tmp_path):
+    """A reader told its sequence was hashed just before (``verified``) reads without hashing
+    again, and still refuses a file whose size changed since."""
+    seq = _copy_seq(cache, tmp_path)
+    ref = SequenceReader(seq).frame(1)
+    got = SequenceReader(seq, verified=True).frame(1)
+    assert np.array_equal(got.left, ref.left) and np.array_equal(got.right, ref.right)
+    (seq / "left" / "000001.png").write_bytes((seq / "left" / "000001.png").read_bytes() + b"x")
+    with pytest.raises(DamagedFileError, match=r"000001\.png"):
+        SequenceReader(seq, verified=True).frame(1)
+
+
 def test_a_small_png_or_an_edited_truth_fails_on_open(cache, tmp_path):
     """Rows: a 10x10 8-bit PNG in place of a frame; an edited truth.parquet."""
     import cv2

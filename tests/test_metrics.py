@@ -219,3 +219,16 @@ def test_mssd_by_hand_and_with_a_symmetry(rng):
     assert speed.mssd(turned[None], T[None], pts)[0] > 0.5  # the largest point error, not the mean
     assert speed.mssd(turned[None], T[None], pts, np.stack([np.eye(4), half]))[0] == pytest.approx(0.0, abs=1e-12)
     assert speed.mssd(turned[None], T[None], pts)[0] >= speed.add(turned[None], T[None], pts)[0]
+
+
+def test_adi_equals_brute_force_nearest_points(rng):
+    """The one-tree ADI against the definition: every truth-posed point's nearest estimate-posed point."""
+    pts = rng.normal(size=(300, 3))
+    T_true = np.stack([se3.make_T(se3.so3_exp(rng.normal(size=3)), rng.normal(size=3) * 5) for _ in range(6)])
+    T_est = np.stack([se3.make_T(se3.so3_exp(0.3 * rng.normal(size=3)), rng.normal(size=3) * 0.1) @ T for T in T_true])
+    T_est[2] = np.nan
+    pe = np.einsum("nij,kj->nki", T_est[:, :3, :3], pts) + T_est[:, None, :3, 3]
+    pt = np.einsum("nij,kj->nki", T_true[:, :3, :3], pts) + T_true[:, None, :3, 3]
+    ref = np.linalg.norm(pt[:, :, None, :] - pe[:, None, :, :], axis=-1).min(axis=-1).mean(axis=-1)
+    got = speed.adi(T_est, T_true, pts)
+    assert np.isnan(got[2]) and np.allclose(np.delete(got, 2), np.delete(ref, 2), rtol=0, atol=1e-12)

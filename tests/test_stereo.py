@@ -86,3 +86,49 @@ def test_unknown_config_key_is_rejected():
 
     with pytest.raises(ValidationError, match="n_pionts"):
         build(STEREO, "edges", {"n_pionts": 10}, rig=rig())
+
+
+@pytest.mark.parametrize("density", [0.0, 0.03, 0.5, 1.0])
+def test_nonzero_pixels_equal_numpys(density, rng):
+    from algorithms.stereo import nonzero_pixels
+
+    mask = ((rng.random((97, 131)) < density) * 255).astype(np.uint8)
+    r, c = nonzero_pixels(mask)
+    r0, c0 = np.nonzero(mask)
+    assert np.array_equal(r, r0) and np.array_equal(c, c0) and r.dtype == r0.dtype and c.dtype == c0.dtype
+
+
+@pytest.mark.parametrize("half,step", [(5, 1), (5, 2), (3, 3), (2, 1)])
+def test_patches_gather_the_same_pixels_as_two_dimensional_indexing(half, step, rng):
+    from algorithms.imageops import patches
+
+    img = rng.integers(0, 256, (60 + 2 * half, 80 + 2 * half), dtype=np.uint8)
+    rows, cols = rng.integers(0, 60, 500), rng.integers(0, 80, 500)
+    k = np.arange(-half, half + 1, step)
+    k = k - (k[0] + k[-1]) // 2 if step > 1 else k
+    dr, dc = np.meshgrid(k, k, indexing="ij")
+    ref = img[rows[:, None] + half + dr.ravel()[None, :], cols[:, None] + half + dc.ravel()[None, :]]
+    ref = ref.astype(np.float32)
+    ref -= ref.mean(axis=1, keepdims=True)
+    ref /= np.maximum(np.linalg.norm(ref, axis=1, keepdims=True), 1e-3)
+    assert np.array_equal(patches(img, rows, cols, half, step), ref)
+
+
+def test_sobel_at_equals_opencvs_filter_everywhere_border_included(rng):
+    from algorithms.stereo import sobel_at
+
+    img = rng.integers(0, 256, (37, 53), dtype=np.uint8)
+    r, c = (a.ravel() for a in np.meshgrid(np.arange(37), np.arange(53), indexing="ij"))
+    gx, gy = sobel_at(img, r, c)
+    assert np.array_equal(gx, cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3)[r, c])
+    assert np.array_equal(gy, cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3)[r, c])
+    assert gx.dtype == np.float32
+
+
+@pytest.mark.parametrize("n,k", [(10, 20), (1000, 7), (1000, 999), (5, 5), (12345, 2000)])
+def test_spread_equals_the_sorted_unique_reference(n, k):
+    from algorithms.stereo import _spread
+
+    assert np.array_equal(
+        _spread(n, k), np.unique(np.linspace(0, n - 1, k).round().astype(int)) if n > k else np.arange(n)
+    )

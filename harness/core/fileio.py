@@ -94,12 +94,27 @@ def file_record(path: Path) -> dict[str, Any]:
 def record_files(root: Path, exclude: tuple[str, ...] = ()) -> dict[str, dict[str, Any]]:
     """Records of every file under ``root`` (relative POSIX paths), hidden temporaries excluded."""
     root = Path(root)
-    out = {}
-    for p in sorted(root.rglob("*")):
-        rel = p.relative_to(root).as_posix()
-        if p.is_file() and not p.name.startswith(".") and rel not in exclude:
-            out[rel] = file_record(p)
-    return out
+    paths = [p for p in sorted(root.rglob("*")) if p.is_file() and not p.name.startswith(".")]
+    paths = [p for p in paths if p.relative_to(root).as_posix() not in exclude]
+    sizes = [p.stat().st_size for p in paths]
+    digests = sha256_files(paths)
+    return {
+        p.relative_to(root).as_posix(): {"bytes": n, "sha256": d} for p, n, d in zip(paths, sizes, digests, strict=True)
+    }
+
+
+HASH_THREADS = 4  # hashlib releases the GIL on large buffers: files are hashed side by side
+
+
+def sha256_files(paths: list[Path]) -> list[str]:
+    """``[file_sha256(p) for p in paths]``, on up to ``HASH_THREADS`` threads (one per core)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    workers = min(HASH_THREADS, os.cpu_count() or 1, len(paths))
+    if workers <= 1:
+        return [file_sha256(p) for p in paths]
+    with ThreadPoolExecutor(workers) as pool:
+        return list(pool.map(file_sha256, paths))
 
 
 def check_sizes(root: Path, records: dict[str, dict[str, Any]]) -> None:
@@ -115,10 +130,12 @@ def check_sizes(root: Path, records: dict[str, dict[str, Any]]) -> None:
 
 
 def check_hashes(root: Path, records: dict[str, dict[str, Any]]) -> None:
-    """Every recorded file has its recorded size and sha256."""
+    """Every recorded file has its recorded size and sha256 (the first bad file in record order is
+    the one named)."""
     check_sizes(root, records)
-    for rel, rec in records.items():
-        if file_sha256(Path(root) / rel) != rec["sha256"]:
+    rels = list(records)
+    for rel, digest in zip(rels, sha256_files([Path(root) / rel for rel in rels]), strict=True):
+        if digest != records[rel]["sha256"]:
             raise DamagedFileError(Path(root) / rel, "sha256 differs from the manifest")
 
 

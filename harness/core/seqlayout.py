@@ -88,11 +88,15 @@ class SequenceReader:
 
     Integrity on open: the manifest lists every file with its size and sha256; all sizes are
     checked, and rig.json, truth.parquet and frames.parquet are hashed. Each image is hashed as it
-    is read (the bytes are read once anyway) and must decode to the rig's size. A mismatch raises
-    ``DamagedFileError`` naming the file."""
+    is read (the bytes are read once anyway) and must decode to the rig's size; with ``verified``
+    (every file hashed by the caller just before) only the sizes are checked again. A mismatch
+    raises ``DamagedFileError`` naming the file."""
 
-    def __init__(self, root: str | Path):
+    def __init__(self, root: str | Path, verified: bool = False):
         self.root = Path(root)
+        # the caller has just hashed every file (``verify_sequence``, or the render that wrote them):
+        # reads then check sizes only, instead of hashing each image a second time
+        self.verified = verified
         mpath = self.root / "manifest.json"
         if not mpath.is_file():
             raise FileNotFoundError(f"{self.root} is not a finished sequence (no manifest.json)")
@@ -126,7 +130,10 @@ class SequenceReader:
             raise DamagedFileError(path, "missing or unreadable") from None
         if rel not in self.files:
             raise DamagedFileError(path, "not listed in the manifest")
-        check_bytes(path, data, self.files[rel])
+        if self.verified and len(data) != self.files[rel]["bytes"]:
+            raise DamagedFileError(path, "contents differ from the manifest (size)")
+        if not self.verified:
+            check_bytes(path, data, self.files[rel])
         return data
 
     def _table(self, rel: str):
