@@ -197,42 +197,28 @@ def _frame_loop(seq, pipeline, idx, paths: RunPaths, ests, bar, calibration, inf
                 last = time.perf_counter()
 
 
-def read_ahead(seq, indices: list[int], depth: int = READ_AHEAD):
-    """The frames ``seq.frame(i)`` in order, each read (PNG decode, size and hash checks) on one
-    worker thread up to ``depth`` frames ahead of the consumer. A read error is raised at the frame
-    it concerns; the worker stops when the consumer stops."""
-    import queue
-    import threading
+READ_THREADS = 2  # frames decoded side by side (cv2.imdecode releases the GIL)
 
-    q: queue.Queue = queue.Queue(maxsize=depth)
-    stop = threading.Event()
 
-    def work() -> None:
-        for i in indices:
-            try:
-                item = (seq.frame(i), None)
-            except BaseException as e:  # handed to the consumer at its frame
-                item = (None, e)
-            while not stop.is_set():
-                try:
-                    q.put(item, timeout=0.1)
-                    break
-                except queue.Full:
-                    continue
-            if stop.is_set() or item[1] is not None:
-                return
+def read_ahead(seq, indices: list[int], depth: int = READ_AHEAD, threads: int = READ_THREADS):
+    """The frames ``seq.frame(i)`` in order, each read (PNG decode, size and hash checks) on a pool
+    of ``threads`` worker threads up to ``depth`` frames ahead of the consumer. A read error is
+    raised at the frame it concerns; the workers stop when the consumer stops."""
+    from collections import deque
+    from concurrent.futures import ThreadPoolExecutor
 
-    t = threading.Thread(target=work, name="proxbench-read-ahead", daemon=True)
-    t.start()
+    todo = iter(indices)
+    pool = ThreadPoolExecutor(max(1, min(threads, depth)), thread_name_prefix="proxbench-read-ahead")
+    window: deque = deque(pool.submit(seq.frame, i) for _, i in zip(range(depth), todo, strict=False))
     try:
-        for _ in indices:
-            frame, err = q.get()
-            if err is not None:
-                raise err
+        while window:
+            frame = window.popleft().result()  # a read error is raised here, at its frame
+            nxt = next(todo, None)
+            if nxt is not None:
+                window.append(pool.submit(seq.frame, nxt))
             yield frame
     finally:
-        stop.set()
-        t.join()
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _frame(frame, pipeline, ests: list[PoseEstimate], calibration, gc_pause) -> None:

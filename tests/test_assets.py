@@ -52,3 +52,23 @@ def test_radarsat_is_elongated_along_x():
 def test_scale_parameter():
     a, b = build_target_model("cubesat"), build_target_model("cubesat", {"scale": 2.0})
     np.testing.assert_allclose(b.bounding_radius_m, 2 * a.bounding_radius_m, rtol=1e-9)
+
+
+@pytest.mark.parametrize("name", MOCKUPS.names())
+def test_symmetries_equal_the_reference_without_the_box_test(name):
+    """The box pre-test only skips rotations that the distance test rejects: the same symmetries."""
+    from harness.core import se3
+    from harness.core.geometry import distance_to_mesh
+    from renderers.assets.mockups import cube_group, find_symmetries
+
+    m = build_target_model(name, n_surface_points=3000)
+    tri = m.vertices_m[m.faces]
+    rng = np.random.default_rng(0)
+    probe = m.surface_points_m[rng.choice(len(m.surface_points_m), size=400, replace=False)]
+    ref = [np.eye(4)]
+    for R in cube_group():  # the code before the box pre-test
+        if np.allclose(R, np.eye(3)) or distance_to_mesh((probe @ R.T)[:16], tri).max() > 1e-3:
+            continue
+        if distance_to_mesh(probe @ R.T, tri).max() <= 1e-3:
+            ref.append(se3.make_T(R, np.zeros(3)))
+    assert np.array_equal(find_symmetries(m.surface_points_m, tri), np.stack(ref))

@@ -259,11 +259,14 @@ def find_symmetries(points: np.ndarray, triangles: np.ndarray, tol_m: float = 1e
     sample lies within ``tol_m`` of the mesh (exact point-triangle distances). Identity first."""
     rng = np.random.default_rng(0)
     probe = points[rng.choice(len(points), size=min(400, len(points)), replace=False)]
+    lo, hi = triangles.reshape(-1, 3).min(axis=0) - tol_m, triangles.reshape(-1, 3).max(axis=0) + tol_m
     syms = [np.eye(4)]
     for R in cube_group():
         if np.allclose(R, np.eye(3)):
             continue
         rotated = probe @ R.T
+        if np.any(rotated < lo) or np.any(rotated > hi):
+            continue  # a point outside the mesh's box, grown by tol_m, is farther than tol_m from it
         if distance_to_mesh(rotated[:16], triangles).max() > tol_m:
             continue  # most rotations fail on the first few points
         if distance_to_mesh(rotated, triangles).max() <= tol_m:
