@@ -45,3 +45,19 @@ def projected_dots(reader: SequenceReader, i: int, eye: str, model) -> tuple[np.
     uv, _ = cv2.projectPoints(dots, rvec, T[:3, 3], intr.K, np.asarray(intr.dist))
     z = se3.transform_points(T, dots)[:, 2]
     return uv[:, 0], model.visual_target.dot_radii_m * intr.fx_px / z
+
+
+def kill_pipeline_at(monkeypatch, frame_index: int) -> None:
+    """Every run's pipeline raises KeyboardInterrupt on frame ``frame_index`` (a kill right after
+    the checkpoint of the frame before it, with ``runner.CHECKPOINT_S`` set to 0); undone by
+    ``monkeypatch.undo`` or by setting ``Pipeline.step`` back."""
+    from algorithms.pipeline import Pipeline
+
+    real_step = Pipeline.step
+
+    def dying_step(self, frame):
+        if frame.index == frame_index:
+            raise KeyboardInterrupt  # stands in for a kill after the previous frame's checkpoint
+        return real_step(self, frame)
+
+    monkeypatch.setattr(Pipeline, "step", dying_step)

@@ -19,6 +19,7 @@ from harness.core.fileio import DamagedFileError
 from harness.runner import estimate_poses as pose_stack
 from renderers.sequence import render_sequence
 from renderers.sequence_io import SequenceReader
+from tests.render_helpers import kill_pipeline_at
 
 pytestmark = pytest.mark.render
 ROOT = Path(__file__).resolve().parents[1]
@@ -205,13 +206,7 @@ def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch,
     assert main([*args, "--run-id", "whole"]) == 0
     monkeypatch.setattr(runner, "CHECKPOINT_S", 0.0)
     real_step = Pipeline.step
-
-    def dying_step(self, frame):
-        if frame.index == 6:
-            raise KeyboardInterrupt  # stands in for a kill after frame 5's checkpoint
-        return real_step(self, frame)
-
-    monkeypatch.setattr(Pipeline, "step", dying_step)
+    kill_pipeline_at(monkeypatch, 6)
     assert main([*args, "--run-id", "killed"]) == 130
     killed = tmp_path / "runs" / "killed"
     info = json.loads((killed / "run.json").read_text())

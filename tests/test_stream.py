@@ -17,6 +17,7 @@ from harness import render_job
 from harness.cli import main
 from harness.core.fileio import file_sha256
 from harness.core.seqlayout import SequenceReader
+from tests.render_helpers import kill_pipeline_at
 
 pytestmark = [pytest.mark.render, pytest.mark.slow]
 SCENARIO = "short_capture"  # poses at 320x240 from the first frames: the estimates compared are not all misses
@@ -136,13 +137,7 @@ def test_a_run_killed_mid_stream_resumes_to_the_uninterrupted_result(tmp_path, m
 
     monkeypatch.setattr(MitsubaStereoRenderer, "set_frame", slow_frame)
     real_step = Pipeline.step
-
-    def dying_step(self, frame):
-        if frame.index == 6:
-            raise KeyboardInterrupt  # stands in for a kill after frame 5's checkpoint
-        return real_step(self, frame)
-
-    monkeypatch.setattr(Pipeline, "step", dying_step)
+    kill_pipeline_at(monkeypatch, 6)
     cache2 = tmp_path / "cache2"
     assert main(_args(cache2, runs, "killed")) == 130
     killed = runs / "killed"
