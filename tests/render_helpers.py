@@ -61,3 +61,11 @@ def kill_pipeline_at(monkeypatch, frame_index: int) -> None:
         return real_step(self, frame)
 
     monkeypatch.setattr(Pipeline, "step", dying_step)
+
+
+def tiny_run_args(scenario: str, frames: int, cache: Path, runs: Path, *extra: str) -> list[str]:
+    """``proxbench run`` arguments for a small, quick render: 320x240 at 2 spp, no progress bar."""
+    return [
+        "run", scenario, "--frames", str(frames), "--resolution", "320x240", "--spp", "2",
+        "--cache", str(cache), "--runs", str(runs), "--no-progress", *extra,
+    ]  # fmt: skip

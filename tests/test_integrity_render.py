@@ -19,7 +19,7 @@ from harness.core.fileio import DamagedFileError
 from harness.runner import estimate_poses as pose_stack
 from renderers.sequence import render_sequence
 from renderers.sequence_io import SequenceReader
-from tests.render_helpers import kill_pipeline_at
+from tests.render_helpers import kill_pipeline_at, tiny_run_args
 
 pytestmark = pytest.mark.render
 ROOT = Path(__file__).resolve().parents[1]
@@ -188,21 +188,7 @@ def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch,
     from algorithms.pipeline import Pipeline
 
     cache = tmp_path / "cache"
-    args = [
-        "run",
-        "medium_approach",
-        "--frames",
-        "10",
-        "--resolution",
-        "320x240",
-        "--spp",
-        "2",
-        "--cache",
-        str(cache),
-        "--runs",
-        str(tmp_path / "runs"),
-        "--no-progress",
-    ]
+    args = tiny_run_args("medium_approach", 10, cache, tmp_path / "runs")
     assert main([*args, "--run-id", "whole"]) == 0
     monkeypatch.setattr(runner, "CHECKPOINT_S", 0.0)
     real_step = Pipeline.step

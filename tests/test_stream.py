@@ -17,7 +17,7 @@ from harness import render_job
 from harness.cli import main
 from harness.core.fileio import file_sha256
 from harness.core.seqlayout import SequenceReader
-from tests.render_helpers import kill_pipeline_at
+from tests.render_helpers import kill_pipeline_at, tiny_run_args
 
 pytestmark = [pytest.mark.render, pytest.mark.slow]
 SCENARIO = "short_capture"  # poses at 320x240 from the first frames: the estimates compared are not all misses
@@ -26,24 +26,7 @@ OVER = {"frames": FRAMES, "rig": {"width_px": 320, "height_px": 240}, "render": 
 
 
 def _args(cache, runs, run_id, *extra):
-    return [
-        "run",
-        SCENARIO,
-        "--frames",
-        str(FRAMES),
-        "--resolution",
-        "320x240",
-        "--spp",
-        "2",
-        "--cache",
-        str(cache),
-        "--runs",
-        str(runs),
-        "--run-id",
-        run_id,
-        "--no-progress",
-        *extra,
-    ]
+    return tiny_run_args(SCENARIO, FRAMES, cache, runs, "--run-id", run_id, *extra)
 
 
 def _info(run) -> dict:
