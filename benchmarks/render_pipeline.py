@@ -60,7 +60,7 @@ def renderer_step_ms(sc) -> float:
 def production(sc, depth: int, on_frame=None) -> tuple[float, dict]:
     """(median wall ms between frames, manifest) of a fresh render through ``render_sequence``."""
     from renderers.mitsuba.renderer import RENDERER_VERSION, MitsubaStereoRenderer
-    from renderers.sequence import render_sequence
+    from renderers.sequence import RenderHooks, render_sequence
 
     cache = Path(tempfile.mkdtemp(prefix="proxbench-bench-"))
     stamps = []
@@ -79,7 +79,7 @@ def production(sc, depth: int, on_frame=None) -> tuple[float, dict]:
             "llvm_ad_rgb",
             progress=False,
             writer_depth=depth,
-            on_frame=hook,
+            hooks=RenderHooks(on_frame=hook),
         )
         stamps.append(time.perf_counter())  # the last frame's writes are done once render_sequence returns
         manifest = json.loads((path / "manifest.json").read_text())

@@ -58,6 +58,7 @@ class LiveSequence:
         self._rows: dict[int, tuple[float, float]] = {}  # frame -> (t_s, exposure_ms)
         self._held: dict[int, StereoFrame] = {}
         self._work: Path | None = None
+        self._reader: SequenceReader | None = None  # the finished sequence, opened once
         self._done, self._error, self._result = False, None, None
         self._cancel = threading.Event()
         hooks = RenderHooks(on_start=self._on_start, on_written=self._on_written, cancel=self._cancel.is_set)
@@ -114,8 +115,9 @@ class LiveSequence:
                 raise RenderFailedError(f"frame {i}: the render stopped: {type(self._error).__name__}: {self._error}")
             finished = self._result is not None
             row = self._rows.get(i)
-        if finished:
-            return SequenceReader(self._result.path).frame(i)  # the finished sequence, every file verified
+        if finished:  # the finished sequence, every file verified
+            self._reader = self._reader or SequenceReader(self._result.path)
+            return self._reader.frame(i)
         return self._read_back(i, row)
 
     def _read_back(self, i: int, row: tuple[float, float]) -> StereoFrame:
@@ -124,11 +126,11 @@ class LiveSequence:
         imgs = {}
         for eye in ("left", "right"):
             rel = image_relpath(eye, i)
-            for folder in (self._work, self.root):
+            for folder in (f for f in (self._work, self.root) if f is not None):
                 try:
                     data = (folder / rel).read_bytes()
                     break
-                except (FileNotFoundError, TypeError):
+                except FileNotFoundError:
                     continue
             else:
                 raise FileNotFoundError(f"frame {i}: {rel} is in neither {self._work} nor {self.root}")

@@ -86,5 +86,6 @@ def reprojection_error_px(uv_est: np.ndarray, uv_true: np.ndarray) -> np.ndarray
 
 def _apply(T: np.ndarray, p: np.ndarray) -> np.ndarray:
     T = np.asarray(T)
-    # R p + t for every pose: (..., K, 3); matmul, about 10x faster here than the same einsum
+    # R p + t for every pose: (..., K, 3); matmul, not einsum: 0.96 -> 0.11 s in a profiled
+    # score_run of make demo's run
     return np.matmul(np.asarray(p, float), np.swapaxes(T[..., :3, :3], -1, -2)) + T[..., None, :3, 3]

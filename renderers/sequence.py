@@ -14,7 +14,7 @@ import shutil
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -237,16 +237,15 @@ def render_sequence(
     out_dir: Path | None = None,
     force: bool = False,
     writer_depth: int = WRITER_DEPTH,
-    on_frame: Callable[[int], None] | None = None,
     hooks: RenderHooks | None = None,
 ) -> tuple[Path, bool]:
     """Render (or re-use) the sequence of a scenario. Returns (directory, reused).
 
     One render per radiance key at a time (a file lock): a second process waits, then re-uses.
     ``writer_depth``: frames queued for the sensor / PNG worker thread (0: inline, the serial
-    reference; the images are the same). ``on_frame(i)`` is called once frame i is rendered and
-    handed to the worker (benchmarks sample memory there); ``hooks`` (``RenderHooks``) adds the
-    others. The manifest records the CPU and wall seconds of each stage (``stage_cpu_s``,
+    reference; the images are the same). ``hooks`` (``RenderHooks``): callbacks at the start, at
+    each frame rendered and at each frame written (benchmarks sample memory there; streamed runs
+    follow the render). The manifest records the CPU and wall seconds of each stage (``stage_cpu_s``,
     ``stage_wall_s``)."""
     from filelock import FileLock
 
@@ -267,7 +266,6 @@ def render_sequence(
         if work.exists():
             shutil.rmtree(work)  # a killed render's images: redone from the radiance cache
         hooks = hooks or RenderHooks()
-        hooks = replace(hooks, on_frame=on_frame) if on_frame is not None else hooks
         if hooks.on_start is not None:
             hooks.on_start(work, final)
         run = (writer_depth, hooks)

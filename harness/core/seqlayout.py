@@ -130,10 +130,10 @@ class SequenceReader:
             raise DamagedFileError(path, "missing or unreadable") from None
         if rel not in self.files:
             raise DamagedFileError(path, "not listed in the manifest")
-        if self.verified and len(data) != self.files[rel]["bytes"]:
-            raise DamagedFileError(path, "contents differ from the manifest (size)")
         if not self.verified:
             check_bytes(path, data, self.files[rel])
+        elif len(data) != self.files[rel]["bytes"]:
+            raise DamagedFileError(path, "contents differ from the manifest (size)")
         return data
 
     def _table(self, rel: str):
