@@ -74,8 +74,10 @@ class VoxelAcquisitionConfig(ComponentConfig):
         8000, ge=MIN_POINTS, description="accumulated points beyond this are subsampled (seeded) before acquiring"
     )
     seed: int = Field(0, description="seed of the subsampling generator")
-    verify: Literal["none", "silhouette"] = Field(
-        "none", description="rank hypotheses by ICP inliers alone (the seed) or also by the image (silhouette)"
+    verify: Literal["none", "silhouette", "silhouette_edges"] = Field(
+        "none",
+        description="rank hypotheses by ICP inliers alone (the seed), also by the image's lit pixels "
+        "(silhouette), or by both and the model's visible creases against the image's edges (silhouette_edges)",
     )
     shared_gate_fraction: float = Field(0.01, gt=0, description="verification: inlier gate = this x range")
     shared_gate_min_m: float = Field(0.03, gt=0, description="verification: the shared gate's floor")
@@ -88,6 +90,13 @@ class VoxelAcquisitionConfig(ComponentConfig):
     rival_ratio: float = Field(
         0.8, gt=0, le=1, description="verification: an alternative scores at least this fraction of the winner"
     )
+    depth_starts: int = Field(
+        0,
+        ge=0,
+        description="verification: the winner also moved this many steps each way along the line of sight "
+        "and refined (an end-on view fits its points with the model slid along its long axis)",
+    )
+    depth_step_frac: float = Field(0.15, gt=0, description="depth_starts' step, as a fraction of the model's radius")
     data_axes: int = Field(
         1,
         ge=1,
@@ -197,9 +206,9 @@ class VoxelAcquisition:
     ):
         self.cfg = config
         self.model = model
-        if config.verify == "silhouette" and intrinsics is None:
-            raise ValueError("verify: silhouette needs the camera intrinsics")
-        self.scorer = SilhouetteScorer(model, intrinsics) if config.verify == "silhouette" else None
+        if config.verify != "none" and intrinsics is None:
+            raise ValueError(f"verify: {config.verify} needs the camera intrinsics")
+        self.scorer = SilhouetteScorer(model, intrinsics) if config.verify != "none" else None
         self.intr = intrinsics
         self._edge_scorer = None
         self.templates = load_or_build_templates(model, config, cache_dir)
@@ -219,7 +228,12 @@ class VoxelAcquisition:
         self.coarse_icp = GridICP(coarse_cfg, model, grid=self.icp.grid) if config.coarse_points else None
 
     def _refine(
-        self, p: np.ndarray, inits: list[np.ndarray], keep: int, groups: list[tuple[int, int]] | None = None
+        self,
+        p: np.ndarray,
+        inits: list[np.ndarray],
+        keep: int,
+        groups: list[tuple[int, int]] | None = None,
+        distinct_from: list[np.ndarray] | None = None,
     ) -> list[PoseResult]:
         """ICP from every hypothesis (``track_many``); with ``coarse_points``, coarse to fine: all on
         that many points, then only the ``keep`` that bring the most points within the shared gate
@@ -229,7 +243,9 @@ class VoxelAcquisition:
         second of a group. Measured (issue 9's note): at 250 coarse points it did not save a
         fresh-seed CI medium_approach run that re-acquired half turned, and at 500 it cost
         single-view success in ``benchmarks/acquisition.py`` (99 -> 89 %), so the default leaves
-        it off."""
+        it off. ``distinct_from``: a coarse result that ends within ``RIVAL_DISTANCE`` of one of these
+        poses, or of one already kept, is not kept (the winner's moves that slide back to it would
+        crowd out a half turn that ends elsewhere)."""
         if self.coarse_icp is None or len(inits) <= keep:
             return self.icp.track_many(p, inits)
         coarse = self.coarse_icp.track_many(p, inits)
@@ -239,12 +255,16 @@ class VoxelAcquisition:
         sub = p[np.linspace(0, len(p) - 1, min(len(p), self.cfg.coarse_points)).astype(int)]
         scores = self.score_poses(sub, [coarse[i].T_cam_target for i in ok], None, silhouette=False)
         ranked = [ok[j] for j in np.argsort(scores, kind="stable")[::-1]]
+        if distinct_from is not None:
+            ranked = _distinct(ranked, [r.T_cam_target for r in coarse], list(distinct_from))
         best = _diverse(ranked, groups, keep) if groups is not None and self.cfg.coarse_by_group else ranked[:keep]
         return self.icp.track_many(p, [coarse[i].T_cam_target for i in sorted(best)])
 
-    def acquire(self, cloud: SparseCloud | np.ndarray, image: np.ndarray | None = None) -> PoseResult:
-        """Pose from the points (camera frame) with no prior; ``image`` (the left image, DN) is used by
-        ``verify: silhouette`` and ignored otherwise."""
+    def acquire(
+        self, cloud: SparseCloud | np.ndarray, image: np.ndarray | None = None, bit_depth: int = 12
+    ) -> PoseResult:
+        """Pose from the points (camera frame) with no prior; ``image`` (the left image, DN, of
+        ``bit_depth`` bits) is used by ``verify`` other than ``none`` and ignored otherwise."""
         t = StageTimer()
         p = cloud_points(cloud)
         if (few := too_few(p, t.ms)) is not None:
@@ -264,13 +284,17 @@ class VoxelAcquisition:
         verified = self.scorer is not None and image is not None
         if verified:
             with t("verify"):  # what the camera would see under each hypothesis
-                scores = self._verify(p, results, image)
-            with t("half_turns"):  # the winner turned half round about its likely symmetries, scored too
-                k = int(np.argmax(scores))
+                scores = self._verify(p, results, image, bit_depth)
+            with t("half_turns"):  # the winner turned half round about its likely symmetries and slid
+                k = int(np.argmax(scores))  # along the line of sight (depth_starts), scored too, in one batch
                 if results[k].T_cam_target is not None:
-                    turns = [T for T in self.half_turns(results[k].T_cam_target, p) if self._new(T, results)]
-                    turned = self._refine(p, turns, max(1, self.cfg.coarse_keep // 3))
-                    results, scores = results + turned, scores + self._verify(p, turned, image)
+                    T_k = results[k].T_cam_target
+                    moves = self.half_turns(T_k, p) + self.depth_shifts(T_k)
+                    moves = [T for T in moves if self._new(T, results)]
+                    keep = max(1, self.cfg.coarse_keep // (2 if self.cfg.depth_starts else 3))
+                    done = [r.T_cam_target for r in results if r.T_cam_target is not None]
+                    moved = self._refine(p, moves, keep, distinct_from=done if self.cfg.depth_starts else None)
+                    results, scores = results + moved, scores + self._verify(p, moved, image, bit_depth)
         else:
             scores = [r.inlier_fraction if r.T_cam_target is not None else -1.0 for r in results]
         k = int(np.argmax(scores))
@@ -344,16 +368,33 @@ class VoxelAcquisition:
                 out.append(T_cam_target @ _half_turn(axis, c_target))
         return out
 
+    def depth_shifts(self, T_cam_target: np.ndarray) -> list[np.ndarray]:
+        """The pose moved by +-1..``depth_starts`` steps of ``depth_step_frac`` x the model's radius
+        along the line of sight through the model's centroid. Measured on mv_radarsat_rbar_sun70
+        (the camera looking down the bus): accepted poses within 2 deg but 0.2-1.0 m deep along the
+        bus, which the silhouette at the truth beat (0.80 against 0.55) but no hypothesis reached."""
+        c = se3.transform_points(T_cam_target, self.templates.c_model[None])[0]
+        u = c / np.linalg.norm(c)
+        step = self.cfg.depth_step_frac * self.model.bounding_radius_m
+        out = []
+        for k in range(1, self.cfg.depth_starts + 1):
+            for sign in (1.0, -1.0):
+                T = T_cam_target.copy()
+                T[:3, 3] += sign * k * step * u
+                out.append(T)
+        return out
+
     @staticmethod
     def _new(T: np.ndarray, results: list[PoseResult]) -> bool:
         """Whether ``T`` is farther than ``RIVAL_DISTANCE`` from every refined pose (a half turn that
         lands on a hypothesis already refined would converge where that one did)."""
         return all(r.T_cam_target is None or _pose_distance(T, r.T_cam_target) > RIVAL_DISTANCE for r in results)
 
-    def _verify(self, p: np.ndarray, results: list[PoseResult], image: np.ndarray) -> list[float]:
+    def _verify(self, p: np.ndarray, results: list[PoseResult], image: np.ndarray, bit_depth: int) -> list[float]:
         """Per hypothesis: ``score_poses`` (-1 for a hypothesis without a pose)."""
         poses = [r.T_cam_target for r in results if r.T_cam_target is not None]
-        it = iter(self.score_poses(p, poses, image))
+        edges = self.cfg.verify == "silhouette_edges"
+        it = iter(self.score_poses(p, poses, image, edges=edges, bit_depth=bit_depth))
         return [next(it) if r.T_cam_target is not None else -1.0 for r in results]
 
     def score_poses(
@@ -431,6 +472,17 @@ def _diverse(ranked: list[int], groups: list, keep: int) -> list[int]:
     rest = [i for i in ranked if i not in firsts]
     chosen = set((firsts + rest)[:keep])
     return [i for i in ranked if i in chosen]
+
+
+def _distinct(ranked: list[int], poses: list[np.ndarray], taken: list[np.ndarray]) -> list[int]:
+    """The indices ``ranked`` (best first) whose pose is farther than ``RIVAL_DISTANCE`` from every
+    pose in ``taken`` and from every better one kept."""
+    out = []
+    for i in ranked:
+        if all(_pose_distance(poses[i], T) > RIVAL_DISTANCE for T in taken):
+            out.append(i)
+            taken = [*taken, poses[i]]
+    return out
 
 
 def _half_turn(axis: np.ndarray, through: np.ndarray) -> np.ndarray:

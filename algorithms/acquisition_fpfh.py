@@ -49,7 +49,9 @@ class FPFHAcquisition:
         )
         return pcd, f
 
-    def acquire(self, cloud: SparseCloud | np.ndarray, image: np.ndarray | None = None) -> PoseResult:
+    def acquire(
+        self, cloud: SparseCloud | np.ndarray, image: np.ndarray | None = None, bit_depth: int = 12
+    ) -> PoseResult:
         o3d, reg = self.o3d, self.o3d.pipelines.registration
         t = StageTimer()
         p = cloud.points_cam_m if isinstance(cloud, SparseCloud) else np.asarray(cloud, dtype=float)

@@ -148,7 +148,7 @@ class MediumRange:
             )
         # model-based acquisition on the accumulated points; retried until confident
         self.mode = "acquire"
-        acq = self.acquirer.acquire(mot.points_cam_m, frame.left)
+        acq = self.acquirer.acquire(mot.points_cam_m, frame.left, frame.bit_depth)
         _add(ms, "acquisition", acq.stage_ms)
         if not acq.ok:
             return self._estimate(frame, acq.status, ms, reason=f"acquisition: {acq.reason}", conf=acq.confidence)

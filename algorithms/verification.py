@@ -17,6 +17,7 @@ Both masks are made at a working resolution chosen per frame so that the target 
 
 from __future__ import annotations
 
+import statistics
 from dataclasses import dataclass
 
 import cv2
@@ -82,9 +83,7 @@ class SilhouetteScorer:
             ]
         )
         small = cv2.resize(image.astype(np.float32), size, interpolation=cv2.INTER_AREA)
-        bg = float(np.median(small))
-        dark = small[small <= bg]
-        sigma = 1.4826 * float(np.median(np.abs(dark - bg))) if dark.size else 0.0
+        bg, sigma = background_level(small)
         hi = float(np.percentile(small, 99.9))
         thr = bg + max(5.0 * sigma, 0.02 * (hi - bg), 1.0)
         mask = (small > thr).astype(np.uint8)
@@ -147,6 +146,20 @@ class SilhouetteScorer:
         sil = self.silhouette(T_cam_target, lit)
         union = np.count_nonzero(sil | lit.mask)
         return float(np.count_nonzero(sil & lit.mask) / union) if union else 0.0
+
+
+SKY_QUANTILES = (0.05, 0.20)  # the background's level is read off the darkest fifth of the image
+
+
+def background_level(image: np.ndarray) -> tuple[float, float]:
+    """(mean, sigma) of the dark background (DN), from the 5th and 20th percentiles of the image as
+    two quantiles of a normal distribution: right whenever the sky covers at least a fifth of the
+    image. The image's median, used before, is a level of the target itself once the target fills
+    half the image (measured: every hypothesis scored an IoU of 0 from 4.9 m in on the mv_* views)."""
+    lo, hi = np.percentile(image, [100 * q for q in SKY_QUANTILES])
+    z_lo, z_hi = (statistics.NormalDist().inv_cdf(q) for q in SKY_QUANTILES)
+    sigma = float(hi - lo) / (z_hi - z_lo)
+    return float(hi) - z_hi * sigma, sigma
 
 
 def _inside(tri: np.ndarray, px: np.ndarray) -> np.ndarray:

@@ -67,7 +67,7 @@ def attempts(name: str, entry: dict, variant: str | None, cache: Path, every: in
         if not (started and medium_range and mot.ok and mot.n_frames >= medium.cfg.motion_frames and i % every == 0):
             continue
         t0 = time.perf_counter()
-        acq = medium.acquirer.acquire(mot.points_cam_m, frame.left)
+        acq = medium.acquirer.acquire(mot.points_cam_m, frame.left, frame.bit_depth)
         dt = time.perf_counter() - t0
         row = {"scene": name, "frame": i, "range_m": truth.range_m, "attempt_s": dt, "accepted": acq.ok}
         if acq.ok:
@@ -89,6 +89,7 @@ def main() -> None:
     ap.add_argument("--cache", type=Path, default=None)
     ap.add_argument("--every", type=int, default=1, help="an attempt on every k-th eligible frame")
     ap.add_argument("--only", nargs="*", help="these entries only")
+    ap.add_argument("--out", type=Path, default=None, help="write every attempt's row to this CSV")
     args = ap.parse_args()
     cache = args.cache or render_job.default_cache_root()
     rows = []
@@ -109,6 +110,8 @@ def main() -> None:
         else:
             print(f"{name:28s} no eligible frame", flush=True)
     d = pd.DataFrame(rows)
+    if args.out:
+        d.to_csv(args.out, index=False)
     ok, acc, t = 100 * d["success"].mean(), 100 * d["accepted"].mean(), d["attempt_s"]
     print(f"all: {len(d)} attempts, success {ok:.1f} %, accepted {acc:.1f} %, ", end="")
     print(f"time median {t.median():.3f} s, p95 {t.quantile(0.95):.3f} s")

@@ -94,7 +94,7 @@ class FakeAcquisition:
     def __init__(self, config: _Cfg, model):
         self.model = model
 
-    def acquire(self, points, image=None) -> PoseResult:
+    def acquire(self, points, image=None, bit_depth=12) -> PoseResult:
         i = WORLD.current
         WORLD.acquired.append(i)
         if i in WORLD.acq_rejects:
@@ -321,7 +321,7 @@ class FakeRivalAcquisition:
     def __init__(self, config: _RivalCfg, model):
         self.cfg = config
 
-    def acquire(self, points, image=None) -> PoseResult:
+    def acquire(self, points, image=None, bit_depth=12) -> PoseResult:
         i = WORLD.current
         WORLD.acquired.append(i)
         T = WORLD.T(i)
@@ -427,7 +427,7 @@ FLIP_SCORES = [0.559, 0.659, 0.662, 0.723, 0.718, 0.746, 0.778, 0.810, 0.809, 0.
 
 @ACQUISITION.register("fake_acq_scripted_rivals")
 class ScriptedRivalAcquisition(FakeRivalAcquisition):
-    def acquire(self, points, image=None) -> PoseResult:
+    def acquire(self, points, image=None, bit_depth=12) -> PoseResult:
         self.k = 0
         return super().acquire(points, image)
 
@@ -462,7 +462,7 @@ class FlippedAcquisition(FakeRivalAcquisition):
     """Acquisition that outputs the half turn alone; its half turn is the truth, which the crease
     score rates higher (0.9 against 0.6)."""
 
-    def acquire(self, points, image=None) -> PoseResult:
+    def acquire(self, points, image=None, bit_depth=12) -> PoseResult:
         WORLD.acquired.append(WORLD.current)
         return PoseResult(status=Status.OK, confidence=0.9, T_cam_target=WORLD.T(WORLD.current) @ FLIP)
 

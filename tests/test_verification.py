@@ -6,7 +6,7 @@ import pytest
 
 from algorithms.acquisition import VoxelAcquisition, VoxelAcquisitionConfig, _confidence
 from algorithms.tracking import GridICP, GridICPConfig
-from algorithms.verification import SilhouetteScorer
+from algorithms.verification import SilhouetteScorer, background_level
 from harness.core import se3
 from harness.core.camera import CameraIntrinsics
 from harness.core.estimates import PoseResult, Status
@@ -75,8 +75,84 @@ def test_the_image_breaks_a_near_symmetric_tie_that_inliers_get_wrong(radarsat, 
     icp = GridICP(GridICPConfig(), radarsat, grid=radarsat_grid)
     cfg = VoxelAcquisitionConfig(verify="silhouette")
     acq = VoxelAcquisition(cfg, radarsat, icp=icp, cache_dir=model_cache, intrinsics=INTR)
-    scores = acq._verify(pts, results, lit_image(radarsat, T_true))
+    scores = acq._verify(pts, results, lit_image(radarsat, T_true), 12)
     k = int(np.argmax(scores))
     assert k == 1, scores
     assert (scores[1] - scores[0]) / scores[1] > 0.1  # a clear margin, not a coin toss
     assert _confidence(results, scores, k, relative=True) > cfg.min_confidence
+
+
+def end_on_view(model, rng, range_m=12.0, n=2000):
+    """A pose looking down the model's long axis (x) and the points the camera sees (a coarse z-buffer
+    of the surface samples, 1 cm noise)."""
+    R = se3.so3_exp(np.array([0, -np.pi / 2, 0])) @ se3.so3_exp(rng.normal(size=3) * 0.1)
+    T = se3.make_T(R, np.array([0, 0, range_m]) + rng.normal(size=3) * 0.2)
+    pts = se3.transform_points(T, model.surface_points_m)
+    cell = np.round(INTR.project(pts) / 3).astype(int)
+    order = np.argsort(pts[:, 2])
+    _, first = np.unique(cell[order], axis=0, return_index=True)  # the nearest sample of each cell
+    vis = pts[order[first]]
+    vis = vis[rng.choice(len(vis), min(n, len(vis)), replace=False)]
+    return T, vis + rng.normal(size=vis.shape) * 0.01
+
+
+@pytest.mark.parametrize("depth_starts", [0, 3])
+def test_depth_starts_undo_a_slide_along_the_line_of_sight(radarsat, radarsat_grid, model_cache, rng, depth_starts):
+    """The winner slid 0.96 m deeper along the line of sight, with an ICP too short to undo it (on the
+    mv_radarsat_rbar view the real ICP did not: poses within 2 deg but 0.2-1.0 m deep): the depth
+    starts put a candidate back at the truth, and the image verification picks it; without them the
+    slide stays."""
+    T_true, pts = end_on_view(radarsat, rng)
+    cfg = VoxelAcquisitionConfig(
+        verify="silhouette_edges",
+        icp_iterations=1,
+        icp_exact_iterations=0,
+        depth_starts=depth_starts,
+        depth_step_frac=0.1,
+        min_confidence=0.0,
+    )
+    icp = GridICP(GridICPConfig(), radarsat, grid=radarsat_grid)
+    acq = VoxelAcquisition(cfg, radarsat, icp=icp, cache_dir=model_cache, intrinsics=INTR)
+    c = se3.transform_points(T_true, acq.templates.c_model[None])[0]
+    T_slid = T_true.copy()
+    T_slid[:3, 3] += 3 * 0.1 * radarsat.bounding_radius_m * c / np.linalg.norm(c)
+    acq._hypotheses = lambda p, c_data, R_data, axis=0: [(T_slid, 1.0, (axis, 0))] if axis == 0 else []
+    r = acq.acquire(pts, lit_image(radarsat, T_true))
+    off_m = np.linalg.norm(r.T_cam_target[:3, 3] - T_true[:3, 3])
+    assert (off_m < 0.12) if depth_starts else (off_m > 0.4), off_m
+
+
+def test_depth_shifts_move_along_the_line_of_sight(radarsat, model_cache, rng):
+    cfg = VoxelAcquisitionConfig(depth_starts=2, depth_step_frac=0.1)
+    acq = VoxelAcquisition(cfg, radarsat, cache_dir=model_cache, intrinsics=INTR)
+    T = view_pose(rng, 12.0)
+    c = se3.transform_points(T, acq.templates.c_model[None])[0]
+    shifts = acq.depth_shifts(T)
+    assert len(shifts) == 4
+    moved = sorted(float(np.linalg.norm(S[:3, 3] - T[:3, 3])) for S in shifts)
+    np.testing.assert_allclose(moved, np.repeat([1, 2], 2) * 0.1 * radarsat.bounding_radius_m)
+    for S in shifts:  # the model's centroid stays on its pixel, the rotation is kept
+        c_s = se3.transform_points(S, acq.templates.c_model[None])[0]
+        np.testing.assert_allclose(INTR.project(c_s[None]), INTR.project(c[None]), atol=1e-9)
+        np.testing.assert_allclose(S[:3, :3], T[:3, :3])
+
+
+def test_lit_mask_holds_when_the_target_fills_most_of_the_image(radarsat, rng):
+    """At 4 m the target covers most of the image, so the image's median is a level of the target:
+    the lit mask must still be the target (it was empty, and every hypothesis scored an IoU of 0 on
+    the mv_* views from 4.9 m in)."""
+    T = view_pose(rng, 4.0)
+    img = lit_image(radarsat, T)
+    assert np.median(img) > 1000  # the case: more than half the image is the target
+    s = SilhouetteScorer(radarsat, INTR)
+    lit = s.lit(img, 4.0)
+    assert s.iou(T, lit) > 0.8
+
+
+def test_background_level_of_a_partly_covered_sky(rng):
+    sky = rng.normal(20.0, 3.0, (300, 400))
+    mean, sigma = background_level(sky)
+    assert abs(mean - 20.0) < 0.2 and abs(sigma - 3.0) < 0.2
+    sky[:200, :] = 800.0  # two thirds covered by the target
+    mean, sigma = background_level(sky)
+    assert abs(mean - 20.0) < 6.0 and sigma < 6.0  # the sky's level, not the target's
