@@ -75,6 +75,15 @@ class MediumRangeSettings(BaseModel):
         "that scores flip_margin better takes over the track, with the reason recorded (0: never)",
     )
     flip_margin: float = Field(0.05, gt=0, description="how much better a half turn must score to take over")
+    slide_ratio: float = Field(
+        0.0,
+        ge=0,
+        lt=1,
+        description="tracking: when the points' normals constrain one translation direction less than this "
+        "fraction of the best-constrained one (a flat face, edges along one direction), the pose is slid "
+        "along it to where the model's creases best meet the image's edges (0: never)",
+    )
+    slide_px: int = Field(16, ge=1, description="that search's reach either way, in pixels of image motion")
     rival_score: Literal["inliers", "inliers_x_silhouette", "inliers_x_edges"] = Field(
         "inliers",
         description="what rivals are scored by each frame: the shared-gate inlier fraction, that times the "

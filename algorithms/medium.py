@@ -16,6 +16,7 @@ medium approaches); a few frames do.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -29,6 +30,8 @@ from harness.core.camera import StereoRig
 from harness.core.estimates import PoseEstimate, PoseResult, SparseCloud, Status
 from harness.core.types import StereoFrame, TargetModel
 
+SLIDE_MARGIN_PX = 0.1  # a slide must bring the creases this much nearer the image's edges (mean px)
+SLIDE_CONTRAST = 0.9  # and end at a chamfer this fraction of the search's median (a clear minimum)
 LATERAL_STARTS = ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (-1, -1), (1, -1), (-1, 1))  # camera x, y
 ROTATION_STARTS = ((0, 1, 0), (0, -1, 0), (1, 0, 0), (-1, 0, 0), (0, 0, 1), (0, 0, -1))  # camera axes
 
@@ -266,6 +269,7 @@ class MediumRange:
                     self.hyps[0].T_cam_target = res.T_cam_target
                     self._track_rivals(frame, cloud, ms)
                     return self._decide(frame, cloud, ms, res.confidence, "tracking", res)
+                res, moved_by = self._slide(frame, cloud, res, moved_by, ms)
                 if moved_by is not None and hasattr(self.predictor, "shift"):
                     self.predictor.shift(moved_by)  # a start took the track elsewhere: no velocity from it
                 self.predictor.update(frame.t_s, res.T_cam_target)
@@ -281,6 +285,44 @@ class MediumRange:
             self.reset(keep_stereo=True)
             return self._estimate(frame, Status.LOST, ms, reason=f"tracking: {why}; re-acquiring")
         return self._estimate(frame, Status.REJECTED, ms, reason=f"tracking: {why}")
+
+    def _slide(
+        self, frame, cloud: SparseCloud, res: PoseResult, moved_by: np.ndarray | None, ms: dict[str, float]
+    ) -> tuple[PoseResult, np.ndarray | None]:
+        """With ``slide_ratio``: the tracked pose slid along the translation its points leave free.
+
+        Sparse stereo on a horizontal baseline finds no points on horizontal edges, so a flat face
+        seen head-on, with wings seen edge-on along one direction, pins the pose in depth and across
+        the wings but not along them: on mv_comms_rbar_highsun the track slid along the wings by
+        7 cm at 6.8 m and 0.6 m at 2.2 m (12.8 % of range, rotation within 1 deg). The weakest
+        direction of the normals' scatter (``translation_weakness``) is searched, in steps of image
+        pixels out to ``slide_px``, for the pose whose visible creases lie nearest the left image's
+        edges (``EdgeScorer.chamfer_px``); a better one replaces the pose (returned with the
+        correction composed into ``moved_by``)."""
+        if not self.cfg.slide_ratio or not hasattr(self.acquirer, "edge_scorer") or not hasattr(self.tracker, "grid"):
+            return res, moved_by
+        t0 = time.perf_counter()
+        weak, d = translation_weakness(self.tracker.grid, cloud.points_cam_m, res.T_cam_target)
+        if weak >= self.cfg.slide_ratio:
+            ms["slide"] = (time.perf_counter() - t0) * 1e3
+            return res, moved_by
+        scorer = self.acquirer.edge_scorer
+        dist = scorer.distance_map(frame.left, frame.bit_depth)
+        T0 = res.T_cam_target
+        px_m = float(T0[2, 3]) / self.intr.fx_px  # metres per pixel of image motion at the target
+        d_img = float(np.hypot(d[0], d[1]))  # image motion (px) per px_m along d
+        if d_img < 0.3:  # a direction mostly in depth: the image barely moves along it
+            ms["slide"] = (time.perf_counter() - t0) * 1e3
+            return res, moved_by
+        step = px_m / d_img
+
+        o = slide_offset(scorer, dist, T0, step * d, self.cfg.slide_px)
+        ms["slide"] = (time.perf_counter() - t0) * 1e3
+        if o is None:
+            return res, moved_by
+        T = _shifted(T0, o * step * d)
+        dT = T @ se3.invert(T0)
+        return dataclasses.replace(res, T_cam_target=T), dT if moved_by is None else dT @ moved_by
 
     def _flip_check(self, frame, cloud, T: np.ndarray, ms: dict[str, float]) -> tuple[np.ndarray, dict]:
         """The pose against its half turns (about the line of sight and the model's principal axes,
@@ -427,6 +469,51 @@ class MediumRange:
             stage_ms=ms,
             extras=ex,
         )
+
+
+def translation_weakness(grid, points_cam_m: np.ndarray, T_cam_target: np.ndarray) -> tuple[float, np.ndarray]:
+    """How well the points pin the pose's translation under point-to-plane ICP: the smallest over the
+    largest eigenvalue of the scatter of the model normals at the points' closest model points
+    (sum n n^T, camera frame), and the weakest direction (unit (3,), camera frame). A flat face gives
+    about 0 for both directions in its plane; a box corner, 1 / 3 at most."""
+    T_target_cam = se3.invert(T_cam_target)
+    p = se3.transform_points(T_target_cam, points_cam_m)
+    _, n_target, inside = grid.lookup(p)
+    n = n_target[inside] @ T_cam_target[:3, :3].T
+    if len(n) < 3:
+        return 1.0, np.array([0.0, 0.0, 1.0])
+    w, V = np.linalg.eigh(n.T @ n)
+    return float(w[0] / max(w[-1], 1e-12)), V[:, 0]
+
+
+def slide_offset(scorer, dist: np.ndarray, T0: np.ndarray, step_cam_m: np.ndarray, reach_px: int) -> float | None:
+    """The multiple of ``step_cam_m`` (one pixel of image motion, camera frame) within ``reach_px``
+    that brings the pose's visible creases nearest the edges of the distance map ``dist``
+    (``scorer.chamfer_px``): every 2nd step, then the neighbours of the best. None unless it is a
+    clear minimum away from 0 and inside the search (not at its ends: measured on
+    mv_radarsat_interface_highsun at 3.5-2 m, with the bus's ends out of view, the best lay at
+    21-33 px of a 32 px reach and slid the track 9 cm off), ``SLIDE_MARGIN_PX`` below the start's
+    chamfer and ``SLIDE_CONTRAST`` x the median over the search (flat or noisy edges move nothing)."""
+    offsets = np.arange(-reach_px, reach_px + 1, 2)
+    costs = np.array([scorer.chamfer_px(_shifted(T0, o * step_cam_m), dist) for o in offsets])
+    k = int(np.argmin(costs))
+    o, c = float(offsets[k]), float(costs[k])
+    for f in (o - 1, o + 1):
+        cf = scorer.chamfer_px(_shifted(T0, f * step_cam_m), dist)
+        if cf < c:
+            o, c = f, cf
+    c0 = float(costs[offsets == 0][0])
+    if o == 0 or abs(o) >= reach_px - 2:  # none, or at the end of the search: a slope, not a minimum
+        return None
+    if c > c0 - SLIDE_MARGIN_PX or c > SLIDE_CONTRAST * float(np.median(costs)):
+        return None
+    return o
+
+
+def _shifted(T: np.ndarray, dt_cam: np.ndarray) -> np.ndarray:
+    out = T.copy()
+    out[:3, 3] += dt_cam
+    return out
 
 
 def _same(a: Hypothesis, b: Hypothesis) -> bool:

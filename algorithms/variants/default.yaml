@@ -20,5 +20,7 @@ predictor: {name: constant_velocity}
 # edges), and every 5th tracked frame checked against its half turns: over 126 CI-suite runs
 # (36 baseline, 90 fresh seeds) 2 runs with 47 flipped frames became 1 run with 1; four ICP starts
 # turned 2 deg about the points' centroid every 2nd tracked frame, the best fit kept: full_approach
-# (`make demo`) 10-5 m median 0.761 -> 0.383 % of range, 5-2 m 1.642 -> 0.217 % (issue 9's note)
-medium: {rotation_starts: 4, starts_every: 2, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5}
+# (`make demo`) 10-5 m median 0.761 -> 0.383 % of range, 5-2 m 1.642 -> 0.217 % (issue 9's note);
+# a track slid along the translation its stereo points leave free to where the creases meet the
+# image's edges (slide_ratio): mv_comms_rbar_highsun 10-5 m 1.03 -> 0.03 % of range (issue 9's note)
+medium: {slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5}
