@@ -97,13 +97,12 @@ class VoxelAcquisitionConfig(ComponentConfig):
         "and refined (an end-on view fits its points with the model slid along its long axis)",
     )
     depth_step_frac: float = Field(0.15, gt=0, description="depth_starts' step, as a fraction of the model's radius")
-    max_fill_fraction: float = Field(
-        1.0,
-        gt=0,
-        le=1,
-        description="verification: an attempt is rejected when the points' convex hull in the image covers more "
-        "than this fraction of it (the target overfills the view: its silhouette and creases no longer tell "
-        "the hypotheses apart)",
+    min_range_radii: float = Field(
+        0.0,
+        ge=0,
+        description="verification: an attempt is rejected when the points' median range is under this many of "
+        "the model's bounding radii (the target overfills the view: its silhouette and creases no longer tell "
+        "the hypotheses apart; 0: never)",
     )
     data_axes: int = Field(
         1,
@@ -312,9 +311,9 @@ class VoxelAcquisition:
         rivals = _rivals(results, scores, k, self.cfg.rival_ratio, self.cfg.max_rivals) if verified else []
         conf = _confidence(results, scores, k, relative=verified)
         status, reason = Status.OK, ""
-        fill = self.fill_fraction(p) if verified and self.cfg.max_fill_fraction < 1 else 0.0
-        if fill > self.cfg.max_fill_fraction:
-            status, reason = Status.REJECTED, f"the target fills {100 * fill:.0f} % of the image: too close to verify"
+        range_m = float(np.median(p[:, 2]))
+        if verified and range_m < self.cfg.min_range_radii * self.model.bounding_radius_m:
+            status, reason = Status.REJECTED, f"at {range_m:.1f} m the target overfills the view: too close to verify"
         elif best.inlier_fraction < self.cfg.min_inlier_fraction:
             status, reason = Status.REJECTED, f"ICP inlier fraction {best.inlier_fraction:.2f} too low"
         elif conf < self.cfg.min_confidence:
@@ -378,19 +377,6 @@ class VoxelAcquisition:
             if through_points:
                 out.append(T_cam_target @ _half_turn(axis, c_target))
         return out
-
-    def fill_fraction(self, points_cam_m: np.ndarray) -> float:
-        """The fraction of the left image inside the convex hull of the points (N, 3), camera frame,
-        projected (clipped to the image). Measured: a CI short_capture run acquired 173 deg off at
-        1.8 m, where the hull covers the image; the mv_* views' first acquisitions cover 5-25 %."""
-        import cv2
-
-        w, h = self.intr.width_px, self.intr.height_px
-        p = points_cam_m[points_cam_m[:, 2] > 1e-3]
-        if len(p) < 3:
-            return 0.0
-        uv = np.clip(self.intr.project(p), [0, 0], [w, h]).astype(np.float32)
-        return float(cv2.contourArea(cv2.convexHull(uv))) / (w * h)
 
     def depth_shifts(self, T_cam_target: np.ndarray) -> list[np.ndarray]:
         """The pose moved by +-1..``depth_starts`` steps of ``depth_step_frac`` x the model's radius

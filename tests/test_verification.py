@@ -159,16 +159,14 @@ def test_background_level_of_a_partly_covered_sky(rng):
 
 
 def test_an_attempt_is_rejected_once_the_target_overfills_the_view(radarsat, radarsat_grid, model_cache, rng):
-    """``max_fill_fraction``: the points' hull covering most of the image rejects the attempt (a CI
-    short_capture run acquired 173 deg off at 1.8 m); the same view from afar is not rejected for it."""
+    """``min_range_radii``: an attempt closer than that many model radii is rejected (a CI
+    short_capture run acquired 173 deg off at 1.8 m, 0.56 radii of radarsat); from afar it is not."""
     icp = GridICP(GridICPConfig(), radarsat, grid=radarsat_grid)
-    cfg = VoxelAcquisitionConfig(verify="silhouette", max_fill_fraction=0.5, min_confidence=0.0)
+    cfg = VoxelAcquisitionConfig(verify="silhouette", min_range_radii=1.5, min_confidence=0.0)
     acq = VoxelAcquisition(cfg, radarsat, icp=icp, cache_dir=model_cache, intrinsics=INTR)
     for range_m, rejected in ((2.0, True), (12.0, False)):
         T = view_pose(rng, range_m)
         pts = se3.transform_points(T, radarsat.surface_points_m)
         pts = pts[np.argsort(pts[:, 2])[: len(pts) // 2]]
-        fill = acq.fill_fraction(pts)
-        assert (fill > 0.5) == rejected, fill
         r = acq.acquire(pts, lit_image(radarsat, T))
         assert ("too close to verify" in r.reason) == rejected, r.reason

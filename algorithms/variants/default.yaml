@@ -6,13 +6,13 @@ acquisition:
   # verify: silhouette_edges ranks the hypotheses by inliers x silhouette x creases against the image's
   # edges, and depth_starts slide the winner along the line of sight: one attempt per medium-range
   # frame of the 8 mv_* views succeeded 14.5 -> 46.2 % (benchmarks/acquisition_frames.py; issue 9's note);
-  # no acquisition once the points' hull covers half the image (a CI short_capture run acquired 173 deg off at 1.8 m).
+  # no acquisition closer than 1.5 bounding radii (a CI short_capture run acquired 173 deg off at 1.8 m).
   # 10 voxels per radius, a slender correlation grid, coarse-to-fine ICP (all hypotheses on 500 points
   # for 15 iterations, the best 6 on 1000), two FFT threads: about 1.9 ->
   # 0.6-0.75 s per attempt inside the pipeline (issue 9's note; 250 coarse points re-acquired two CI
   # fresh-seed medium_approach runs half turned)
   config:
-    {data_axes: 3, verify: silhouette_edges, depth_starts: 3, depth_step_frac: 0.1, max_fill_fraction: 0.5,
+    {data_axes: 3, verify: silhouette_edges, depth_starts: 3, depth_step_frac: 0.1, min_range_radii: 1.5,
      max_rivals: 5, max_points: 2000,
      icp_points: 1000, icp_iterations: 30, icp_exact_iterations: 0, voxels_per_radius: 10, coarse_points: 500, coarse_iterations: 15, coarse_keep: 6,
      fft_workers: 2}
