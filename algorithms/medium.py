@@ -302,27 +302,24 @@ class MediumRange:
         if not self.cfg.slide_ratio or not hasattr(self.acquirer, "edge_scorer") or not hasattr(self.tracker, "grid"):
             return res, moved_by
         t0 = time.perf_counter()
-        weak, d = translation_weakness(self.tracker.grid, cloud.points_cam_m, res.T_cam_target)
-        if weak >= self.cfg.slide_ratio:
-            ms["slide"] = (time.perf_counter() - t0) * 1e3
+        dT = self._slide_move(frame, cloud, res.T_cam_target)
+        ms["slide"] = (time.perf_counter() - t0) * 1e3
+        if dT is None:
             return res, moved_by
+        T = dT @ res.T_cam_target
+        return dataclasses.replace(res, T_cam_target=T), dT if moved_by is None else dT @ moved_by
+
+    def _slide_move(self, frame, cloud: SparseCloud, T0: np.ndarray) -> np.ndarray | None:
+        """The camera-frame correction (4, 4) ``_slide`` makes, or None."""
+        weak, d = translation_weakness(self.tracker.grid, cloud.points_cam_m, T0)
+        d_img = float(np.hypot(d[0], d[1]))  # image motion (px) per pixel's worth of metres along d
+        if weak >= self.cfg.slide_ratio or d_img < 0.3:  # pinned, or a direction mostly in depth
+            return None
         scorer = self.acquirer.edge_scorer
         dist = scorer.distance_map(frame.left, frame.bit_depth)
-        T0 = res.T_cam_target
-        px_m = float(T0[2, 3]) / self.intr.fx_px  # metres per pixel of image motion at the target
-        d_img = float(np.hypot(d[0], d[1]))  # image motion (px) per px_m along d
-        if d_img < 0.3:  # a direction mostly in depth: the image barely moves along it
-            ms["slide"] = (time.perf_counter() - t0) * 1e3
-            return res, moved_by
-        step = px_m / d_img
-
-        o = slide_offset(scorer, dist, T0, step * d, self.cfg.slide_px)
-        ms["slide"] = (time.perf_counter() - t0) * 1e3
-        if o is None:
-            return res, moved_by
-        T = _shifted(T0, o * step * d)
-        dT = T @ se3.invert(T0)
-        return dataclasses.replace(res, T_cam_target=T), dT if moved_by is None else dT @ moved_by
+        step = float(T0[2, 3]) / self.intr.fx_px / d_img * d  # one pixel of image motion along d
+        o = slide_offset(scorer, dist, T0, step, self.cfg.slide_px)
+        return None if o is None else se3.make_T(np.eye(3), o * step)
 
     def _flip_check(self, frame, cloud, T: np.ndarray, ms: dict[str, float]) -> tuple[np.ndarray, dict]:
         """The pose against its half turns (about the line of sight and the model's principal axes,
