@@ -43,6 +43,7 @@ from harness.core import se3
 from harness.core.camera import CameraIntrinsics
 from harness.core.estimates import PoseResult, SparseCloud, Status
 from harness.core.types import TargetModel
+from harness.core.vec3 import norm3
 
 TEMPLATE_VERSION = 2
 
@@ -430,7 +431,7 @@ class VoxelAcquisition:
         for T in poses:
             p_target = se3.transform_points(se3.invert(T), p)
             q, _, inside = self.icp.grid.lookup(p_target)
-            s = float(np.mean(inside & (np.linalg.norm(q - p_target, axis=1) < gate)))
+            s = float(np.mean(inside & (norm3(q - p_target) < gate)))
             if silhouette:
                 s *= self.scorer.iou(T, lit)
             if dist is not None:

@@ -85,9 +85,10 @@ class ClosestPointGrid:
     def cells(self, p_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Flat cell index (N,) of each point and whether it lies inside the grid."""
         ijk = np.rint((p_m - self.origin_m) * (1.0 / self.cell_m)).astype(np.int64)
-        inside = np.all((ijk >= 0) & (ijk < self._shape), axis=1)
+        (i, j, k), (ni, nj, nk) = ijk.T, self.shape  # written out: np.all(axis=1) and an integer
+        inside = (i >= 0) & (i < ni) & (j >= 0) & (j < nj) & (k >= 0) & (k < nk)  # matmul cost 2x more
         np.clip(ijk, 0, self._shape - 1, out=ijk)
-        return ijk @ self._strides, inside
+        return (i * self._strides[0] + j * self._strides[1]) + k, inside
 
     def lookup(self, p_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Grid closest points (N, 3), their normals (N, 3) and the inside mask (N,)."""

@@ -11,6 +11,7 @@ import numpy as np
 
 from harness.core import se3
 from harness.core.estimates import PoseResult, SparseCloud, Status
+from harness.core.vec3 import cross3, dot3
 
 MIN_POINTS = 10
 
@@ -48,7 +49,7 @@ def point_to_plane_step(src: np.ndarray, dst: np.ndarray, normals: np.ndarray, p
     directions a plane leaves free (sliding along a face) through points on creases and rims.
     """
     A = np.empty((len(src), 6))
-    _cross(src, normals, A[:, :3])
+    cross3(src, normals, A[:, :3])
     A[:, 3:] = normals
     d = dst - src
     b = np.einsum("ij,ij->i", d, normals)
@@ -65,19 +66,10 @@ def point_to_plane_step(src: np.ndarray, dst: np.ndarray, normals: np.ndarray, p
         H[:3, 3:] += point_weight * Hrt
         H[3:, :3] += point_weight * Hrt.T
         H[3:, 3:] += point_weight * n * np.eye(3)
-        g[:3] += point_weight * _cross(src, d).sum(axis=0)
+        g[:3] += point_weight * cross3(src, d).sum(axis=0)
         g[3:] += point_weight * d.sum(axis=0)
     x = np.linalg.solve(H, g)
     return se3.make_T(se3.so3_exp(x[:3]), x[3:])
-
-
-def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """Row-wise a x b for (..., 3) arrays (np.cross is several times slower on small inputs)."""
-    out = np.empty_like(a) if out is None else out
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
 
 
 def point_to_plane_steps(
@@ -91,9 +83,11 @@ def point_to_plane_steps(
     order of the floating-point sums.
     """
     m = mask.astype(float)
-    A = np.concatenate([_cross(src, normals), normals], axis=2)  # (K, N, 6)
+    A = np.empty((*src.shape[:2], 6))  # (K, N, 6)
+    cross3(src, normals, A[..., :3])
+    A[..., 3:] = normals
     d = dst - src
-    b = (d * normals).sum(axis=2)
+    b = dot3(d, normals)
     AmT = np.transpose(A * m[..., None], (0, 2, 1))  # (K, 6, N); batched matmul beats einsum here
     H = AmT @ A + 1e-9 * np.eye(6)
     g = (AmT @ b[..., None])[..., 0]
@@ -106,7 +100,7 @@ def point_to_plane_steps(
         H[:, :3, 3:] += point_weight * Hrt
         H[:, 3:, :3] += point_weight * np.transpose(Hrt, (0, 2, 1))
         H[:, 3:, 3:] += point_weight * m.sum(axis=1)[:, None, None] * np.eye(3)
-        g[:, :3] += point_weight * (_cross(src, d) * m[..., None]).sum(axis=1)
+        g[:, :3] += point_weight * (cross3(src, d) * m[..., None]).sum(axis=1)
         g[:, 3:] += point_weight * (d * m[..., None]).sum(axis=1)
     x = np.linalg.solve(H, g[..., None])[..., 0]
     T = np.zeros((len(x), 4, 4))

@@ -25,6 +25,7 @@ from algorithms.registration import (
 from harness.core import se3
 from harness.core.estimates import PoseResult, SparseCloud, Status
 from harness.core.types import TargetModel
+from harness.core.vec3 import norm3
 
 
 class GridICPConfig(ComponentConfig):
@@ -120,7 +121,7 @@ class GridICP:
         T = se3.invert(T_cam_target)
         p = p_cam @ T[:3, :3].T + T[:3, 3]
         q, _, inside, _ = self.grid.exact_fast(p)  # exact: the grid's samples are coarser than the truncation
-        r = np.where(inside, np.linalg.norm(q - p, axis=1), np.inf)
+        r = np.where(inside, norm3(q - p), np.inf)
         trunc = max(self.cfg.min_gate_m, self.cfg.fit_trunc_frac * float(np.linalg.norm(T_cam_target[:3, 3])))
         return float(np.mean(np.minimum(r, trunc) ** 2))
 
@@ -146,7 +147,7 @@ class GridICP:
             it += 1
             p = p_cam @ T_target_cam[:3, :3].T + T_target_cam[:3, 3]
             q, n, inside = closest(p)  # 1. closest model points
-            r = np.linalg.norm(q - p, axis=1)
+            r = norm3(q - p)
             keep = inside & (r < _gate(r[inside], cfg))  # 2. adaptive outlier gate
             if np.count_nonzero(keep) < MIN_POINTS:
                 break
@@ -190,7 +191,7 @@ class GridICP:
             p = _moved(T_target_cam[rows], p_cam)  # (k, N, 3)
             q, n, inside = closest(p.reshape(-1, 3), rows)  # 1. closest model points
             q, n, inside = q.reshape(p.shape), n.reshape(p.shape), inside.reshape(p.shape[:2])
-            r = np.linalg.norm(q - p, axis=2)
+            r = norm3(q - p)
             keep = inside & (r < _gate_rows(r, inside, cfg)[:, None])  # 2. adaptive outlier gate
             enough = np.count_nonzero(keep, axis=1) >= MIN_POINTS
             if cfg.error == "point_to_plane":  # 3. registration
@@ -210,7 +211,7 @@ class GridICP:
         return self._pose_result(q, p, inside, T_target_cam, iterations, t)
 
     def _pose_result(self, q, p, inside, T_target_cam, iterations, t: StageTimer) -> PoseResult:
-        r = np.linalg.norm(q - p, axis=1)
+        r = norm3(q - p)
         keep = inside & (r < _gate(r[inside], self.cfg))
         frac = float(np.mean(keep))
         rms = float(np.sqrt(np.mean(r[keep] ** 2))) if keep.any() else float("inf")
