@@ -10,10 +10,13 @@ machine it was made on and the tolerance rules. Two comparisons:
   tolerance: ``low > max(abs, rel * |median|)``.
 - **Fresh seeds** (``--seed-set K``): the runs are a new sample of the same distribution. A metric
   regresses when the one-sided rank-sum test (exact permutation, ``metrics.ranktest``) gives
-  p <= ``ALPHA`` (0.005) *and* the Hodges-Lehmann shift is beyond the tolerance. With 3 runs
-  against the baseline's 12 that needs the 3 runs to be worse in all but at most one of the 36 pairs. The
-  bootstrap used before on 3 against 3 runs rated a seed-to-seed spread as significant: 2 of 20
-  fresh-seed reruns of unchanged code failed on it.
+  p <= ``ALPHA`` (0.005) *and* the 95 % interval of the Hodges-Lehmann shift lies beyond the
+  tolerance (``low > tol``, as for the same seeds). With 3 runs against the baseline's 12 the test
+  needs the 3 runs to be worse in all but at most one of the 36 pairs. The bootstrap used before on
+  3 against 3 runs rated a seed-to-seed spread as significant: 2 of 20 fresh-seed reruns of
+  unchanged code failed on it. The shift's point estimate beyond the tolerance, used next, failed 1
+  of the first 6 reruns of unchanged code: ``full``'s 5-2 m rotation median, shift 0.14 deg against
+  a tolerance of 0.135, interval 0.04 .. 0.26 deg (issue 12's note).
 
 A failed measurement counts as the worst value (``+inf``): when failing runs take the median, the
 verdict is ``newly failing``. Latency is gated only as ``latency_ratio.mean[total]`` (frame time
@@ -177,8 +180,8 @@ def judge_samples(name: str, ma: list, mb: list, rules=DEFAULT_RULES, rng=None, 
     else:
         r = rank_shift(wa, wb, rng=rng)
         lo, hi = r.low, r.high
-        worse = r.p_worse <= ALPHA and r.shift > tol
-        improved = r.p_better <= ALPHA and r.shift < -tol
+        worse = r.p_worse <= ALPHA and r.low > tol
+        improved = r.p_better <= ALPHA and r.high < -tol
     sign = 1.0 if better == "lower" else -1.0  # back to the metric's own direction: b - a
     row["ci_low"], row["ci_high"] = sorted([sign * lo, sign * hi])
     if worse:

@@ -74,6 +74,19 @@ def test_noise_over_seeds_is_within_noise_and_a_2cm_bias_is_worse(rng):
     assert judge_samples("availability", lo * 4, hi[:3])["verdict"] == "better"
 
 
+def test_a_shift_whose_interval_reaches_into_the_tolerance_is_within_noise():
+    """Fresh seeds all worse than the baseline's 12 (p = 1 / 455) by a shift just beyond the
+    tolerance, but with an interval reaching back inside it (a false alarm measured on unchanged
+    code: 0.54 -> 0.68 deg, tolerance 0.135, interval 0.04 .. 0.26): within noise. The same runs
+    moved on by 0.2 deg more: worse."""
+    a = [m(v) for v in np.linspace(0.45, 0.63, 12)]
+    b = [0.66, 0.68, 0.70]
+    row = judge_samples("r_err_deg.p50[5-2 m]", a, [m(v) for v in b])
+    assert row["verdict"] == "within noise" and row["ci_low"] < 0.135 < row["ci_high"]
+    row = judge_samples("r_err_deg.p50[5-2 m]", a, [m(v + 0.2) for v in b])
+    assert row["verdict"] == "worse" and row["ci_low"] > 0.135
+
+
 def test_three_fresh_seeds_against_three_prove_nothing(rng):
     """Unpaired, 3 runs against 3 cannot reach p <= ALPHA (at best 1 / 20): no verdict but noise,
     however far apart. The same seeds (paired) decide."""
