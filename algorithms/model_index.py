@@ -87,13 +87,14 @@ class ClosestPointGrid:
         ijk = np.rint((p_m - self.origin_m) * (1.0 / self.cell_m)).astype(np.int64)
         (i, j, k), (ni, nj, nk) = ijk.T, self.shape  # written out: np.all(axis=1) and an integer
         inside = (i >= 0) & (i < ni) & (j >= 0) & (j < nj) & (k >= 0) & (k < nk)  # matmul cost 2x more
-        np.clip(ijk, 0, self._shape - 1, out=ijk)
+        np.maximum(ijk, 0, out=ijk)  # np.clip's own overhead is most of its cost here
+        np.minimum(ijk, self._shape - 1, out=ijk)
         return (i * self._strides[0] + j * self._strides[1]) + k, inside
 
     def lookup(self, p_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Grid closest points (N, 3), their normals (N, 3) and the inside mask (N,)."""
         cell, inside = self.cells(p_m)
-        pn = self._pn[self._sample_of_cell[cell]]
+        pn = np.take(self._pn, np.take(self._sample_of_cell, cell), axis=0)  # take: 3x a fancy index's speed
         return pn[:, :3], pn[:, 3:], inside
 
     def exact(self, p_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -104,13 +105,13 @@ class ClosestPointGrid:
         point-triangle test (``harness.core.geometry``, the reference).
         """
         cell, inside = self.cells(p_m)
-        faces = self.faces_of_seed[self.seed_of_cell[cell]]  # (N, K)
+        faces = np.take(self.faces_of_seed, np.take(self.seed_of_cell, cell), axis=0)  # (N, K)
         fp = _face_planes(self)
-        n = fp.normal[faces]  # (N, K, 3)
-        rel = p_m[:, None, :] - fp.v0[faces]
+        n = np.take(fp.normal, faces, axis=0)  # (N, K, 3)
+        rel = p_m[:, None, :] - np.take(fp.v0, faces, axis=0)
         pd = np.einsum("nki,nki->nk", rel, n)
         proj = rel - pd[..., None] * n  # relative to v0
-        e = np.einsum("nkji,nki->nkj", fp.edge_n[faces], proj) - fp.edge_off[faces]
+        e = np.einsum("nkji,nki->nkj", np.take(fp.edge_n, faces, axis=0), proj) - np.take(fp.edge_off, faces, axis=0)
         in_tri = np.all(e >= -1e-12, axis=2)
         apd = np.abs(pd)
         d_in = np.where(in_tri, apd, np.inf)
@@ -132,7 +133,7 @@ class ClosestPointGrid:
         projected onto that face; points in cells near several faces, or that fall outside the face,
         take the full candidate search."""
         cell, inside = self.cells(p_m)
-        f = self._face_of_cell[cell]
+        f = np.take(self._face_of_cell, cell)
         q, n, outside = self._project(p_m, f)
         hard = np.flatnonzero(outside | ~self._one_face_cell[cell])
         if len(hard):
@@ -143,11 +144,11 @@ class ClosestPointGrid:
     def _project(self, p_m: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Projection onto each face's plane, its normal, and whether it fell outside the triangle."""
         fp = _face_planes(self)
-        n = fp.normal[faces]
-        rel = p_m - fp.v0[faces]
+        n, v0 = np.take(fp.normal, faces, axis=0), np.take(fp.v0, faces, axis=0)
+        rel = p_m - v0
         pd = np.einsum("ni,ni->n", rel, n)
         q = p_m - pd[:, None] * n
-        e = np.einsum("nji,ni->nj", fp.edge_n[faces], q - fp.v0[faces]) - fp.edge_off[faces]
+        e = np.einsum("nji,ni->nj", np.take(fp.edge_n, faces, axis=0), q - v0) - np.take(fp.edge_off, faces, axis=0)
         return q, n, np.any(e < -1e-12, axis=1)
 
     def on_faces(self, p_m: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

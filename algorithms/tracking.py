@@ -244,7 +244,7 @@ def _gate_rows(r: np.ndarray, inside: np.ndarray, cfg: GridICPConfig) -> np.ndar
     mid = np.minimum(m // 2, r.shape[1] - 1)
     med = np.sort(np.where(inside, r, np.inf), axis=1)[rows, mid]
     mad = np.sort(np.where(inside, np.abs(r - med[:, None]), np.inf), axis=1)[rows, mid]
-    gate = np.clip(med + cfg.gate_k * 1.4826 * mad, cfg.min_gate_m, cfg.max_gate_m)
+    gate = np.minimum(np.maximum(med + cfg.gate_k * 1.4826 * mad, cfg.min_gate_m), cfg.max_gate_m)  # clip, cheaper
     return np.where(m > 0, gate, cfg.max_gate_m)
 
 

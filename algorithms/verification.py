@@ -101,15 +101,16 @@ class SilhouetteScorer:
         mask = np.zeros((h, w), bool)
         if not len(tri):
             return mask
-        lo = np.clip(np.floor(tri.min(axis=1)).astype(np.int64), 0, [w - 1, h - 1])
-        hi = np.clip(np.ceil(tri.max(axis=1)).astype(np.int64), 0, [w - 1, h - 1])
+        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+        lo = np.clip(np.floor(np.minimum(np.minimum(a, b), c)).astype(np.int64), 0, [w - 1, h - 1])
+        hi = np.clip(np.ceil(np.maximum(np.maximum(a, b), c)).astype(np.int64), 0, [w - 1, h - 1])
         bw, bh = hi[:, 0] - lo[:, 0] + 1, hi[:, 1] - lo[:, 1] + 1
         n = bw * bh
         idx = np.repeat(np.arange(len(tri)), n)
         local = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
-        x = lo[idx, 0] + local % bw[idx]
-        y = lo[idx, 1] + local // bw[idx]
-        ok = _inside_flat(tri[idx], x.astype(float), y.astype(float))
+        row, col = np.divmod(local, np.take(bw, idx))
+        x, y = np.take(lo[:, 0], idx) + col, np.take(lo[:, 1], idx) + row
+        ok = _inside_edges(np.take(_edge_table(tri), idx, axis=0), x.astype(float), y.astype(float))
         mask[y[ok], x[ok]] = True
         return mask
 
@@ -124,11 +125,14 @@ class SilhouetteScorer:
     def _project(self, T_cam_target: np.ndarray, lit: LitMask) -> np.ndarray:
         """Triangles (F, 3, 2) in working pixels, those with a vertex behind the camera dropped."""
         v = self.model.vertices_m @ T_cam_target[:3, :3].T + T_cam_target[:3, 3]
-        faces = self.model.faces[np.all(v[self.model.faces, 2] > MIN_DEPTH_M, axis=1)]
+        front = v[:, 2] > MIN_DEPTH_M
+        F = self.model.faces
+        faces = F[front[F[:, 0]] & front[F[:, 1]] & front[F[:, 2]]]
         uv = (v @ lit.K.T)[:, :2] / v[:, 2:3]
-        tri = uv[faces]
+        tri = np.take(uv, faces, axis=0)
         w, h = lit.size
-        lo, hi = tri.min(axis=1), tri.max(axis=1)
+        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+        lo, hi = np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
         keep = (hi[:, 0] >= 0) & (lo[:, 0] < w) & (hi[:, 1] >= 0) & (lo[:, 1] < h)
         return tri[keep]
 
@@ -173,13 +177,21 @@ def _inside(tri: np.ndarray, px: np.ndarray) -> np.ndarray:
     return np.all(e >= 0, axis=0) | np.all(e <= 0, axis=0)
 
 
-def _inside_flat(tri: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Pixel centre (x[k], y[k]) inside or on triangle tri[k] (K, 3, 2), either winding."""
-    e = []
-    for a, b in ((0, 1), (1, 2), (2, 0)):
-        dx, dy = tri[:, b, 0] - tri[:, a, 0], tri[:, b, 1] - tri[:, a, 1]
-        e.append(dx * (y - tri[:, a, 1]) - dy * (x - tri[:, a, 0]))
-    e0, e1, e2 = e
+def _edge_table(tri: np.ndarray) -> np.ndarray:
+    """Per triangle (F, 3, 2), for each edge a -> b: (dx, dy, ax, ay), as (F, 12), computed once per
+    triangle rather than once per pixel."""
+    out = np.empty((len(tri), 12))
+    for j, (a, b) in enumerate(((0, 1), (1, 2), (2, 0))):
+        out[:, 4 * j] = tri[:, b, 0] - tri[:, a, 0]
+        out[:, 4 * j + 1] = tri[:, b, 1] - tri[:, a, 1]
+        out[:, 4 * j + 2 : 4 * j + 4] = tri[:, a]
+    return out
+
+
+def _inside_edges(edges: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Pixel centre (x[k], y[k]) inside or on the triangle of edge row k of ``_edge_table`` (K, 12),
+    either winding: the three edge functions all >= 0 or all <= 0."""
+    e0, e1, e2 = (edges[:, j] * (y - edges[:, j + 3]) - edges[:, j + 1] * (x - edges[:, j + 2]) for j in (0, 4, 8))
     return ((e0 >= 0) & (e1 >= 0) & (e2 >= 0)) | ((e0 <= 0) & (e1 <= 0) & (e2 <= 0))
 
 
