@@ -10,8 +10,8 @@ fresh-seed runs of every floored metric.
 
     .venv/bin/python benchmarks/gate_stats.py [--reruns 20] [--parallel 2] [--loaded 2] [--work DIR]
 
-``--rejudge`` runs nothing: it judges the run folders a previous call left in ``--work`` again,
-with today's gate code and baseline (produce, then score: a change of the statistics is measured
+``--rejudge`` runs nothing: it judges the run folders a previous call left in ``--work`` again
+(the biased set's too), with today's gate code and baseline (produce, then score: a change of the statistics is measured
 in seconds on the same runs).
 """
 
@@ -157,6 +157,11 @@ def rejudge_all(args) -> int:
         n += r["exit"] == 0
         print(f"seed set {k:2d}: {r['verdict']}" + "".join(f"\n    {line}" for line in r["regressions"]))
     print(f"\nunchanged gate, judged again: passed {n} of the fresh seed sets above")
+    for runs in sorted(args.work.glob("runs*-biased")):  # the power check, judged again too
+        k = int(runs.name[4:].split("-")[0])
+        r = rejudge(load_suite(str(args.work / "biased.yaml")), args.baseline, k, runs)
+        print(f"seed set {k:2d} (biased): {r['verdict']}, {'caught' if r['exit'] else 'NOT caught'}")
+        print("".join(f"    {line}\n" for line in r["regressions"]), end="")
     return 0
 
 
