@@ -54,7 +54,7 @@ FAKE = textwrap.dedent("""
         if i == 0:
             assert "rig" in m and "protocol" in m and m["left"].endswith("left/000000.png")
         if i == 1:
-            time.sleep(0.9)  # past the timeout: its late reply must be skipped
+            time.sleep(3.0)  # past the timeout: its late reply must be skipped
         if i == 2:
             print("not json", flush=True)
             continue
@@ -67,10 +67,11 @@ FAKE = textwrap.dedent("""
 
 def test_timeouts_bad_replies_and_an_exit_are_recorded(tmp_path):
     (tmp_path / "fake.py").write_text(FAKE.replace("EXIT_AT", "99"))
-    run = _run(tmp_path, "fake", f"{sys.executable} {tmp_path / 'fake.py'}", timeout_s=0.6)
+    # 2 s: frame 0's reply includes the fake's start-up, which is slow on a loaded machine
+    run = _run(tmp_path, "fake", f"{sys.executable} {tmp_path / 'fake.py'}", timeout_s=2.0)
     est = pd.read_parquet(run / "estimates.parquet").set_index("frame")
     assert len(est) == 10  # every frame has a row
-    assert est.loc[1, "status"] == "no_estimate" and "no reply within 0.6 s" in est.loc[1, "reason"]
+    assert est.loc[1, "status"] == "no_estimate" and "no reply within 2 s" in est.loc[1, "reason"]
     assert est.loc[2, "status"] == "rejected" and "unreadable reply" in est.loc[2, "reason"]
     assert (est.loc[[0, 3, 4, 9], "status"] == "ok").all()
     (tmp_path / "exits.py").write_text(FAKE.replace("EXIT_AT", "4"))
