@@ -113,14 +113,25 @@ def test_a_run_killed_mid_stream_resumes_to_the_uninterrupted_result(tmp_path, m
     assert main(_args(tmp_path / "cache1", runs, "whole")) == 0
     monkeypatch.setattr(runner, "CHECKPOINT_S", 0.0)
     real_frame = MitsubaStereoRenderer.set_frame
+    kill_seen = threading.Event()
 
-    def slow_frame(self, i):  # the render stays behind the pipeline: the kill comes before it ends
-        time.sleep(0.5)
+    def held_frame(self, i):  # the render waits for the kill past frame 6, so the kill comes before
+        if i > 6:  # it ends however slow the machine (a fixed 0.5 s per frame did not, under load)
+            kill_seen.wait(60)
+            time.sleep(0.5)
         return real_frame(self, i)
 
-    monkeypatch.setattr(MitsubaStereoRenderer, "set_frame", slow_frame)
+    monkeypatch.setattr(MitsubaStereoRenderer, "set_frame", held_frame)
     real_step = Pipeline.step
     kill_pipeline_at(monkeypatch, 6)
+    dying_step = Pipeline.step
+
+    def step(self, frame):
+        if frame.index == 6:
+            kill_seen.set()
+        return dying_step(self, frame)
+
+    monkeypatch.setattr(Pipeline, "step", step)
     cache2 = tmp_path / "cache2"
     assert main(_args(cache2, runs, "killed")) == 130
     killed = runs / "killed"
