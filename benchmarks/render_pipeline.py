@@ -1,6 +1,7 @@
 """The production render path against the renderer alone: wall time per frame, CPU per stage, memory.
 
-Per resolution (640x480 and 1024x768, 4 spp, ``medium_approach``), best of ``--repeats`` passes:
+Per resolution (640x480 and 1024x768, 4 spp, ``medium_approach``), best of ``--repeats`` passes,
+the three measurements interleaved pass by pass (step, serial, threaded, step, ...):
 
 - **renderer step**: parameter updates and both eyes' ``mi.render``, nothing else (the floor);
 - **serial path**: ``render_sequence`` with the sensor and PNG writes inline (``writer_depth=0``),
@@ -88,22 +89,45 @@ def production(sc, depth: int, on_frame=None) -> tuple[float, dict]:
     return 1e3 * float(np.median(np.diff(stamps[SKIP:]))), manifest
 
 
+def cpu_ticks() -> list[int] | None:
+    """The machine's CPU time counters (``/proc/stat``'s first line), None off Linux."""
+    try:
+        return [int(x) for x in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    except (OSError, ValueError):
+        return None
+
+
+def steal_fraction(a: list[int] | None, b: list[int] | None) -> float:
+    """Share of the CPU time between two readings that the hypervisor gave to other guests
+    (steal, the 8th counter): a pass with steal is timed on a machine shared with something else."""
+    if a is None or b is None or len(a) < 8:
+        return float("nan")
+    d = [y - x for x, y in zip(a, b, strict=False)]
+    return d[7] / max(sum(d[:8]), 1)
+
+
 def per_frame_cpu_ms(manifest: dict, n: int) -> dict[str, float]:
     return {k: 1e3 * v / n for k, v in manifest["stage_cpu_s"].items()}
 
 
 def bench(w: int, h: int, spp: int, frames: int, repeats: int) -> dict:
     sc = scenario(w, h, spp, frames)
-    step = min(renderer_step_ms(sc) for _ in range(repeats))
-    serial = [production(sc, 0) for _ in range(repeats)]
-    threaded = [production(sc, 2) for _ in range(repeats)]
+    steps, serial, threaded, steal = [], [], [], []
+    for _ in range(repeats):  # interleaved, so a drift of the machine's pace hits all three alike
+        s0 = cpu_ticks()
+        steps.append(renderer_step_ms(sc))
+        serial.append(production(sc, 0))
+        threaded.append(production(sc, 2))
+        steal.append(steal_fraction(s0, cpu_ticks()))
     cpu = min((per_frame_cpu_ms(m, frames) for _, m in serial), key=lambda c: sum(c.values()))
     return {
         "res": f"{w}x{h}",
         "spp": spp,
-        "step_ms": step,
+        "step_ms": min(steps),
         "serial_ms": min(t for t, _ in serial),
         "threaded_ms": min(t for t, _ in threaded),
+        "pass_ratios": [t / s for (t, _), s in zip(threaded, steps, strict=True)],
+        "steal": steal,
         "cpu": cpu,
     }
 
@@ -139,6 +163,8 @@ def main() -> None:
             f"{b['threaded_ms'] / b['step_ms']:8.2f} | {c['render']:6.0f} {c['radiance_write']:9.1f} "
             f"{c['sensor']:6.1f} {c['encode_write']:12.1f} | {100 * outside / c['render']:5.1f} %"
         )
+        passes = " ".join(f"{r:.2f} ({100 * st:.0f} %)" for r, st in zip(b["pass_ratios"], b["steal"], strict=True))
+        print(f"{'':>9} threaded/step of each interleaved pass (CPU stolen by the host): {passes}")
     if args.memory_frames:
         m50, m_end = memory(args.memory_frames)
         print(

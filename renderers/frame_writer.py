@@ -14,8 +14,8 @@ The work is the same as the serial path's, frame by frame and with the same seed
 (``renderers.sensor.sensor_rng``), so the images are byte-identical whatever the threading;
 ``depth=0`` runs it inline in the caller, the serial reference the tests compare against.
 ``mi.render`` releases the GIL (measured: a Python thread keeps running during it), so the worker
-can run beside Dr.Jit's threads; on two cores the overlap is not always won (threaded 1.10-1.50x the
-renderer step over six runs of ``benchmarks/render_pipeline.py``).
+can run beside Dr.Jit's threads; on two cores the overlap is not always won (threaded 1.01-1.41x the
+renderer step over the passes of ``benchmarks/render_pipeline.py``, whose best-of-3 is the figure).
 """
 
 from __future__ import annotations
@@ -170,15 +170,17 @@ class FrameWriter:
         return row, dn
 
 
-WORKER_NICE = 19  # the worker yields a core to the renderer's threads whenever they want it
+WORKER_NICE = 0  # the worker's CPU priority (nice); see _lower_priority for the measurement
 
 
 def _lower_priority() -> None:
-    """The calling thread at the lowest CPU priority (Linux: ``setpriority`` on a thread id acts on
-    that thread alone). On two cores Dr.Jit's two threads and the worker contend; at equal
-    priority a preempted render thread can hold up a whole kernel. The lower priority favours the
-    render; it did not remove the benchmark runs in which threaded was no faster than serial."""
-    if not hasattr(os, "setpriority") or not hasattr(threading, "get_native_id"):
+    """The calling thread at ``WORKER_NICE`` (Linux: ``setpriority`` on a thread id acts on that
+    thread alone; 0 leaves it as it is). Nice 19 was tried, to favour Dr.Jit's two threads on two
+    cores: against nice 0, interleaved in one run (scratch script, 640x480 and 1024x768 at 4 spp,
+    three pairs each), threaded/step was 1.16 1.15 1.12 against 1.09 1.10 1.08, and 1.27 1.17 1.08
+    against 1.11 1.07 1.17: at the lowest priority the worker's sensor and PNG work waits for the
+    render's idle moments and then holds up the next frame's handover."""
+    if WORKER_NICE == 0 or not hasattr(os, "setpriority") or not hasattr(threading, "get_native_id"):
         return
     with contextlib.suppress(OSError):  # not permitted here: the same work, less well overlapped
         os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), WORKER_NICE)
