@@ -84,6 +84,17 @@ class MediumRangeSettings(BaseModel):
         "along it to where the model's creases best meet the image's edges (0: never)",
     )
     slide_px: int = Field(16, ge=1, description="that search's reach either way, in pixels of image motion")
+    edge_refine: bool = Field(
+        False,
+        description="tracking: the tracked pose refined by a few Gauss-Newton steps on its points' point-to-plane "
+        "residuals and its visible creases' distances to the left image's edges together "
+        "(algorithms/edge_refine.py), kept when it lowers that joint cost",
+    )
+    edge_sigma_px: float = Field(2.0, gt=0, description="edge_refine: the standard deviation of one crease sample (px)")
+    edge_tau_px: float = Field(
+        4.0, gt=0, description="edge_refine: crease samples further than this from an edge are left out"
+    )
+    edge_iterations: int = Field(5, ge=1, description="edge_refine: Gauss-Newton steps")
     rival_score: Literal["inliers", "inliers_x_silhouette", "inliers_x_edges"] = Field(
         "inliers",
         description="what rivals are scored by each frame: the shared-gate inlier fraction, that times the "

@@ -41,9 +41,10 @@ class EdgeScorer:
         E = feature_edges(V, F, min_angle_deg)
         self.points, self.normals = _edge_samples(V, F, E, spacing_m)
         self._last: tuple | None = None  # (image, bit depth, distance map) of the last image
+        self._grad: tuple | None = None  # (distance map, its gradient) of the last map
 
     def __getstate__(self) -> dict:  # checkpoints carry no image
-        return self.__dict__ | {"_last": None}
+        return self.__dict__ | {"_last": None, "_grad": None}
 
     def distance_map(self, image: np.ndarray, bit_depth: int = 12, knee_dn: float = 8.0) -> np.ndarray:
         """Distance (px, float32 (H, W)) from every pixel to the nearest Canny edge of the image,
@@ -57,6 +58,15 @@ class EdgeScorer:
         dist = cv2.distanceTransform(255 - edges, cv2.DIST_L2, 3)
         self._last = (image, (bit_depth, knee_dn), dist)
         return dist
+
+    def distance_gradient(self, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """d(dist)/du and d(dist)/dv (px / px, float32 (H, W)) of a distance map (central
+        differences, Sobel-smoothed); the last map's is kept."""
+        if self._grad is not None and self._grad[0] is dist:
+            return self._grad[1]
+        g = (cv2.Sobel(dist, cv2.CV_32F, 1, 0, ksize=3) / 8.0, cv2.Sobel(dist, cv2.CV_32F, 0, 1, ksize=3) / 8.0)
+        self._grad = (dist, g)
+        return g
 
     def chamfer_px(self, T_cam_target: np.ndarray, dist: np.ndarray) -> float:
         """Mean truncated distance (px) of the visible crease samples at the pose; ``tau_px`` when

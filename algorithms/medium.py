@@ -25,6 +25,7 @@ import numpy as np
 from algorithms.base import ACQUISITION, MOTION, PREDICTORS, STEREO, TRACKING
 from algorithms.components import build
 from algorithms.config import VariantSpec
+from algorithms.edge_refine import refine_with_edges
 from harness.core import se3
 from harness.core.camera import StereoRig
 from harness.core.estimates import PoseEstimate, PoseResult, SparseCloud, Status
@@ -270,6 +271,7 @@ class MediumRange:
                     self._track_rivals(frame, cloud, ms)
                     return self._decide(frame, cloud, ms, res.confidence, "tracking", res)
                 res, moved_by = self._slide(frame, cloud, res, moved_by, ms)
+                res = self._edge_refine(frame, cloud, res, ms)
                 if moved_by is not None and hasattr(self.predictor, "shift"):
                     self.predictor.shift(moved_by)  # a start took the track elsewhere: no velocity from it
                 self.predictor.update(frame.t_s, res.T_cam_target)
@@ -308,6 +310,32 @@ class MediumRange:
             return res, moved_by
         T = dT @ res.T_cam_target
         return dataclasses.replace(res, T_cam_target=T), dT if moved_by is None else dT @ moved_by
+
+    def _edge_refine(self, frame, cloud: SparseCloud, res: PoseResult, ms: dict[str, float]) -> PoseResult:
+        """With ``edge_refine``: the tracked pose refined on its points and the left image's edges
+        together (``algorithms.edge_refine``); the pose as it was where that does not lower the cost."""
+        if not self.cfg.edge_refine or not hasattr(self.acquirer, "edge_scorer") or not hasattr(self.tracker, "grid"):
+            return res
+        t0 = time.perf_counter()
+        scorer = self.acquirer.edge_scorer
+        dist = scorer.distance_map(frame.left, frame.bit_depth)
+        T0 = res.T_cam_target
+        out = refine_with_edges(
+            T0,
+            cloud.points_cam_m,
+            self.tracker.grid,
+            scorer.points,
+            scorer.normals,
+            self.intr,
+            dist,
+            scorer.distance_gradient(dist),
+            gate_m=max(0.03, 0.02 * float(np.linalg.norm(T0[:3, 3]))),
+            sigma_e_px=self.cfg.edge_sigma_px,
+            tau_px=self.cfg.edge_tau_px,
+            iterations=self.cfg.edge_iterations,
+        )
+        ms["edge_refine"] = (time.perf_counter() - t0) * 1e3
+        return dataclasses.replace(res, T_cam_target=out.T_cam_target) if out.kept else res
 
     def _slide_move(self, frame, cloud: SparseCloud, T0: np.ndarray) -> np.ndarray | None:
         """The camera-frame correction (4, 4) ``_slide`` makes, or None."""

@@ -1,0 +1,84 @@
+"""The joint point + edge refinement of a tracked pose (``algorithms.edge_refine``): on noisy points
+that leave a turn nearly free and an image drawn from the creases at the truth, it brings a pose
+turned off in that direction back; at the truth it stays; the Jacobians match finite differences."""
+
+import numpy as np
+
+from algorithms.edge_refine import edge_terms, point_terms, refine_with_edges
+from algorithms.edge_verification import EdgeScorer
+from harness.core import se3
+from harness.core.camera import CameraIntrinsics
+from tests.test_edge_verification import crease_image
+
+INTR = CameraIntrinsics.from_hfov(640, 480, 40.0)
+
+
+def _truth() -> np.ndarray:
+    return se3.make_T(se3.so3_exp(np.array([0.3, -0.4, 0.2])) @ np.diag([1.0, -1.0, -1.0]), np.array([0.2, -0.1, 12.0]))
+
+
+def _cloud(model, T: np.ndarray, rng, depth_noise_m: float) -> np.ndarray:
+    """Model surface points facing the camera at T, camera frame, with noise along the line of sight."""
+    pts = model.surface_points_m[rng.choice(len(model.surface_points_m), 2000, replace=False)]
+    p = se3.transform_points(T, pts)
+    return p * (1.0 + rng.normal(0.0, depth_noise_m, (len(p), 1)) / p[:, 2:3])
+
+
+def _setup(radarsat):
+    scorer = EdgeScorer(radarsat, INTR)
+    T = _truth()
+    dist = scorer.distance_map(crease_image(scorer, T))
+    return scorer, T, dist, scorer.distance_gradient(dist)
+
+
+def _refine(scorer, grid, T0, cloud, dist, grad):
+    return refine_with_edges(
+        T0, cloud, grid, scorer.points, scorer.normals, INTR, dist, grad, gate_m=0.25, iterations=8
+    )
+
+
+def test_a_turn_the_points_leave_free_is_brought_back_by_the_edges(radarsat, radarsat_grid, rng):
+    scorer, T, dist, grad = _setup(radarsat)
+    cloud = _cloud(radarsat, T, rng, depth_noise_m=0.1)
+    c = cloud.mean(axis=0)
+    for axis in np.eye(3):  # turned 1.5 deg about each camera axis through the points' centroid
+        R = se3.so3_exp(np.radians(1.5) * axis)
+        T0 = se3.make_T(R, c - R @ c) @ T
+        out = _refine(scorer, radarsat_grid, T0, cloud, dist, grad)
+        before = se3.rotation_angle_deg(T0[:3, :3].T @ T[:3, :3])
+        after = se3.rotation_angle_deg(out.T_cam_target[:3, :3].T @ T[:3, :3])
+        assert out.kept and out.cost_end < out.cost_start
+        assert after < 0.5 * before, (axis, before, after)
+
+
+def test_the_truth_stays_where_it_is(radarsat, radarsat_grid, rng):
+    scorer, T, dist, grad = _setup(radarsat)
+    cloud = _cloud(radarsat, T, rng, depth_noise_m=0.02)
+    out = _refine(scorer, radarsat_grid, T, cloud, dist, grad)
+    assert se3.rotation_angle_deg(out.T_cam_target[:3, :3].T @ T[:3, :3]) < 0.3
+    assert np.linalg.norm(out.T_cam_target[:3, 3] - T[:3, 3]) < 0.02
+
+
+def test_the_jacobians_match_finite_differences(radarsat, radarsat_grid, rng):
+    scorer, T, _, _ = _setup(radarsat)
+    T0 = se3.make_T(se3.so3_exp(np.array([0.004, -0.003, 0.002])), np.array([0.01, -0.01, 0.02])) @ T
+    cloud = _cloud(radarsat, T, rng, depth_noise_m=0.0)[:300]
+    # a linear "distance map": its Sobel gradient and bilinear reads are exact, so the edge term's
+    # Jacobian is the projection's alone
+    v, u = np.mgrid[0 : INTR.height_px, 0 : INTR.width_px].astype(np.float32)
+    plane = (0.3 * u - 0.7 * v + 500.0).astype(np.float32)
+    grad = scorer.distance_gradient(plane)
+    np.testing.assert_allclose(grad[0][1:-1, 1:-1], 0.3, atol=1e-4)
+    r, J = point_terms(radarsat_grid, cloud, T0, 0.5)
+    d, Je = edge_terms(scorer.points, scorer.normals, T0, INTR, plane, grad, 1e9)
+    assert len(d) > 100
+    h = 1e-6
+    for k in range(6):
+        xi = np.zeros(6)
+        xi[k] = h
+        Tk = se3.make_T(se3.so3_exp(xi[:3]), xi[3:]) @ T0
+        rk, _ = point_terms(radarsat_grid, cloud, Tk, 0.5)
+        # the closest points are held fixed by the linearisation (same grid cell: same point)
+        np.testing.assert_allclose((rk - r) / h, J[:, k], rtol=1e-3, atol=1e-3)
+        dk, _ = edge_terms(scorer.points, scorer.normals, Tk, INTR, plane, grad, 1e9)
+        np.testing.assert_allclose((dk - d) / h, Je[:, k], rtol=1e-3, atol=1e-2)
