@@ -159,10 +159,13 @@ class MediumRange:
         # the acquired pose is polished on this frame's cloud before tracking starts
         res = self.tracker.track(cloud, acq.T_cam_target)
         _add(ms, "tracking", res.stage_ms)
+        rivals = bool(self.cfg.rival_frames and acq.alternatives)
+        if res.ok and not rivals:  # with rivals, the decided one is refined (every hypothesis is scored as tracked)
+            res = self._edge_refine(frame, cloud, res, ms)
         T = res.T_cam_target if res.ok else acq.T_cam_target
         self._seed(self.predictor, frame.t_s, T, mot.T_cur_prev)
         self.mode, self.lost = "track", 0
-        if self.cfg.rival_frames and acq.alternatives:
+        if rivals:
             # rival hypotheses: tracked beside the winner and scored on the image until one leads
             self._begin_rivals(frame, cloud, T, acq.alternatives, mot.T_cur_prev)
             return self._decide(frame, cloud, ms, acq.confidence, "acquisition", res)
@@ -217,6 +220,7 @@ class MediumRange:
         T, extras = winner.T_cam_target, {}
         if self.cfg.flip_check_every:  # the decided hypothesis against its half turns, once more
             T, extras = self._flip_check(frame, cloud, T, ms)
+        T = self._refined(frame, cloud, T, ms)
         return self._estimate(frame, Status.OK, ms, T, conf, source=source, res=res, extras=extras)
 
     def _leader(self) -> tuple[int, float]:
@@ -312,14 +316,18 @@ class MediumRange:
         return dataclasses.replace(res, T_cam_target=T), dT if moved_by is None else dT @ moved_by
 
     def _edge_refine(self, frame, cloud: SparseCloud, res: PoseResult, ms: dict[str, float]) -> PoseResult:
-        """With ``edge_refine``: the tracked pose refined on its points and the left image's edges
-        together (``algorithms.edge_refine``); the pose as it was where that does not lower the cost."""
+        """``res`` with its pose ``_refined``."""
+        T = self._refined(frame, cloud, res.T_cam_target, ms)
+        return res if T is res.T_cam_target else dataclasses.replace(res, T_cam_target=T)
+
+    def _refined(self, frame, cloud: SparseCloud, T0: np.ndarray, ms: dict[str, float]) -> np.ndarray:
+        """With ``edge_refine``: the pose refined on its points and the left image's edges together
+        (``algorithms.edge_refine``); ``T0`` itself where that does not lower the joint cost."""
         if not self.cfg.edge_refine or not hasattr(self.acquirer, "edge_scorer") or not hasattr(self.tracker, "grid"):
-            return res
+            return T0
         t0 = time.perf_counter()
         scorer = self.acquirer.edge_scorer
         dist = scorer.distance_map(frame.left, frame.bit_depth)
-        T0 = res.T_cam_target
         out = refine_with_edges(
             T0,
             cloud.points_cam_m,
@@ -334,8 +342,8 @@ class MediumRange:
             tau_px=self.cfg.edge_tau_px,
             iterations=self.cfg.edge_iterations,
         )
-        ms["edge_refine"] = (time.perf_counter() - t0) * 1e3
-        return dataclasses.replace(res, T_cam_target=out.T_cam_target) if out.kept else res
+        ms["edge_refine"] = ms.get("edge_refine", 0.0) + (time.perf_counter() - t0) * 1e3
+        return out.T_cam_target if out.kept else T0
 
     def _slide_move(self, frame, cloud: SparseCloud, T0: np.ndarray) -> np.ndarray | None:
         """The camera-frame correction (4, 4) ``_slide`` makes, or None."""

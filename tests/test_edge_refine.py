@@ -17,10 +17,14 @@ def _truth() -> np.ndarray:
     return se3.make_T(se3.so3_exp(np.array([0.3, -0.4, 0.2])) @ np.diag([1.0, -1.0, -1.0]), np.array([0.2, -0.1, 12.0]))
 
 
-def _cloud(model, T: np.ndarray, rng, depth_noise_m: float) -> np.ndarray:
-    """Model surface points facing the camera at T, camera frame, with noise along the line of sight."""
-    pts = model.surface_points_m[rng.choice(len(model.surface_points_m), 2000, replace=False)]
-    p = se3.transform_points(T, pts)
+def _cloud(model, T: np.ndarray, rng, depth_noise_m: float, front_m: float | None = None) -> np.ndarray:
+    """2000 model surface points at T, camera frame, with noise along the line of sight; with
+    ``front_m``, only those within that depth of the nearest (a face seen head on: what sparse
+    stereo leaves to ICP at range, with turns and slides left free)."""
+    p = se3.transform_points(T, model.surface_points_m)
+    if front_m is not None:
+        p = p[p[:, 2] < p[:, 2].min() + front_m]
+    p = p[rng.choice(len(p), min(2000, len(p)), replace=False)]
     return p * (1.0 + rng.normal(0.0, depth_noise_m, (len(p), 1)) / p[:, 2:3])
 
 
@@ -31,31 +35,46 @@ def _setup(radarsat):
     return scorer, T, dist, scorer.distance_gradient(dist)
 
 
-def _refine(scorer, grid, T0, cloud, dist, grad):
+def _refine(scorer, grid, T0, cloud, dist, grad, sigma_e_px=2.0):
     return refine_with_edges(
-        T0, cloud, grid, scorer.points, scorer.normals, INTR, dist, grad, gate_m=0.25, iterations=8
+        T0,
+        cloud,
+        grid,
+        scorer.points,
+        scorer.normals,
+        INTR,
+        dist,
+        grad,
+        gate_m=0.25,
+        iterations=30,
+        sigma_e_px=sigma_e_px,
     )
 
 
-def test_a_turn_the_points_leave_free_is_brought_back_by_the_edges(radarsat, radarsat_grid, rng):
+def _angle(T: np.ndarray, T_ref: np.ndarray) -> float:
+    return se3.rotation_angle_deg(T[:3, :3].T @ T_ref[:3, :3])
+
+
+def test_a_turned_pose_comes_back_nearer_with_the_edges_than_with_the_points_alone(radarsat, radarsat_grid, rng):
     scorer, T, dist, grad = _setup(radarsat)
-    cloud = _cloud(radarsat, T, rng, depth_noise_m=0.1)
+    cloud = _cloud(radarsat, T, rng, depth_noise_m=0.05, front_m=0.3)
+    assert len(cloud) > 500
     c = cloud.mean(axis=0)
     for axis in np.eye(3):  # turned 1.5 deg about each camera axis through the points' centroid
         R = se3.so3_exp(np.radians(1.5) * axis)
         T0 = se3.make_T(R, c - R @ c) @ T
         out = _refine(scorer, radarsat_grid, T0, cloud, dist, grad)
-        before = se3.rotation_angle_deg(T0[:3, :3].T @ T[:3, :3])
-        after = se3.rotation_angle_deg(out.T_cam_target[:3, :3].T @ T[:3, :3])
+        points_only = _refine(scorer, radarsat_grid, T0, cloud, dist, grad, sigma_e_px=1e3)
         assert out.kept and out.cost_end < out.cost_start
-        assert after < 0.5 * before, (axis, before, after)
+        assert _angle(out.T_cam_target, T) < 0.3 * _angle(T0, T), axis
+        assert _angle(out.T_cam_target, T) < 0.7 * _angle(points_only.T_cam_target, T), axis
 
 
 def test_the_truth_stays_where_it_is(radarsat, radarsat_grid, rng):
     scorer, T, dist, grad = _setup(radarsat)
     cloud = _cloud(radarsat, T, rng, depth_noise_m=0.02)
     out = _refine(scorer, radarsat_grid, T, cloud, dist, grad)
-    assert se3.rotation_angle_deg(out.T_cam_target[:3, :3].T @ T[:3, :3]) < 0.3
+    assert _angle(out.T_cam_target, T) < 0.3
     assert np.linalg.norm(out.T_cam_target[:3, 3] - T[:3, 3]) < 0.02
 
 
@@ -78,7 +97,8 @@ def test_the_jacobians_match_finite_differences(radarsat, radarsat_grid, rng):
         xi[k] = h
         Tk = se3.make_T(se3.so3_exp(xi[:3]), xi[3:]) @ T0
         rk, _ = point_terms(radarsat_grid, cloud, Tk, 0.5)
-        # the closest points are held fixed by the linearisation (same grid cell: same point)
-        np.testing.assert_allclose((rk - r) / h, J[:, k], rtol=1e-3, atol=1e-3)
+        # point-to-plane's linearisation: the closest point is held (same grid cell) and the normal's
+        # turn left out (the residual's tangential offset times the turn): within 2 %
+        np.testing.assert_allclose((rk - r) / h, J[:, k], rtol=0.02, atol=1e-3)
         dk, _ = edge_terms(scorer.points, scorer.normals, Tk, INTR, plane, grad, 1e9)
         np.testing.assert_allclose((dk - d) / h, Je[:, k], rtol=1e-3, atol=1e-2)

@@ -25,4 +25,6 @@ predictor: {name: constant_velocity}
 # (`make demo`) 10-5 m median 0.761 -> 0.383 % of range, 5-2 m 1.642 -> 0.217 % (issue 9's note);
 # a track slid along the translation its stereo points leave free to where the creases meet the
 # image's edges (slide_ratio): mv_comms_rbar_highsun 10-5 m 1.03 -> 0.03 % of range (issue 9's note)
-medium: {slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5}
+# every tracked pose refined on its points and the left image's edges together (edge_refine):
+# make demo 20-10 m rotation median 1.12 -> 0.37 deg, medium_approach 0.91 -> 0.37 (issue 9's note)
+medium: {edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5}
