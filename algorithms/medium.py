@@ -220,7 +220,7 @@ class MediumRange:
         T, extras = winner.T_cam_target, {}
         if self.cfg.flip_check_every:  # the decided hypothesis against its half turns, once more
             T, extras = self._flip_check(frame, cloud, T, ms)
-        T = self._refined(frame, cloud, T, ms)
+        T = self.refine_pose(frame, cloud, T, ms)
         return self._estimate(frame, Status.OK, ms, T, conf, source=source, res=res, extras=extras)
 
     def _leader(self) -> tuple[int, float]:
@@ -316,11 +316,11 @@ class MediumRange:
         return dataclasses.replace(res, T_cam_target=T), dT if moved_by is None else dT @ moved_by
 
     def _edge_refine(self, frame, cloud: SparseCloud, res: PoseResult, ms: dict[str, float]) -> PoseResult:
-        """``res`` with its pose ``_refined``."""
-        T = self._refined(frame, cloud, res.T_cam_target, ms)
+        """``res`` with its pose refined (``refine_pose``)."""
+        T = self.refine_pose(frame, cloud, res.T_cam_target, ms)
         return res if T is res.T_cam_target else dataclasses.replace(res, T_cam_target=T)
 
-    def _refined(self, frame, cloud: SparseCloud, T0: np.ndarray, ms: dict[str, float]) -> np.ndarray:
+    def refine_pose(self, frame, cloud: SparseCloud, T0: np.ndarray, ms: dict[str, float] | None = None) -> np.ndarray:
         """With ``edge_refine``: the pose refined on its points and the left image's edges together
         (``algorithms.edge_refine``); ``T0`` itself where that does not lower the joint cost."""
         if not self.cfg.edge_refine or not hasattr(self.acquirer, "edge_scorer") or not hasattr(self.tracker, "grid"):
@@ -342,7 +342,8 @@ class MediumRange:
             tau_px=self.cfg.edge_tau_px,
             iterations=self.cfg.edge_iterations,
         )
-        ms["edge_refine"] = ms.get("edge_refine", 0.0) + (time.perf_counter() - t0) * 1e3
+        if ms is not None:
+            ms["edge_refine"] = ms.get("edge_refine", 0.0) + (time.perf_counter() - t0) * 1e3
         return out.T_cam_target if out.kept else T0
 
     def _slide_move(self, frame, cloud: SparseCloud, T0: np.ndarray) -> np.ndarray | None:

@@ -1,12 +1,13 @@
 """Acquisition on rendered frames: one attempt on every medium-range frame of the untuned views
 (``scenarios/suites/medium_views.yaml``) from the first frame where the target fills >= 5 % of
-the left image, each judged after the ICP polish that precedes tracking (within 3 deg and 1 % of
-range, issue 9), with its time.
+the left image, each judged after the polish that precedes tracking (ICP on the frame's cloud, then the edge
+refinement ``MediumRange.refine_pose`` where the variant has ``edge_refine``; within 3 deg and 1 %
+of range, issue 9), with its time.
 
 Per scene the frames go through the pipeline's own medium-range stages in order (stereo, then the
 model-free motion's accumulation, as ``algorithms.medium.MediumRange`` runs them), and every frame
 that the motion stage passes is given an attempt (``acquire`` on the accumulated points and the
-left image, then ``track`` on the frame's cloud), whatever earlier attempts did: a pipeline would
+left image, then ``track`` on the frame's cloud and ``refine_pose``), whatever earlier attempts did: a pipeline would
 stop at the first accepted one. A rejected attempt counts as a failure. The fill is the share of
 the image inside the convex hull of the model's projected vertices (the truth pose), medium range
 is 20 m to 2 m.
@@ -70,9 +71,9 @@ def attempts(name: str, entry: dict, variant: str | None, cache: Path, every: in
         acq = medium.acquirer.acquire(mot.points_cam_m, frame.left, frame.bit_depth)
         dt = time.perf_counter() - t0
         row = {"scene": name, "frame": i, "range_m": truth.range_m, "attempt_s": dt, "accepted": acq.ok}
-        if acq.ok:
+        if acq.ok:  # polished as the pipeline does: ICP on this frame, then the edge refinement (edge_refine)
             res = medium.tracker.track(cloud, acq.T_cam_target)
-            T = res.T_cam_target if res.ok else acq.T_cam_target
+            T = medium.refine_pose(frame, cloud, res.T_cam_target) if res.ok else acq.T_cam_target
             row["r_err_deg"] = float(rotation_error_deg(T[None], truth.T_left_target[None])[0])
             row["t_err_pct"] = float(100 * translation_error_m(T[None], truth.T_left_target[None])[0] / truth.range_m)
         row["success"] = bool(acq.ok and row["r_err_deg"] <= 3.0 and row["t_err_pct"] <= 1.0)
