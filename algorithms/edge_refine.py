@@ -161,7 +161,7 @@ def refine_with_edges(
 ) -> EdgeRefineResult:
     """Gauss-Newton on the joint point + edge cost from ``T0`` (module doc); shapes: points (N, 3)
     camera frame, m; crease samples (M, 3) target frame, m; ``dist``/``grad`` (H, W) px."""
-    r0, _ = point_terms(grid, points_cam_m, T0, gate_m)
+    r0, J0 = point_terms(grid, points_cam_m, T0, gate_m)
     if len(r0) < 6:
         return EdgeRefineResult(T0, False, np.nan, np.nan, len(r0), 0)
     sigma_p = max(1.4826 * float(np.median(np.abs(r0 - np.median(r0)))), 1e-4)
@@ -174,8 +174,8 @@ def refine_with_edges(
 
     c_start, n_e_start = cost(T0)
     T = T0
-    for _ in range(iterations):
-        rp, Jp = point_terms(grid, points_cam_m, T, gate_m)
+    for it in range(iterations):
+        rp, Jp = (r0, J0) if it == 0 else point_terms(grid, points_cam_m, T, gate_m)  # T0's: already looked up
         de, Je = edge_terms(samples_m, normals, T, intr, dist, grad, tau_px)
         wp = _huber_w(rp, k_p) / sigma_p**2
         we = _huber_w(de, HUBER_PX) / sigma_e_px**2

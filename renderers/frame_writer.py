@@ -14,8 +14,9 @@ The work is the same as the serial path's, frame by frame and with the same seed
 (``renderers.sensor.sensor_rng``), so the images are byte-identical whatever the threading;
 ``depth=0`` runs it inline in the caller, the serial reference the tests compare against.
 ``mi.render`` releases the GIL (measured: a Python thread keeps running during it), so the worker
-can run beside Dr.Jit's threads; on two cores the overlap is not always won (threaded 1.01-1.41x the
-renderer step over the passes of ``benchmarks/render_pipeline.py``, whose best-of-3 is the figure).
+can run beside Dr.Jit's threads; on two cores the overlap is not always won (threaded 0.94-1.41x the
+renderer step over the single passes of four ``benchmarks/render_pipeline.py`` runs on one day; the
+benchmark's figure is the best of 3).
 """
 
 from __future__ import annotations
@@ -130,7 +131,7 @@ class FrameWriter:
 
     # ---- the worker's side --------------------------------------------------------------------
     def _loop(self) -> None:
-        _lower_priority()
+        _set_worker_priority()
         while True:
             item = self._q.get()
             if item is None:
@@ -170,10 +171,10 @@ class FrameWriter:
         return row, dn
 
 
-WORKER_NICE = 0  # the worker's CPU priority (nice); see _lower_priority for the measurement
+WORKER_NICE = 0  # the worker's CPU priority (nice); see _set_worker_priority for the measurement
 
 
-def _lower_priority() -> None:
+def _set_worker_priority() -> None:
     """The calling thread at ``WORKER_NICE`` (Linux: ``setpriority`` on a thread id acts on that
     thread alone; 0 leaves it as it is). Nice 19 was tried, to favour Dr.Jit's two threads on two
     cores: against nice 0, interleaved in one run (scratch script, 640x480 and 1024x768 at 4 spp,
