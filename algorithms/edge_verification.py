@@ -42,6 +42,7 @@ class EdgeScorer:
         self.points, self.normals = _edge_samples(V, F, E, spacing_m)
         self._last: tuple | None = None  # (image, bit depth, distance map) of the last image
         self._grad: tuple | None = None  # (distance map, its gradient) of the last map
+        self._normal_dots: np.ndarray | None = None  # n . p (M, 2) of every sample's face normals
 
     def __getstate__(self) -> dict:  # checkpoints carry no image
         return self.__dict__ | {"_last": None, "_grad": None}
@@ -83,6 +84,45 @@ class EdgeScorer:
         if not inside.any():
             return self.tau_px
         return float(np.mean(np.minimum(dist[v[inside], u[inside]], self.tau_px)))
+
+    def chamfer_shifted_px(self, T_cam_target: np.ndarray, shifts_cam_m: np.ndarray, dist: np.ndarray) -> np.ndarray:
+        """``chamfer_px`` (px, (K,)) of the pose translated by each of ``shifts_cam_m`` (K, 3,
+        camera frame, metres; the slide's search scores 35 shifts of one pose), all at once.
+
+        A sample faces the camera where ``n . (eye - p) > 0`` for a normal n of its faces. Along
+        shifts on one line (``shifts_cam_m`` = o_k d) that is linear in o, so a face facing at
+        both ends of the search faces all along it and one facing at neither end nowhere; only
+        the rest are tested shift by shift. Equal to ``chamfer_px`` up to rounding."""
+        R, t = T_cam_target[:3, :3], T_cam_target[:3, 3]
+        ts = t[None] + np.asarray(shifts_cam_m, dtype=float)  # (K, 3)
+        eyes = -(ts @ R)  # the camera centres in the target frame, (K, 3)
+        facing = self._facing_along(eyes)  # (K, M)
+        ever = facing.any(axis=0)
+        if not ever.any():
+            return np.full(len(ts), self.tau_px)
+        p = (np.asarray(self.points, dtype=float)[ever] @ R.T)[None] + ts[:, None]  # (K, M', 3)
+        uv = np.round(self.intr.project(p.reshape(-1, 3))).astype(int).reshape(len(ts), -1, 2)
+        u, v = uv[..., 0], uv[..., 1]
+        h, w = dist.shape
+        ok = facing[:, ever] & (p[..., 2] > 0.05) & (u >= 0) & (v >= 0) & (u < w) & (v < h)
+        d = np.minimum(dist.ravel().take(np.where(ok, v * w + u, 0)), self.tau_px)
+        n = ok.sum(axis=1)
+        total = np.where(ok, d, 0.0).sum(axis=1)
+        return np.where(n > 0, total / np.maximum(n, 1), self.tau_px)
+
+    def _facing_along(self, eyes: np.ndarray) -> np.ndarray:
+        """Whether each sample (M) has a face towards each camera centre of ``eyes`` (K, 3, target
+        frame), the centres lying on one line in order."""
+        if self._normal_dots is None:
+            self._normal_dots = np.einsum("nkj,nj->nk", self.normals, self.points)
+        ends = np.stack([self.normals @ e - self._normal_dots > 0 for e in (eyes[0], eyes[-1])])  # (2, M, 2)
+        always, never = np.any(ends.all(axis=0), axis=1), ~np.any(ends.any(axis=0), axis=1)
+        out = np.broadcast_to(always, (len(eyes), len(always))).copy()
+        mixed = np.flatnonzero(~always & ~never)
+        if len(mixed):
+            nm, dm = self.normals[mixed], self._normal_dots[mixed]
+            out[:, mixed] = np.any(np.einsum("mkj,ej->emk", nm, eyes) - dm[None] > 0, axis=2)
+        return out
 
     def score(self, T_cam_target: np.ndarray, dist: np.ndarray) -> float:
         """1 - chamfer / tau, in [0, 1]: 1 when every visible crease lies on an image edge."""

@@ -529,25 +529,19 @@ def slide_offset(scorer, dist: np.ndarray, T0: np.ndarray, step_cam_m: np.ndarra
     21-33 px of a 32 px reach and slid the track 9 cm off), ``SLIDE_MARGIN_PX`` below the start's
     chamfer and ``SLIDE_CONTRAST`` x the median over the search (flat or noisy edges move nothing)."""
     offsets = np.arange(-reach_px, reach_px + 1, 2)
-    costs = np.array([scorer.chamfer_px(_shifted(T0, o * step_cam_m), dist) for o in offsets])
+    costs = scorer.chamfer_shifted_px(T0, offsets[:, None] * step_cam_m, dist)
     k = int(np.argmin(costs))
     o, c = float(offsets[k]), float(costs[k])
-    for f in (o - 1, o + 1):
-        cf = scorer.chamfer_px(_shifted(T0, f * step_cam_m), dist)
+    near = np.array([o - 1, o + 1])
+    for f, cf in zip(near, scorer.chamfer_shifted_px(T0, near[:, None] * step_cam_m, dist), strict=True):
         if cf < c:
-            o, c = f, cf
+            o, c = float(f), float(cf)
     c0 = float(costs[offsets == 0][0])
     if o == 0 or abs(o) >= reach_px - 2:  # none, or at the end of the search: a slope, not a minimum
         return None
     if c > c0 - SLIDE_MARGIN_PX or c > SLIDE_CONTRAST * float(np.median(costs)):
         return None
     return o
-
-
-def _shifted(T: np.ndarray, dt_cam: np.ndarray) -> np.ndarray:
-    out = T.copy()
-    out[:3, 3] += dt_cam
-    return out
 
 
 def _same(a: Hypothesis, b: Hypothesis) -> bool:

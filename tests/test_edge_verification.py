@@ -39,3 +39,27 @@ def test_the_true_pose_beats_its_half_turns(radarsat, rng):
         assert scorer.score(T_turn, dist) < scorer.score(T, dist)
     # nothing in view: the cap
     assert scorer.chamfer_px(se3.make_T(np.eye(3), np.array([0.0, 0.0, -5.0])), dist) == scorer.tau_px
+
+
+def test_shifted_chamfer_matches_one_pose_at_a_time(radarsat, rng):
+    """The slide's batched chamfer against ``chamfer_px`` pose by pose, on seeded random poses and
+    lines of shifts long enough to turn faces towards and away from the camera."""
+    scorer = EdgeScorer(radarsat, INTR)
+    dist = scorer.distance_map(crease_image(scorer, se3.make_T(np.diag([1.0, -1.0, -1.0]), np.array([0, 0, 6.0]))))
+    mixed = 0
+    for _ in range(6):
+        R = se3.so3_exp(rng.normal(size=3))
+        T = se3.make_T(R, np.array([*rng.normal(0.0, 0.5, 2), rng.uniform(1.5, 15.0)]))
+        d = rng.normal(size=3)
+        shifts = np.linspace(-1.0, 1.0, 21)[:, None] * (rng.uniform(0.05, 3.0) * d / np.linalg.norm(d))
+        batched = scorer.chamfer_shifted_px(T, shifts, dist)
+        one_by_one = []
+        for s in shifts:
+            Ts = T.copy()
+            Ts[:3, 3] += s
+            one_by_one.append(scorer.chamfer_px(Ts, dist))
+        np.testing.assert_allclose(batched, one_by_one, rtol=1e-5, atol=1e-5)
+        eyes = -((T[:3, 3][None] + shifts) @ R)
+        f = scorer._facing_along(eyes)
+        mixed += int(np.sum(f.any(axis=0) & ~f.all(axis=0)))
+    assert mixed > 0  # some samples turned towards or away from the camera along a line
