@@ -40,33 +40,36 @@ class EdgeScorer:
         V, F = np.asarray(model.vertices_m, float), np.asarray(model.faces)
         E = feature_edges(V, F, min_angle_deg)
         self.points, self.normals = _edge_samples(V, F, E, spacing_m)
-        self._last: tuple | None = None  # (image, bit depth, distance map) of the last image
-        self._grad: tuple | None = None  # (distance map, its gradient) of the last map
+        self._maps: dict[int, tuple] = {}  # id(image) -> (image, (bit depth, knee), distance map), the last few
+        self._grads: dict[int, tuple] = {}  # id(map) -> (map, its gradient), the last few
         self._normal_dots: np.ndarray | None = None  # n . p (M, 2) of every sample's face normals
 
     def __getstate__(self) -> dict:  # checkpoints carry no image
-        return self.__dict__ | {"_last": None, "_grad": None}
+        return self.__dict__ | {"_maps": {}, "_grads": {}}
 
     def distance_map(self, image: np.ndarray, bit_depth: int = 12, knee_dn: float = 8.0) -> np.ndarray:
         """Distance (px, float32 (H, W)) from every pixel to the nearest Canny edge of the image,
         on a logarithmic 8-bit view (dim beta cloth and bright foil both keep their edges). The map
-        of the last image is kept: a frame's rival scoring and flip check share it."""
-        if self._last is not None and self._last[0] is image and self._last[1] == (bit_depth, knee_dn):
-            return self._last[2]
+        of the last few images is kept: a frame's rival scoring and flip check share it, and the
+        next frame's may be made ahead (``algorithms.lookahead``, on another thread)."""
+        hit = self._maps.get(id(image))
+        if hit is not None and hit[0] is image and hit[1] == (bit_depth, knee_dn):
+            return hit[2]
         full = float((1 << bit_depth) - 1)
         img8 = np.clip(255.0 * np.log1p(image / knee_dn) / np.log1p(full / knee_dn), 0, 255).astype(np.uint8)
         edges = cv2.Canny(cv2.GaussianBlur(img8, (3, 3), 0), 30, 90)
         dist = cv2.distanceTransform(255 - edges, cv2.DIST_L2, 3)
-        self._last = (image, (bit_depth, knee_dn), dist)
+        _keep(self._maps, id(image), (image, (bit_depth, knee_dn), dist))
         return dist
 
     def distance_gradient(self, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """d(dist)/du and d(dist)/dv (px / px, float32 (H, W)) of a distance map (central
-        differences, Sobel-smoothed); the last map's is kept."""
-        if self._grad is not None and self._grad[0] is dist:
-            return self._grad[1]
+        differences, Sobel-smoothed); the last few maps' are kept."""
+        hit = self._grads.get(id(dist))
+        if hit is not None and hit[0] is dist:
+            return hit[1]
         g = (cv2.Sobel(dist, cv2.CV_32F, 1, 0, ksize=3) / 8.0, cv2.Sobel(dist, cv2.CV_32F, 0, 1, ksize=3) / 8.0)
-        self._grad = (dist, g)
+        _keep(self._grads, id(dist), (dist, g))
         return g
 
     def chamfer_px(self, T_cam_target: np.ndarray, dist: np.ndarray) -> float:
@@ -127,6 +130,18 @@ class EdgeScorer:
     def score(self, T_cam_target: np.ndarray, dist: np.ndarray) -> float:
         """1 - chamfer / tau, in [0, 1]: 1 when every visible crease lies on an image edge."""
         return 1.0 - self.chamfer_px(T_cam_target, dist) / self.tau_px
+
+
+CACHED_IMAGES = 3  # distance maps (and gradients) kept: this frame's, the next's, one spare
+
+
+def _keep(cache: dict, key: int, value: tuple, size: int = CACHED_IMAGES) -> None:
+    """Insert into a small insertion-ordered cache, dropping the oldest beyond ``size`` (each entry
+    holds its image, so an id is never reused while its entry lives). Safe beside another thread
+    doing the same: ``list(cache)`` and each dict operation run under the GIL whole."""
+    cache[key] = value
+    for old in list(cache)[:-size]:
+        cache.pop(old, None)
 
 
 def _edge_samples(V: np.ndarray, F: np.ndarray, E: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:

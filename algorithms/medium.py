@@ -26,6 +26,7 @@ from algorithms.base import ACQUISITION, MOTION, PREDICTORS, STEREO, TRACKING
 from algorithms.components import build
 from algorithms.config import VariantSpec
 from algorithms.edge_refine import refine_with_edges
+from algorithms.lookahead import StereoLookahead
 from harness.core import se3
 from harness.core.camera import StereoRig
 from harness.core.estimates import PoseEstimate, PoseResult, SparseCloud, Status
@@ -63,7 +64,8 @@ class MediumRange:
         surface = np.asarray(model.surface_points_m, float)
         self.c_model = surface.mean(axis=0)  # the bounding sphere the flip check needs in view
         self.r_model_m = float(np.max(np.linalg.norm(surface - self.c_model, axis=1)))
-        self.stereo = build(STEREO, variant.stereo.name, variant.stereo.config, rig=rig)
+        stereo = build(STEREO, variant.stereo.name, variant.stereo.config, rig=rig)
+        self.stereo = StereoLookahead(stereo) if getattr(stereo, "shallow_copy_state", False) else stereo
         self.motion = build(MOTION, variant.motion.name, variant.motion.config)
         self.tracker = build(TRACKING, variant.tracking.name, variant.tracking.config, model=model, cache_dir=cache_dir)
         self.acquirer = build(
@@ -119,15 +121,20 @@ class MediumRange:
     def tracking(self) -> bool:
         return self.mode == "track"
 
-    def step(self, frame: StereoFrame) -> PoseEstimate:
-        est = self._step(frame)
+    def step(self, frame: StereoFrame, next_frame: StereoFrame | None = None) -> PoseEstimate:
+        """One frame; with ``next_frame`` (untimed runs), that frame's stereo and distance map
+        start on a worker thread as soon as this frame's cloud is out (``algorithms.lookahead``:
+        the same estimates)."""
+        est = self._step(frame, next_frame)
         self.prev_t_s = frame.t_s
         return est
 
-    def _step(self, frame: StereoFrame) -> PoseEstimate:
+    def _step(self, frame: StereoFrame, next_frame: StereoFrame | None = None) -> PoseEstimate:
         ms: dict[str, float] = {}
-        # sparse 3D from the stereo pair
+        # sparse 3D from the stereo pair (the next frame's begun beside this one's tracking)
         cloud = self.stereo.compute(frame)
+        if next_frame is not None and isinstance(self.stereo, StereoLookahead):
+            self.stereo.ahead(next_frame, self._images_ahead())
         self.last_cloud = cloud
         _add(ms, "stereo", cloud.stage_ms)
         if not cloud.ok:
@@ -314,6 +321,23 @@ class MediumRange:
             return res, moved_by
         T = dT @ res.T_cam_target
         return dataclasses.replace(res, T_cam_target=T), dT if moved_by is None else dT @ moved_by
+
+    @property
+    def ahead_ms(self) -> float:
+        """The worker's ms for this frame's stereo (and distance map), 0 where it ran in turn."""
+        return getattr(self.stereo, "ahead_ms", 0.0)
+
+    def _images_ahead(self):
+        """The image work of a frame that can run ahead of it: the crease scorer's distance map
+        and its gradient, when the refinement will want them; None otherwise."""
+        if not (self.cfg.edge_refine and hasattr(self.acquirer, "edge_scorer") and hasattr(self.tracker, "grid")):
+            return None
+        scorer = self.acquirer.edge_scorer  # built here, on this thread
+
+        def maps(frame: StereoFrame) -> None:
+            scorer.distance_gradient(scorer.distance_map(frame.left, frame.bit_depth))
+
+        return maps
 
     def _edge_refine(self, frame, cloud: SparseCloud, res: PoseResult, ms: dict[str, float]) -> PoseResult:
         """``res`` with its pose refined (``refine_pose``)."""

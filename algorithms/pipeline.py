@@ -40,10 +40,15 @@ class Pipeline:
         self.agreed = 0
         self.disagreed = 0
 
-    def step(self, frame: StereoFrame) -> PoseEstimate:
+    looks_ahead = True  # step() takes the next frame, to begin its stereo beside this frame's work
+
+    def step(self, frame: StereoFrame, next_frame: StereoFrame | None = None) -> PoseEstimate:
+        """The pose of ``frame``. ``next_frame`` (untimed runs): the frame that will follow, whose
+        medium-range stereo may then run on a worker thread beside this frame's tracking (the
+        same estimates; the worker's ms come back as the next estimate's ``ahead_ms``)."""
         # rectification with the given calibration (a pass-through for an ideal rig)
         if self.rectifier.identity:
-            return self._step(frame)
+            return self._step(frame, next_frame)
         t0 = time.perf_counter()
         rectified = self.rectifier.frame(frame)
         rect_ms = 1000 * (time.perf_counter() - t0)
@@ -52,14 +57,16 @@ class Pipeline:
             est, T_cam_target=self.rectifier.to_camera(est.T_cam_target), stage_ms={"rectify": rect_ms} | est.stage_ms
         )
 
-    def _step(self, frame: StereoFrame) -> PoseEstimate:
+    def _step(self, frame: StereoFrame, next_frame: StereoFrame | None = None) -> PoseEstimate:
         sup = self.supervisor
         mode = sup.state
         ms: dict[str, float] = {}
         # medium range: sparse stereo, motion, acquisition, tracking
-        mr = self.medium.step(frame) if sup.runs_medium else None
+        mr = self.medium.step(frame, next_frame) if sup.runs_medium else None
         if mr is not None:
             ms |= {f"medium.{k}": v for k, v in mr.stage_ms.items()}
+            if self.medium.ahead_ms:
+                mr.extras["ahead_ms"] = self.medium.ahead_ms
         # short range: visual-target detection and pose, windows from the last pose
         sr = None
         if sup.runs_short:

@@ -50,6 +50,7 @@ class EdgeStereo:
     """The seed's edge-based sparse stereo (Jasiobedzki et al. [8])."""
 
     Config = EdgeStereoConfig
+    shallow_copy_state = True  # compute() rebinds its state, never mutates it: it can run ahead on a copy
 
     def __init__(self, config: EdgeStereoConfig, rig: StereoRig):
         if config.window_px % 2 == 0:

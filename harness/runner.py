@@ -49,7 +49,8 @@ GC_STAGE = "gc"  # Python's garbage collection, run between frames (harness.cali
 # the runner's clocks, kept in the estimate's extras while the run goes; written to timings.parquet
 # only, so that estimates.parquet is a function of the inputs (the same bytes on any machine, load
 # or threading: its hash compares a streamed, read-ahead or serial run)
-TIMING_EXTRAS = ("total_ms", "gc_ms", "calibration_ms")
+TIMING_EXTRAS = ("total_ms", "gc_ms", "calibration_ms", "ahead_ms")
+AHEAD_STAGE = "ahead"  # the frame's work done on the pipeline's worker before its step (in its total)
 
 
 def estimate_rows(ests: list[PoseEstimate]) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -77,6 +78,8 @@ def estimate_rows(ests: list[PoseEstimate]) -> tuple[pd.DataFrame, pd.DataFrame]
             times.append({"frame": e.index, "stage": CALIBRATION_STAGE, "ms": float(e.extras["calibration_ms"])})
         if "gc_ms" in e.extras:
             times.append({"frame": e.index, "stage": GC_STAGE, "ms": float(e.extras["gc_ms"])})
+        if "ahead_ms" in e.extras:
+            times.append({"frame": e.index, "stage": AHEAD_STAGE, "ms": float(e.extras["ahead_ms"])})
     timings = pd.DataFrame(times, columns=["frame", "stage", "ms"])
     return pd.DataFrame(rows), timings
 
@@ -188,9 +191,11 @@ def _frame_loop(seq, pipeline, idx, paths: RunPaths, ests, bar, calibration, inf
         frames = seq.stream(todo)
     else:
         frames = (seq.frame(i) for i in todo) if serial else read_ahead(seq, todo, depth)
+    # untimed runs also hand the pipeline the frame after this one, so it may begin that frame's work
+    ahead = not serial and not hasattr(seq, "stream") and getattr(pipeline, "looks_ahead", False)
     with gc_between_frames() as gc_pause:
-        for frame in frames:
-            _frame(frame, pipeline, ests, calibration, gc_pause)  # images only: never the truth
+        for frame, next_frame in _with_next(frames) if ahead else ((f, None) for f in frames):
+            _frame(frame, pipeline, ests, calibration, gc_pause, next_frame)  # images only: never the truth
             bar.update(1)
             if time.perf_counter() - last >= CHECKPOINT_S and len(ests) < len(idx):
                 _checkpoint(paths, ests, pipeline, info)
@@ -221,11 +226,22 @@ def read_ahead(seq, indices: list[int], depth: int = READ_AHEAD, threads: int = 
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _frame(frame, pipeline, ests: list[PoseEstimate], calibration, gc_pause) -> None:
-    """One timed step; then, untimed by it, the garbage collection and the calibration chunk."""
+def _with_next(frames):
+    """(frame, the frame after it or None) pairs of an iterator."""
+    it = iter(frames)
+    cur = next(it, None)
+    while cur is not None:
+        nxt = next(it, None)
+        yield cur, nxt
+        cur = nxt
+
+
+def _frame(frame, pipeline, ests: list[PoseEstimate], calibration, gc_pause, next_frame=None) -> None:
+    """One timed step (the pipeline's work for the frame done ahead, ``ahead_ms``, counted in its
+    total); then, untimed by it, the garbage collection and the calibration chunk."""
     t0 = time.perf_counter()
-    est = pipeline.step(frame)
-    est.extras["total_ms"] = (time.perf_counter() - t0) * 1e3
+    est = pipeline.step(frame) if next_frame is None else pipeline.step(frame, next_frame)
+    est.extras["total_ms"] = (time.perf_counter() - t0) * 1e3 + est.extras.get("ahead_ms", 0.0)
     est.extras["gc_ms"] = gc_pause.collect()
     if calibration is not None:
         est.extras["calibration_ms"] = calibration.run_ms()
