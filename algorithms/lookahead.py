@@ -22,6 +22,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 from harness.core.estimates import SparseCloud
+from harness.core.threads import lower_this_thread
 from harness.core.types import StereoFrame
 
 
@@ -69,7 +70,7 @@ class StereoLookahead:
         """Start ``frame``'s cloud on the worker from the stereo's state now, then ``also(frame)``
         (pure image work for that frame; its results are the callee's to keep)."""
         if self._pool is None:
-            self._pool = ThreadPoolExecutor(1, thread_name_prefix="proxbench-stereo-ahead")
+            self._pool = ThreadPoolExecutor(1, "proxbench-stereo-ahead", initializer=lower_this_thread)
         stereo = copy.copy(self.stereo)  # compute() rebinds its state, so a shallow copy is enough
 
         def job():

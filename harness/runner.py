@@ -40,6 +40,7 @@ from harness.core.rundir import (
     write_run_info,
 )
 from harness.core.seqlayout import SequenceReader
+from harness.core.threads import lower_this_thread
 
 CHECKPOINT_S = 3.0  # at most this much pipeline work is lost to a crash or a kill
 CALIBRATION_STAGE = "calibration"
@@ -213,7 +214,7 @@ def read_ahead(seq, indices: list[int], depth: int = READ_AHEAD, threads: int = 
     from concurrent.futures import ThreadPoolExecutor
 
     todo = iter(indices)
-    pool = ThreadPoolExecutor(max(1, min(threads, depth)), thread_name_prefix="proxbench-read-ahead")
+    pool = ThreadPoolExecutor(max(1, min(threads, depth)), "proxbench-read-ahead", initializer=lower_this_thread)
     window: deque = deque(pool.submit(seq.frame, i) for _, i in zip(range(depth), todo, strict=False))
     try:
         while window:

@@ -22,7 +22,6 @@ benchmark's figure is the best of 3).
 from __future__ import annotations
 
 import contextlib
-import os
 import queue
 import threading
 import time
@@ -32,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.core.seqlayout import EYES, frame_name
+from harness.core.threads import lower_this_thread
 from renderers import sensor as sm
 from renderers.sequence_io import save_radiance, write_png16
 from scenarios.spec import SensorSpec
@@ -175,16 +175,13 @@ WORKER_NICE = 0  # the worker's CPU priority (nice); see _set_worker_priority fo
 
 
 def _set_worker_priority() -> None:
-    """The calling thread at ``WORKER_NICE`` (Linux: ``setpriority`` on a thread id acts on that
-    thread alone; 0 leaves it as it is). Nice 19 was tried, to favour Dr.Jit's two threads on two
-    cores: against nice 0, interleaved in one run (scratch script, 640x480 and 1024x768 at 4 spp,
-    three pairs each), threaded/step was 1.16 1.15 1.12 against 1.09 1.10 1.08, and 1.27 1.17 1.08
-    against 1.11 1.07 1.17: at the lowest priority the worker's sensor and PNG work waits for the
-    render's idle moments and then holds up the next frame's handover."""
-    if WORKER_NICE == 0 or not hasattr(os, "setpriority") or not hasattr(threading, "get_native_id"):
-        return
-    with contextlib.suppress(OSError):  # not permitted here: the same work, less well overlapped
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), WORKER_NICE)
+    """The calling thread at ``WORKER_NICE`` (``harness.core.threads.lower_this_thread``). Nice 19
+    was tried, to favour Dr.Jit's two threads on two cores: against nice 0, interleaved in one run
+    (scratch script, 640x480 and 1024x768 at 4 spp, three pairs each), threaded/step was 1.16 1.15
+    1.12 against 1.09 1.10 1.08, and 1.27 1.17 1.08 against 1.11 1.07 1.17: at the lowest priority
+    the worker's sensor and PNG work waits for the render's idle moments and then holds up the next
+    frame's handover."""
+    lower_this_thread(WORKER_NICE)
 
 
 class _Stage:

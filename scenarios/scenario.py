@@ -9,7 +9,7 @@ import numpy as np
 
 from harness.core import se3
 from harness.core.camera import CameraIntrinsics, StereoRig
-from harness.core.geometry import distance_to_mesh, ray_hit_count, ray_hits_triangles
+from harness.core.geometry import distance_to_mesh, ray_hit_count, ray_hits_triangles, segments_hit_triangles
 from harness.core.types import FrameTruth, TargetModel
 from scenarios import trajectories as tr
 from scenarios.spec import NO_DISTORTION, ApproachTrajectory, HoldTrajectory, LightingSpec, ScenarioSpec
@@ -226,30 +226,45 @@ def scenario_at_times(spec: ScenarioSpec, model: TargetModel, t_s: np.ndarray) -
     )
 
 
+def _segment_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance (S,) from the origin to each segment a -> b ((S, 3) each)."""
+    d = b - a
+    t = np.clip(-np.einsum("ij,ij->i", a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0.0, 1.0)
+    return np.linalg.norm(a + t[:, None] * d, axis=1)
+
+
 def check_clearance(sc: Scenario, min_clearance_m: float = MIN_CLEARANCE_M) -> None:
     """Raise ScenarioError if a camera starts inside the target, crosses its surface between
-    frames, or comes closer than ``min_clearance_m`` to it."""
+    frames, or comes closer than ``min_clearance_m`` to it (the first such frame is named). The
+    frames near the target (within its bounding sphere and the clearance) are tested together."""
     tris = sc.model.triangles_m
     R = sc.model.bounding_radius_m + min_clearance_m
-    prev = None
-    for i in range(sc.n_frames):
-        T_tl = sc.T_target_left(i)
-        cams = np.stack([T_tl[:3, 3], (T_tl @ sc.rig.T_left_right)[:3, 3]])
-        near = np.linalg.norm(cams, axis=1) < R
-        if near.any():
-            problem = None
-            d = distance_to_mesh(cams[near], tris)
-            if d.min() < min_clearance_m:
-                problem = f"a camera comes within {d.min():.3f} m of the target's surface"
-            elif i == 0 and any(ray_hit_count(c, np.array([1.0, 0.3, 0.1]), tris) % 2 for c in cams):
-                problem = "a camera starts inside the target"
-            elif prev is not None and any(
-                ray_hits_triangles(a, b - a, tris, 1.0) for a, b in zip(prev, cams, strict=True)
-            ):
-                problem = "a camera passes through the target's surface"
-            if problem:
-                raise ScenarioError(
-                    "trajectory",
-                    f"{problem} at t = {sc.t_s[i]:.2f} s (frame {i}); the minimum clearance is {min_clearance_m} m",
-                )
-        prev = cams
+    cams = np.stack(
+        [np.stack([T[:3, 3], (T @ sc.rig.T_left_right)[:3, 3]]) for T in map(sc.T_target_left, range(sc.n_frames))]
+    )  # (n, 2, 3): both cameras' centres, target frame
+    near = np.linalg.norm(cams, axis=2) < R  # (n, 2)
+    d_min = np.full(sc.n_frames, np.inf)
+    if near.any():
+        np.minimum.at(d_min, np.nonzero(near)[0], distance_to_mesh(cams[near], tris))
+    # a move from the frame before that passes through the sphere (its ends may both lie outside it)
+    a, b = cams[:-1].reshape(-1, 3), cams[1:].reshape(-1, 3)
+    passes = (_segment_distance(a, b) < R).reshape(-1, 2)
+    crossed = np.zeros(sc.n_frames, bool)
+    moved = np.flatnonzero(passes.any(axis=1))
+    if len(moved):
+        hits = segments_hit_triangles(cams[moved].reshape(-1, 3), cams[moved + 1].reshape(-1, 3), tris)
+        crossed[moved + 1] = hits.reshape(-1, 2).any(axis=1)
+    frames = np.flatnonzero(near.any(axis=1) | crossed)
+    for i in frames:
+        problem = None
+        if d_min[i] < min_clearance_m:
+            problem = f"a camera comes within {d_min[i]:.3f} m of the target's surface"
+        elif i == 0 and any(ray_hit_count(c, np.array([1.0, 0.3, 0.1]), tris) % 2 for c in cams[0]):
+            problem = "a camera starts inside the target"
+        elif crossed[i]:
+            problem = "a camera passes through the target's surface"
+        if problem:
+            raise ScenarioError(
+                "trajectory",
+                f"{problem} at t = {sc.t_s[i]:.2f} s (frame {i}); the minimum clearance is {min_clearance_m} m",
+            )

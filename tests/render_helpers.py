@@ -55,10 +55,10 @@ def kill_pipeline_at(monkeypatch, frame_index: int) -> None:
 
     real_step = Pipeline.step
 
-    def dying_step(self, frame):
+    def dying_step(self, frame, *next_frame):
         if frame.index == frame_index:
             raise KeyboardInterrupt  # stands in for a kill after the previous frame's checkpoint
-        return real_step(self, frame)
+        return real_step(self, frame, *next_frame)
 
     monkeypatch.setattr(Pipeline, "step", dying_step)
 

@@ -126,10 +126,10 @@ def test_a_run_killed_mid_stream_resumes_to_the_uninterrupted_result(tmp_path, m
     kill_pipeline_at(monkeypatch, 6)
     dying_step = Pipeline.step
 
-    def step(self, frame):
+    def step(self, frame, *next_frame):
         if frame.index == 6:
             kill_seen.set()
-        return dying_step(self, frame)
+        return dying_step(self, frame, *next_frame)
 
     monkeypatch.setattr(Pipeline, "step", step)
     cache2 = tmp_path / "cache2"

@@ -31,6 +31,29 @@ def ray_hit_count(origin: np.ndarray, direction: np.ndarray, triangles: np.ndarr
     return int(np.count_nonzero(hit))
 
 
+def segments_hit_triangles(starts: np.ndarray, ends: np.ndarray, triangles: np.ndarray, chunk: int = 16) -> np.ndarray:
+    """Whether each segment ``starts[k] -> ends[k]`` ((S, 3) each, ends excluded) crosses any
+    triangle of the soup (F, 3, 3): ``ray_hits_triangles(a, b - a, triangles, 1.0)`` for all S
+    segments at once (Moller-Trumbore, double sided; the same arithmetic, broadcast)."""
+    v0 = triangles[:, 0]
+    e1, e2 = triangles[:, 1] - v0, triangles[:, 2] - v0
+    out = np.zeros(len(starts), bool)
+    for i in range(0, len(starts), chunk):
+        o = np.asarray(starts[i : i + chunk], float)[:, None, :]  # (s, 1, 3)
+        d = np.asarray(ends[i : i + chunk], float)[:, None, :] - o
+        p = np.cross(d, e2)  # (s, F, 3)
+        det = np.einsum("fj,sfj->sf", e1, p)
+        ok = np.abs(det) > 1e-14
+        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        sv = o - v0
+        u = np.einsum("sfj,sfj->sf", sv, p) * inv
+        q = np.cross(sv, e1)
+        v = np.einsum("sfj,sfj->sf", q, d) * inv
+        t = np.einsum("fj,sfj->sf", e2, q) * inv
+        out[i : i + chunk] = np.any(ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-9) & (t < 1.0), axis=1)
+    return out
+
+
 def closest_points_on_triangles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """Closest point on each triangle for each point; shapes (N, 3) and (N, 3, 3) -> (N, 3).
 
