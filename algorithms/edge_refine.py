@@ -121,10 +121,10 @@ def edge_distances(
 def _visible(samples_m, normals, T, intr: CameraIntrinsics, shape) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Camera-frame points (K, 3) and pixels (u, v) of the crease samples with a face towards the
     camera, in front of it and inside the image (``shape`` (H, W))."""
-    X = se3.transform_points(T, samples_m)
     eye = se3.invert(T)[:3, 3]
     facing = np.any(np.einsum("nkj,nj->nk", normals, eye - samples_m) > 0, axis=1)
-    X = X[facing & (X[:, 2] > 0.05)]
+    X = se3.transform_points(T, samples_m[facing])  # the facing ones only: about half
+    X = X[X[:, 2] > 0.05]
     u = intr.fx_px * X[:, 0] / X[:, 2] + intr.cx_px
     v = intr.fy_px * X[:, 1] / X[:, 2] + intr.cy_px
     h, w = shape

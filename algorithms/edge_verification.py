@@ -75,13 +75,13 @@ class EdgeScorer:
     def chamfer_px(self, T_cam_target: np.ndarray, dist: np.ndarray) -> float:
         """Mean truncated distance (px) of the visible crease samples at the pose; ``tau_px`` when
         none is in the image."""
-        p = se3.transform_points(T_cam_target, self.points)
         eye = se3.invert(T_cam_target)[:3, 3]  # the camera centre in the target frame
         facing = np.any(np.einsum("nkj,nj->nk", self.normals, eye - self.points) > 0, axis=1)
-        ok = facing & (p[:, 2] > 0.05)
-        if not ok.any():
+        p = se3.transform_points(T_cam_target, self.points[facing])  # the facing ones only: about half
+        p = p[p[:, 2] > 0.05]
+        if not len(p):
             return self.tau_px
-        u, v = np.round(self.intr.project(p[ok])).astype(int).T
+        u, v = np.round(self.intr.project(p)).astype(int).T
         h, w = dist.shape
         inside = (u >= 0) & (v >= 0) & (u < w) & (v < h)
         if not inside.any():
