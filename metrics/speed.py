@@ -68,14 +68,15 @@ def adi(
     # a rigid motion keeps distances: the nearest of T_est q to T_true p is the nearest model point q
     # to T_est^-1 T_true p, so one tree over the model serves every frame
     tree = cKDTree(np.asarray(points_m, float))
-    out = []
-    for Te, Tt in zip(np.atleast_3d(T_est).reshape(-1, 4, 4), np.asarray(T_true).reshape(-1, 4, 4), strict=True):
-        if not np.all(np.isfinite(Te)):
-            out.append(np.nan)
-            continue
-        d, _ = tree.query(_apply(np.linalg.inv(Te) @ Tt, points_m), workers=-1)
-        out.append(float(d.mean()))
-    return np.array(out)
+    T_est = np.atleast_3d(T_est).reshape(-1, 4, 4)
+    T_true = np.asarray(T_true).reshape(-1, 4, 4)
+    out = np.full(len(T_est), np.nan)
+    ok = np.all(np.isfinite(T_est), axis=(1, 2))
+    if ok.any():  # every frame's points in one query (one pool of query threads, not one per frame)
+        p = _apply(np.linalg.inv(T_est[ok]) @ T_true[ok], points_m)  # (K, N, 3)
+        d, _ = tree.query(p.reshape(-1, 3), workers=-1)
+        out[ok] = d.reshape(p.shape[:2]).mean(axis=1)
+    return out
 
 
 def reprojection_error_px(uv_est: np.ndarray, uv_true: np.ndarray) -> np.ndarray:
