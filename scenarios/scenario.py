@@ -11,6 +11,7 @@ from harness.core import se3
 from harness.core.camera import CameraIntrinsics, StereoRig
 from harness.core.geometry import distance_to_mesh, ray_hit_count, ray_hits_triangles, segments_hit_triangles
 from harness.core.types import FrameTruth, TargetModel
+from harness.core.vec3 import dot3, norm3
 from scenarios import trajectories as tr
 from scenarios.spec import NO_DISTORTION, ApproachTrajectory, HoldTrajectory, LightingSpec, ScenarioSpec
 
@@ -229,8 +230,8 @@ def scenario_at_times(spec: ScenarioSpec, model: TargetModel, t_s: np.ndarray) -
 def _segment_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distance (S,) from the origin to each segment a -> b ((S, 3) each)."""
     d = b - a
-    t = np.clip(-np.einsum("ij,ij->i", a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0.0, 1.0)
-    return np.linalg.norm(a + t[:, None] * d, axis=1)
+    t = np.clip(-dot3(a, d) / np.maximum(dot3(d, d), 1e-300), 0.0, 1.0)
+    return norm3(a + t[:, None] * d)
 
 
 def check_clearance(sc: Scenario, min_clearance_m: float = MIN_CLEARANCE_M) -> None:

@@ -3,9 +3,9 @@
 On a 2-core machine an untimed run has the pipeline's main thread, the lookahead worker (the next
 frame's stereo) and two frame readers runnable at once. The worker and the readers finish well
 before the main thread needs their results, so they run at a lower priority (``HELPER_NICE``):
-make demo's pipeline, three interleaved pairs (scratch script, the same estimates): 30.0 / 30.1,
-32.2 / 29.0 and 30.3 / 28.1 s at nice 0 / 10 (median 0.957x), and 0.94x on average over five
-pairs at nice 8.
+make demo's pipeline, three interleaved pairs in one process (scratch script, the same estimates),
+nice 0 / nice 10: 30.0 / 30.1, 32.2 / 29.0 and 30.3 / 28.1 s (medians 30.3 and 29.0 s: 0.957x);
+five pairs at nice 8 gave 0.95x on average (0.84-1.07). A small effect beside this machine's drift.
 """
 
 from __future__ import annotations
