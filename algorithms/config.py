@@ -67,6 +67,12 @@ class MediumRangeSettings(BaseModel):
         lt=1,
         description="an extra start's fit replaces the prediction's only when its cost is lower by this fraction",
     )
+    start_tol_factor: float = Field(
+        0.0,
+        ge=0,
+        description="the extra starts' ICP stops its grid phase at steps below this times the tracker's tol_m / "
+        "tol_deg (0: the tracker's own grid_tol_factor); the winner is then tracked afresh from its pose",
+    )
     flip_check_every: int = Field(
         0,
         ge=0,

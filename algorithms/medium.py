@@ -466,7 +466,8 @@ class MediumRange:
         best_T, best_cost = None, self.tracker.fit_cost(sub, res.T_cam_target)
         bar = (1.0 - self.cfg.start_margin) * best_cost
         fit_ms = (time.perf_counter() - t0) * 1e3
-        results, stage_ms = self._track_all(sub, [T0 for _, T0 in starts])
+        tol = self.cfg.start_tol_factor or None
+        results, stage_ms = self._track_all(sub, [T0 for _, T0 in starts], tol)
         _add(ms, "starts", stage_ms)
         for r in results:
             if not r.ok:
@@ -479,14 +480,16 @@ class MediumRange:
         ms["starts.fit"] = ms.get("starts.fit", 0.0) + fit_ms
         return best_T
 
-    def _track_all(self, cloud, inits) -> tuple[list[PoseResult], dict[str, float]]:
+    def _track_all(
+        self, cloud, inits, grid_tol_factor: float | None = None
+    ) -> tuple[list[PoseResult], dict[str, float]]:
         """``[tracker.track(cloud, T) for T in inits]``, as one batch where the tracker has one
-        (``track_many``: the same poses up to the order of floating-point sums), and the stage
-        timings of them all."""
+        (``track_many``: the same poses up to the order of floating-point sums, with the grid
+        phase's stop ``grid_tol_factor`` where given), and the stage timings of them all."""
         inits = list(inits)
         many = getattr(self.tracker, "track_many", None)
         if many is not None:
-            results = many(cloud, inits)
+            results = many(cloud, inits) if grid_tol_factor is None else many(cloud, inits, grid_tol_factor)
             return results, (results[0].stage_ms if results else {})  # each carries the whole batch's
         results = [self.tracker.track(cloud, T0) for T0 in inits]
         return results, _summed(r.stage_ms for r in results)

@@ -47,29 +47,77 @@ def point_to_plane_step(src: np.ndarray, dst: np.ndarray, normals: np.ndarray, p
 
     One Gauss-Newton step. ``point_weight`` w > 0 adds the point-to-point term, which holds the
     directions a plane leaves free (sliding along a face) through points on creases and rims.
+    Every sum the normal equations need comes out of one Gram matrix (``_gram_columns``);
+    ``point_to_plane_step_reference`` stacks the Jacobian row by row instead.
     """
-    A = np.empty((len(src), 6))
-    cross3(src, normals, A[:, :3])
-    A[:, 3:] = normals
-    d = dst - src
-    b = np.einsum("ij,ij->i", d, normals)
-    H = A.T @ A + 1e-9 * np.eye(6)
-    g = A.T @ b
-    if point_weight > 0:
-        # residual q - p ~ omega x p + t = [-[p]x, I] x: accumulate its normal equations in closed form
-        n = len(src)
-        S = src.sum(axis=0)
-        PtP = src.T @ src
-        Hrr = np.trace(PtP) * np.eye(3) - PtP  # sum [p]x^T [p]x
-        Hrt = se3.skew(S)  # sum [p]x^T, with [p]x^T = -[p]x ... sign folded below
-        H[:3, :3] += point_weight * Hrr
-        H[:3, 3:] += point_weight * Hrt
-        H[3:, :3] += point_weight * Hrt.T
-        H[3:, 3:] += point_weight * n * np.eye(3)
-        g[:3] += point_weight * cross3(src, d).sum(axis=0)
-        g[3:] += point_weight * d.sum(axis=0)
+    X = _gram_columns(src, dst, normals)
+    H, g = _normal_equations(X.T @ X, point_weight)
     x = np.linalg.solve(H, g)
     return se3.make_T(se3.so3_exp(x[:3]), x[3:])
+
+
+def point_to_plane_step_reference(
+    src: np.ndarray, dst: np.ndarray, normals: np.ndarray, point_weight: float = 0.0
+) -> np.ndarray:
+    """``point_to_plane_step`` written out: the linearised residuals of every point stacked (one
+    point-to-plane row, and with w > 0 three point-to-point rows scaled by sqrt(w)) and solved by
+    least squares. Slow; the tests hold the fast one to it."""
+    rows, rhs = [], []
+    for p, q, n in zip(src, dst, normals, strict=True):
+        rows.append(np.r_[np.cross(p, n), n])  # (omega x p + t) . n = (p x n) . omega + n . t
+        rhs.append((q - p) @ n)
+        if point_weight > 0:  # omega x p + t = -[p]x omega + t
+            rows.extend(np.sqrt(point_weight) * np.hstack([-se3.skew(p), np.eye(3)]))
+            rhs.extend(np.sqrt(point_weight) * (q - p))
+    x = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)[0]
+    return se3.make_T(se3.so3_exp(x[:3]), x[3:])
+
+
+# columns of _gram_columns: p x n, n, (q - p) . n, p, 1, p x (q - p), q - p
+_PXN, _N, _B, _P, _ONE, _PXD, _D = slice(0, 3), slice(3, 6), 6, slice(7, 10), 10, slice(11, 14), slice(14, 17)
+
+
+def _gram_columns(src: np.ndarray, dst: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """(..., N, 17): per point the columns whose Gram matrix X^T X holds every sum of the normal
+    equations: the point-to-plane Jacobian row and residual, and for the point-to-point term the
+    point, a one, p x d and d (d = dst - src)."""
+    X = np.empty((*src.shape[:-1], 17))
+    d = dst - src
+    cross3(src, normals, X[..., _PXN])
+    X[..., _N] = normals
+    X[..., _B] = dot3(d, normals)
+    X[..., _P] = src
+    X[..., _ONE] = 1.0
+    cross3(src, d, X[..., _PXD])
+    X[..., _D] = d
+    return X
+
+
+def _normal_equations(M: np.ndarray, point_weight: float) -> tuple[np.ndarray, np.ndarray]:
+    """H (..., 6, 6) and g (..., 6) of the step from the Gram matrices M (..., 17, 17)."""
+    H = M[..., :6, :6] + 1e-9 * np.eye(6)
+    g = M[..., :6, _B].copy()
+    if point_weight > 0:
+        # residual q - p ~ omega x p + t = [-[p]x, I] x: its normal equations from the sums
+        PtP = M[..., _P, _P]  # sum p p^T
+        S = M[..., _ONE, _P]  # sum p
+        n = M[..., _ONE, _ONE]
+        Hrt = _skew_many(S)  # sum (-[p]x)^T = sum [p]x = [S]x
+        H[..., :3, :3] += point_weight * (np.trace(PtP, axis1=-2, axis2=-1)[..., None, None] * np.eye(3) - PtP)
+        H[..., :3, 3:] += point_weight * Hrt
+        H[..., 3:, :3] += point_weight * np.swapaxes(Hrt, -1, -2)
+        H[..., 3:, 3:] += point_weight * n[..., None, None] * np.eye(3)
+        g[..., :3] += point_weight * M[..., _ONE, _PXD]  # sum p x d
+        g[..., 3:] += point_weight * M[..., _ONE, _D]  # sum d
+    return H, g
+
+
+def _skew_many(v: np.ndarray) -> np.ndarray:
+    """``se3.skew`` of each vector (..., 3): (..., 3, 3)."""
+    K = np.zeros((*v.shape[:-1], 3, 3))
+    K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    K[..., 1, 0], K[..., 2, 0], K[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return K
 
 
 def point_to_plane_steps(
@@ -77,31 +125,14 @@ def point_to_plane_steps(
 ) -> np.ndarray:
     """``point_to_plane_step`` for K problems at once, each on the points its ``mask`` keeps.
 
-    src, dst, normals (K, N, 3); mask (K, N) bool; returns (K, 4, 4). The normal equations of each
-    problem are summed over its masked points, so problem k gives what
+    src, dst, normals (K, N, 3); mask (K, N) bool; returns (K, 4, 4). The Gram matrix of each
+    problem is summed over its masked points, so problem k gives what
     ``point_to_plane_step(src[k][mask[k]], dst[k][mask[k]], normals[k][mask[k]])`` gives, up to the
     order of the floating-point sums.
     """
-    m = mask.astype(float)
-    A = np.empty((*src.shape[:2], 6))  # (K, N, 6)
-    cross3(src, normals, A[..., :3])
-    A[..., 3:] = normals
-    d = dst - src
-    b = dot3(d, normals)
-    AmT = np.transpose(A * m[..., None], (0, 2, 1))  # (K, 6, N); batched matmul beats einsum here
-    H = AmT @ A + 1e-9 * np.eye(6)
-    g = (AmT @ b[..., None])[..., 0]
-    if point_weight > 0:
-        S = (src * m[..., None]).sum(axis=1)
-        PtP = np.transpose(src * m[..., None], (0, 2, 1)) @ src
-        Hrr = np.trace(PtP, axis1=1, axis2=2)[:, None, None] * np.eye(3) - PtP
-        Hrt = np.stack([se3.skew(s) for s in S])
-        H[:, :3, :3] += point_weight * Hrr
-        H[:, :3, 3:] += point_weight * Hrt
-        H[:, 3:, :3] += point_weight * np.transpose(Hrt, (0, 2, 1))
-        H[:, 3:, 3:] += point_weight * m.sum(axis=1)[:, None, None] * np.eye(3)
-        g[:, :3] += point_weight * (cross3(src, d) * m[..., None]).sum(axis=1)
-        g[:, 3:] += point_weight * (d * m[..., None]).sum(axis=1)
+    X = _gram_columns(src, dst, normals)  # (K, N, 17)
+    M = np.swapaxes(X * mask[..., None], 1, 2) @ X  # batched matmul beats einsum here
+    H, g = _normal_equations(M, point_weight)
     x = np.linalg.solve(H, g[..., None])[..., 0]
     T = np.zeros((len(x), 4, 4))
     T[:, :3, :3], T[:, :3, 3], T[:, 3, 3] = _so3_exp_many(x[:, :3]), x[:, 3:], 1.0
@@ -112,9 +143,7 @@ def _so3_exp_many(w: np.ndarray) -> np.ndarray:
     """``se3.so3_exp`` of each rotation vector (K, 3): (K, 3, 3), Rodrigues' formula (its series
     below 1e-8 rad, as there)."""
     theta = np.linalg.norm(w, axis=1)
-    K = np.zeros((len(w), 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
-    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
+    K = _skew_many(w)
     small = theta < 1e-8
     t = np.where(small, 1.0, theta)
     a = np.where(small, 1.0, np.sin(t) / t)

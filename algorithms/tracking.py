@@ -83,12 +83,15 @@ class GridICP:
                 it += it2
             return self._result(p_cam, T_target_cam, it, t, closest)
 
-    def track_many(self, cloud: SparseCloud | np.ndarray, inits: list[np.ndarray]) -> list[PoseResult]:
+    def track_many(
+        self, cloud: SparseCloud | np.ndarray, inits: list[np.ndarray], grid_tol_factor: float | None = None
+    ) -> list[PoseResult]:
         """``[track(cloud, T) for T in inits]`` as one batch: each iteration looks up, gates and solves
         every unconverged pose's points in one set of array calls (numpy's per-call overhead
         dominates at 1000 points): 18 poses of 1000 points, 30 iterations, took 327 ms against 591 ms
         one pose at a time (scratch timing, issue 9's note). The results equal ``track``'s up to the order of
-        floating-point sums (``tests/test_tracking.py``); each carries the whole batch's timings."""
+        floating-point sums (``tests/test_tracking.py``); each carries the whole batch's timings.
+        ``grid_tol_factor``: the grid phase's stop for this batch (default: the config's)."""
         t = StageTimer()
         p_cam = cloud_points(cloud)
         if not len(inits):
@@ -100,7 +103,8 @@ class GridICP:
         T = np.stack([se3.invert(T0) for T0 in inits])  # (K, 4, 4) target <- camera
         with t("icp"):
             lookup = lambda p, rows: self.grid.lookup(p)  # noqa: E731
-            its = self._iterate_many(p_cam, T, lookup, self.cfg.max_iterations, self.cfg.grid_tol_factor)
+            tol = self.cfg.grid_tol_factor if grid_tol_factor is None else grid_tol_factor
+            its = self._iterate_many(p_cam, T, lookup, self.cfg.max_iterations, tol)
         with t("exact"):
             closest = self._exact_closest_many(len(inits), len(p_cam))
             if self.cfg.exact_iterations:

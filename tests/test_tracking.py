@@ -4,7 +4,13 @@ import numpy as np
 import pytest
 
 from algorithms.predictors import ConstantVelocityPredictor
-from algorithms.registration import kabsch, kabsch_many, point_to_plane_step, point_to_plane_steps
+from algorithms.registration import (
+    kabsch,
+    kabsch_many,
+    point_to_plane_step,
+    point_to_plane_step_reference,
+    point_to_plane_steps,
+)
 from algorithms.tracking import GridICP, GridICPConfig
 from harness.core import se3
 from harness.core.estimates import Status
@@ -43,6 +49,20 @@ def test_point_to_plane_step_is_exact_for_a_tiny_motion(rng):
     N /= np.linalg.norm(N, axis=1, keepdims=True)
     T = se3.make_T(se3.so3_exp([1e-5, -2e-5, 1e-5]), [1e-5, 0, -1e-5])
     assert np.allclose(point_to_plane_step(A, se3.transform_points(T, A), N), T, atol=1e-9)
+
+
+@pytest.mark.parametrize("point_weight", [0.0, 0.1, 2.0])
+def test_point_to_plane_step_equals_the_stacked_least_squares(rng, point_weight):
+    """The Gram-matrix step gives the stacked Jacobian's least-squares solution, on seeded random
+    problems with points far from the origin (as a target 12 m ahead) and residuals of mm to dm."""
+    for scale in (1e-3, 1e-2, 0.1):
+        src = rng.normal(size=(80, 3)) + np.array([0.5, -0.3, 12.0])
+        nrm = rng.normal(size=src.shape)
+        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+        dst = src + rng.normal(scale=scale, size=src.shape)
+        fast = point_to_plane_step(src, dst, nrm, point_weight)
+        ref = point_to_plane_step_reference(src, dst, nrm, point_weight)
+        np.testing.assert_allclose(fast, ref, atol=1e-9 * max(1.0, scale / 1e-3))
 
 
 @pytest.mark.parametrize("error", ["point_to_plane"])
