@@ -50,7 +50,7 @@ def point_to_plane_step(src: np.ndarray, dst: np.ndarray, normals: np.ndarray, p
     Every sum the normal equations need comes out of one Gram matrix (``_gram_columns``);
     ``point_to_plane_step_reference`` stacks the Jacobian row by row instead.
     """
-    X = _gram_columns(src, dst, normals)
+    X = _gram_columns(src, dst, normals, point_weight > 0)
     H, g = _normal_equations(X.T @ X, point_weight)
     x = np.linalg.solve(H, g)
     return se3.make_T(se3.so3_exp(x[:3]), x[3:])
@@ -77,24 +77,26 @@ def point_to_plane_step_reference(
 _PXN, _N, _B, _P, _ONE, _PXD, _D = slice(0, 3), slice(3, 6), 6, slice(7, 10), 10, slice(11, 14), slice(14, 17)
 
 
-def _gram_columns(src: np.ndarray, dst: np.ndarray, normals: np.ndarray) -> np.ndarray:
+def _gram_columns(src: np.ndarray, dst: np.ndarray, normals: np.ndarray, point_terms: bool) -> np.ndarray:
     """(..., N, 17): per point the columns whose Gram matrix X^T X holds every sum of the normal
-    equations: the point-to-plane Jacobian row and residual, and for the point-to-point term the
-    point, a one, p x d and d (d = dst - src)."""
-    X = np.empty((*src.shape[:-1], 17))
+    equations: the point-to-plane Jacobian row and residual, and with ``point_terms`` (for the
+    point-to-point term) the point, a one, p x d and d (d = dst - src); without, the first 7."""
+    X = np.empty((*src.shape[:-1], 17 if point_terms else 7))
     d = dst - src
     cross3(src, normals, X[..., _PXN])
     X[..., _N] = normals
     X[..., _B] = dot3(d, normals)
-    X[..., _P] = src
-    X[..., _ONE] = 1.0
-    cross3(src, d, X[..., _PXD])
-    X[..., _D] = d
+    if point_terms:
+        X[..., _P] = src
+        X[..., _ONE] = 1.0
+        cross3(src, d, X[..., _PXD])
+        X[..., _D] = d
     return X
 
 
 def _normal_equations(M: np.ndarray, point_weight: float) -> tuple[np.ndarray, np.ndarray]:
-    """H (..., 6, 6) and g (..., 6) of the step from the Gram matrices M (..., 17, 17)."""
+    """H (..., 6, 6) and g (..., 6) of the step from the Gram matrices M (..., 17, 17; 7, 7 without
+    the point-to-point term)."""
     H = M[..., :6, :6] + 1e-9 * np.eye(6)
     g = M[..., :6, _B].copy()
     if point_weight > 0:
@@ -130,7 +132,7 @@ def point_to_plane_steps(
     ``point_to_plane_step(src[k][mask[k]], dst[k][mask[k]], normals[k][mask[k]])`` gives, up to the
     order of the floating-point sums.
     """
-    X = _gram_columns(src, dst, normals)  # (K, N, 17)
+    X = _gram_columns(src, dst, normals, point_weight > 0)  # (K, N, 17 or 7)
     M = np.swapaxes(X * mask[..., None], 1, 2) @ X  # batched matmul beats einsum here
     H, g = _normal_equations(M, point_weight)
     x = np.linalg.solve(H, g[..., None])[..., 0]
