@@ -485,11 +485,12 @@ class MediumRange:
     ) -> tuple[list[PoseResult], dict[str, float]]:
         """``[tracker.track(cloud, T) for T in inits]``, as one batch where the tracker has one
         (``track_many``: the same poses up to the order of floating-point sums, with the grid
-        phase's stop ``grid_tol_factor`` where given), and the stage timings of them all."""
+        phase's stop ``grid_tol_factor`` where given; a tracker without a batch uses its own), and
+        the stage timings of them all."""
         inits = list(inits)
         many = getattr(self.tracker, "track_many", None)
         if many is not None:
-            results = many(cloud, inits) if grid_tol_factor is None else many(cloud, inits, grid_tol_factor)
+            results = many(cloud, inits, grid_tol_factor)
             return results, (results[0].stage_ms if results else {})  # each carries the whole batch's
         results = [self.tracker.track(cloud, T0) for T0 in inits]
         return results, _summed(r.stage_ms for r in results)

@@ -78,9 +78,9 @@ _PXN, _N, _B, _P, _ONE, _PXD, _D = slice(0, 3), slice(3, 6), 6, slice(7, 10), 10
 
 
 def _gram_columns(src: np.ndarray, dst: np.ndarray, normals: np.ndarray, point_terms: bool) -> np.ndarray:
-    """(..., N, 17): per point the columns whose Gram matrix X^T X holds every sum of the normal
-    equations: the point-to-plane Jacobian row and residual, and with ``point_terms`` (for the
-    point-to-point term) the point, a one, p x d and d (d = dst - src); without, the first 7."""
+    """(..., N, 17), or (..., N, 7) without ``point_terms``: per point the columns whose Gram matrix
+    X^T X holds every sum of the normal equations: the point-to-plane Jacobian row and residual,
+    and for the point-to-point term the point, a one, p x d and d (d = dst - src)."""
     X = np.empty((*src.shape[:-1], 17 if point_terms else 7))
     d = dst - src
     cross3(src, normals, X[..., _PXN])

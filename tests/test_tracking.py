@@ -158,6 +158,22 @@ def test_track_many_equals_track_one_pose_at_a_time(radarsat, radarsat_grid, rng
     assert all(r.status is Status.NO_ESTIMATE for r in icp.track_many(p[:3], inits[:2]))
 
 
+def test_track_many_stop_equals_a_tracker_configured_with_it(radarsat, radarsat_grid, rng):
+    """``track_many(..., grid_tol_factor)`` (medium range's starts) is the batch of a tracker whose
+    config has that stop, and the looser stop takes fewer iterations in all."""
+    cfg = GridICPConfig(error="point_to_plane", point_weight=0.1, max_iterations=100)
+    p, T_true = model_cloud(radarsat, rng, n=800)
+    p = p + rng.normal(scale=0.002, size=p.shape)
+    inits = [perturbed(T_true, rng, 0.05, 3.0) for _ in range(5)]
+    loose = GridICP(cfg.model_copy(update={"grid_tol_factor": 100.0}), radarsat, grid=radarsat_grid)
+    icp = GridICP(cfg, radarsat, grid=radarsat_grid)
+    got, want = icp.track_many(p, inits, 100.0), loose.track_many(p, inits)
+    for a, b in zip(want, got, strict=True):
+        assert b.iterations == a.iterations
+        np.testing.assert_array_equal(b.T_cam_target, a.T_cam_target)
+    assert sum(r.iterations for r in got) < sum(r.iterations for r in icp.track_many(p, inits))
+
+
 def test_constant_velocity_predictor_is_exact_on_constant_twist(rng):
     w = np.radians([0.5, -1.0, 2.0])  # rad/s
     v = np.array([0.1, -0.05, -0.3])

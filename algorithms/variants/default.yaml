@@ -29,5 +29,6 @@ predictor: {name: constant_velocity}
 # make demo 20-10 m rotation median 1.12 -> 0.37 deg, medium_approach 0.91 -> 0.37 (issue 9's note)
 # the starts' ICP stops its grid phase at steps of 1 mm / 0.1 deg (start_tol_factor 100; the tracker's own
 # stop is 10x finer): a start is only judged for its basin, and the winner is tracked afresh from there;
-# make demo's starts' ICP 4.1 -> 0.9 s, the ci suite's accuracy medians unchanged (issue 15's note)
+# make demo's starts' ICP 0.22x the time (stereo, unchanged, 0.80x between the two runs), the ci suite's
+# accuracy medians unchanged (issue 15's note)
 medium: {edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5}
