@@ -82,6 +82,13 @@ class VoxelAcquisitionConfig(ComponentConfig):
     )
     shared_gate_fraction: float = Field(0.01, gt=0, description="verification: inlier gate = this x range")
     shared_gate_min_m: float = Field(0.03, gt=0, description="verification: the shared gate's floor")
+    occlusion_gate_factor: float = Field(
+        0.0,
+        ge=0,
+        description="verification: a point is no inlier where it lies more than this many shared gates behind the "
+        "model's visible surface along its pixel's ray (the model's depth buffer at the pose): the model would hide "
+        "it (0: a point near any model surface counts, hidden or not)",
+    )
     max_rivals: int = Field(
         0,
         ge=0,
@@ -216,6 +223,8 @@ class VoxelAcquisition:
         self.model = model
         if config.verify != "none" and intrinsics is None:
             raise ValueError(f"verify: {config.verify} needs the camera intrinsics")
+        if config.occlusion_gate_factor > 0 and config.verify == "none":
+            raise ValueError("occlusion_gate_factor needs a verify other than 'none' (the scorer's depth buffer)")
         self.scorer = SilhouetteScorer(model, intrinsics) if config.verify != "none" else None
         self.intr = intrinsics
         self._edge_scorer = None
@@ -418,7 +427,8 @@ class VoxelAcquisition:
         bit_depth: int = 12,
     ) -> list[float]:
         """What the camera would see under each pose (4, 4): the fraction of the points (N, 3),
-        camera frame, within one shared, range-scaled gate of the model, times (``silhouette``)
+        camera frame, within one shared, range-scaled gate of the model (with an image and
+        ``occlusion_gate_factor``, and not ``hidden`` by the model at that pose), times (``silhouette``)
         the IoU of the model's silhouette with the left image's lit pixels (``verify: silhouette``)
         and times (``edges``) the crease score of ``algorithms.edge_verification`` (1 - the
         chamfer distance of the model's visible creases to the image's edges over its 6 px cap)."""
@@ -427,17 +437,31 @@ class VoxelAcquisition:
         gate = max(self.cfg.shared_gate_min_m, self.cfg.shared_gate_fraction * range_m)
         lit = self.scorer.lit(image, range_m) if silhouette else None
         dist = self.edge_scorer.distance_map(image, bit_depth) if edges and image is not None else None
+        occlusion = self.cfg.occlusion_gate_factor > 0 and self.scorer is not None and image is not None
+        K, size = self.scorer.working(range_m) if occlusion else (None, None)
         out = []
         for T in poses:
             p_target = se3.transform_points(se3.invert(T), p)
             q, _, inside = self.icp.grid.lookup(p_target)
-            s = float(np.mean(inside & (norm3(q - p_target) < gate)))
-            if silhouette:
-                s *= self.scorer.iou(T, lit)
+            inlier = inside & (norm3(q - p_target) < gate)
+            depth = self.scorer.depth_buffer(T, K, size) if occlusion else None
+            if depth is not None:  # near a model surface that the model itself hides from the camera: no inlier
+                inlier &= ~_behind(p, depth, K, self.cfg.occlusion_gate_factor * gate)
+            s = float(np.mean(inlier))
+            if silhouette:  # the depth buffer covers the silhouette's pixels at the same resolution
+                s *= self.scorer.iou(T, lit) if depth is None else self.scorer.iou_of(np.isfinite(depth), lit)
             if dist is not None:
                 s *= self.edge_scorer.score(T, dist)
             out.append(s)
         return out
+
+    def hidden(self, points: np.ndarray, T_cam_target: np.ndarray, range_m: float, tol_m: float) -> np.ndarray:
+        """Per point (N, 3), camera frame: it lies more than ``tol_m`` behind the model's visible
+        surface at its pixel (``SilhouetteScorer.depth_buffer`` at the working resolution of
+        ``range_m``), so the camera could not have seen it were the target at ``T_cam_target``
+        (bool (N,); False where no model surface covers the pixel)."""
+        K, size = self.scorer.working(range_m)
+        return _behind(points, self.scorer.depth_buffer(T_cam_target, K, size), K, tol_m)
 
     @property
     def edge_scorer(self):
@@ -447,6 +471,19 @@ class VoxelAcquisition:
 
             self._edge_scorer = EdgeScorer(self.model, self.intr)
         return self._edge_scorer
+
+
+def _behind(points: np.ndarray, depth: np.ndarray, K: np.ndarray, tol_m: float) -> np.ndarray:
+    """Per point (N, 3), camera frame: more than ``tol_m`` behind ``depth`` (h, w; m, inf where
+    empty) at the pixel it projects to under ``K`` (3, 3); False outside the image."""
+    h, w = depth.shape
+    z = points[:, 2]
+    uv = (points @ K.T)[:, :2] / np.where(z > 0, z, np.inf)[:, None]
+    u, v = np.rint(uv[:, 0]).astype(np.int64), np.rint(uv[:, 1]).astype(np.int64)
+    ok = (z > 0) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    out = np.zeros(len(points), bool)
+    out[ok] = z[ok] > depth[v[ok], u[ok]] + tol_m
+    return out
 
 
 def _confidence(results: list[PoseResult], scores: list[float], k: int, relative: bool = False) -> float:

@@ -81,6 +81,19 @@ class MediumRangeSettings(BaseModel):
         "that scores flip_margin better takes over the track, with the reason recorded (0: never)",
     )
     flip_margin: float = Field(0.05, gt=0, description="how much better a half turn must score to take over")
+    flip_refine: int = Field(
+        0,
+        ge=0,
+        description="the flip check also refines this many of the best half turns on the image's edges "
+        "(edge_refine's refinement) and scores them again before it decides (0: ICP only)",
+    )
+    flip_view_fraction: float = Field(
+        1.0,
+        gt=0,
+        le=1,
+        description="the flip check runs only where at least this fraction of the model's silhouette at the pose "
+        "lies inside the left image (1: the whole model in view)",
+    )
     slide_ratio: float = Field(
         0.0,
         ge=0,

@@ -27,6 +27,7 @@ from algorithms.components import build
 from algorithms.config import VariantSpec
 from algorithms.edge_refine import refine_with_edges
 from algorithms.lookahead import StereoLookahead
+from algorithms.verification import LitMask, SilhouetteScorer
 from harness.core import se3
 from harness.core.camera import StereoRig
 from harness.core.estimates import PoseEstimate, PoseResult, SparseCloud, Status
@@ -61,9 +62,7 @@ class MediumRange:
         self.v = variant
         self.cfg = variant.medium
         self.intr = rig.left
-        surface = np.asarray(model.surface_points_m, float)
-        self.c_model = surface.mean(axis=0)  # the bounding sphere the flip check needs in view
-        self.r_model_m = float(np.max(np.linalg.norm(surface - self.c_model, axis=1)))
+        self.view_scorer = SilhouetteScorer(model, rig.left)  # how much of the model a pose puts in view
         stereo = build(STEREO, variant.stereo.name, variant.stereo.config, rig=rig)
         self.stereo = StereoLookahead(stereo) if getattr(stereo, "shallow_copy_state", False) else stereo
         self.motion = build(MOTION, variant.motion.name, variant.motion.config)
@@ -386,17 +385,27 @@ class MediumRange:
         """The pose against its half turns (about the line of sight and the model's principal axes,
         each refined by ICP on this frame), scored by inliers x crease score on the left image. A turn
         that scores ``flip_margin`` better replaces the pose and restarts the predictor there.
-        Only with the whole target in the image: with part of it outside, the creases that are left
-        favour whichever pose puts its out-of-view part where the image is cut (measured: 8 of 126
-        CI runs turned a right track round at 2.7-3.4 m, where the target overfills the view).
+        Only with the target in the image (``flip_view_fraction`` of its silhouette): with much of it
+        outside, the creases that are left favour whichever pose puts its out-of-view part where the
+        image is cut (measured: 8 of 126 CI runs turned a right track round at 2.7-3.4 m, where the
+        target overfills the view).
         Returns (pose, extras: ``flip_check`` 1 when checked, ``flipped`` 1 when replaced)."""
-        if not self._whole_target_in_view(T):
+        if not self._in_view(T):
             return T, {"flip_check": 0.0}
         t0 = time.perf_counter()
         results, stage_ms = self._track_all(cloud, self.acquirer.half_turns(T, cloud.points_cam_m, through_points=True))
         _add(ms, "flip_check", stage_ms)
         cands = [T] + [r.T_cam_target for r in results if r.ok]
-        scores = self.acquirer.score_poses(cloud, cands, frame.left, False, edges=True, bit_depth=frame.bit_depth)
+        scores = self._flip_scores(frame, cloud, cands)
+        if self.cfg.flip_refine and len(cands) > 1:
+            # the best half turns also refined on the edges, as the tracked pose was: ICP alone leaves
+            # one slid along the target (measured on mv_comms_rbar_highsun at 15 m: the right turn at
+            # 2.8 cm scored below the tracked half turn; refined, to 0.4 cm, above it by 0.07)
+            best = 1 + np.argsort(scores[1:], kind="stable")[::-1][: self.cfg.flip_refine]
+            refined = [self.refine_pose(frame, cloud, cands[j], ms) for j in best]
+            for j, s_j in zip(best, self._flip_scores(frame, cloud, refined), strict=True):
+                if s_j > scores[j]:
+                    cands[j], scores[j] = refined[list(best).index(j)], s_j
         k = int(np.argmax(scores))
         ms["flip_check.score"] = ms.get("flip_check.score", 0.0) + (time.perf_counter() - t0) * 1e3
         if k == 0 or scores[k] < scores[0] + self.cfg.flip_margin:
@@ -405,15 +414,15 @@ class MediumRange:
         self.predictor.update(frame.t_s, cands[k])
         return cands[k], {"flip_check": 1.0, "flipped": 1.0, "flip_gain": float(scores[k] - scores[0])}
 
-    def _whole_target_in_view(self, T: np.ndarray) -> bool:
-        """The model's bounding sphere at the pose projects inside the left image."""
-        intr, r_m = self.intr, self.r_model_m
-        c = se3.transform_points(T, self.c_model[None])[0]
-        if c[2] <= r_m:
-            return False
-        u, v = intr.project(c[None])[0]
-        r_px = intr.fx_px * r_m / (c[2] - r_m)
-        return r_px <= u <= intr.width_px - r_px and r_px <= v <= intr.height_px - r_px
+    def _flip_scores(self, frame, cloud, poses: list[np.ndarray]) -> list[float]:
+        return self.acquirer.score_poses(cloud, poses, frame.left, False, edges=True, bit_depth=frame.bit_depth)
+
+    def _in_view(self, T: np.ndarray) -> bool:
+        """At least ``flip_view_fraction`` of the model's silhouette at the pose lies inside the left
+        image (``view_fraction``). The model's bounding sphere, tested before, is far larger than a
+        long-winged target's outline: on mv_comms_rbar_highsun it left the image at every medium
+        range, so no flip check ran and a half turn was tracked from 18 m to 2 m."""
+        return view_fraction(self.view_scorer, T) >= self.cfg.flip_view_fraction
 
     def _track_from(
         self, cloud: SparseCloud, T_pred: np.ndarray, ms: dict[str, float]
@@ -595,3 +604,15 @@ def _summed(stage_ms) -> dict[str, float]:
 def _add(ms: dict[str, float], prefix: str, stage_ms: dict[str, float]) -> None:
     for k, v in stage_ms.items():
         ms[f"{prefix}.{k}"] = ms.get(f"{prefix}.{k}", 0.0) + v
+
+
+def view_fraction(scorer, T_cam_target: np.ndarray) -> float:
+    """Share of the model's silhouette at the pose (``SilhouetteScorer``, at its working resolution
+    for the pose's range) that lies inside the image, from a canvas three images wide and high
+    centred on it (a silhouette beyond the canvas counts as outside)."""
+    K, (w, h) = scorer.working(float(np.linalg.norm(T_cam_target[:3, 3])))
+    K_canvas = K.copy()
+    K_canvas[:2, 2] += (w, h)
+    sil = scorer.silhouette(T_cam_target, LitMask(np.zeros((3 * h, 3 * w), bool), 0, K_canvas))
+    total = np.count_nonzero(sil)
+    return float(np.count_nonzero(sil[h : 2 * h, w : 2 * w]) / total) if total else 0.0

@@ -67,10 +67,8 @@ class SilhouetteScorer:
             s = min(s, self.target_px / max(diameter_px, 1e-9))
         return max(s, 16.0 / self.intr.width_px)
 
-    def lit(self, image: np.ndarray, range_m: float | None = None) -> LitMask:
-        """Lit pixels: above the dark background by 5 robust sigmas and 2 % of the robust maximum, then
-        closed by ``close_fraction`` of the target's size (fills the dark cells between a solar
-        panel's lit grid lines, so that the lit region approaches the target's outline)."""
+    def working(self, range_m: float | None) -> tuple[np.ndarray, tuple[int, int]]:
+        """(K (3, 3), (w, h)) of the working resolution at ``range_m`` (``scale_for``)."""
         s = self.scale_for(range_m)
         size = (max(1, round(self.intr.width_px * s)), max(1, round(self.intr.height_px * s)))
         sx, sy = size[0] / self.intr.width_px, size[1] / self.intr.height_px
@@ -82,6 +80,13 @@ class SilhouetteScorer:
                 [0, 0, 1.0],
             ]
         )
+        return K, size
+
+    def lit(self, image: np.ndarray, range_m: float | None = None) -> LitMask:
+        """Lit pixels: above the dark background by 5 robust sigmas and 2 % of the robust maximum, then
+        closed by ``close_fraction`` of the target's size (fills the dark cells between a solar
+        panel's lit grid lines, so that the lit region approaches the target's outline)."""
+        K, size = self.working(range_m)
         small = cv2.resize(image.astype(np.float32), size, interpolation=cv2.INTER_AREA)
         bg, sigma = background_level(small)
         hi = float(np.percentile(small, 99.9))
@@ -96,45 +101,80 @@ class SilhouetteScorer:
         of the camera (no back-face culling, so it does not depend on the mesh's winding). Every
         triangle's bounding-box pixels are tested at once (a ragged, vectorised rasteriser);
         ``silhouette_reference`` is the slow, obviously correct version."""
-        tri = self._project(T_cam_target, lit)
+        tri, _ = self._project(T_cam_target, lit.K, lit.size)
         w, h = lit.size
         mask = np.zeros((h, w), bool)
         if not len(tri):
             return mask
-        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-        lo = np.clip(np.floor(np.minimum(np.minimum(a, b), c)).astype(np.int64), 0, [w - 1, h - 1])
-        hi = np.clip(np.ceil(np.maximum(np.maximum(a, b), c)).astype(np.int64), 0, [w - 1, h - 1])
-        bw, bh = hi[:, 0] - lo[:, 0] + 1, hi[:, 1] - lo[:, 1] + 1
-        n = bw * bh
-        idx = np.repeat(np.arange(len(tri)), n)
-        local = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
-        row, col = np.divmod(local, np.take(bw, idx))
-        x, y = np.take(lo[:, 0], idx) + col, np.take(lo[:, 1], idx) + row
+        idx, x, y = _candidate_pixels(tri, w, h)
         ok = _inside_edges(np.take(_edge_table(tri), idx, axis=0), x.astype(float), y.astype(float))
         mask[y[ok], x[ok]] = True
         return mask
 
+    def depth_buffer(self, T_cam_target: np.ndarray, K: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+        """The model's visible depth (h, w) float64 (m, camera z; inf where no triangle covers the
+        pixel centre) at a working resolution (``working``): the nearest triangle at each pixel
+        centre, its depth interpolated perspective-correctly (1/z is linear in the image). The
+        same ragged rasteriser as ``silhouette``; ``depth_buffer_reference`` is the slow one."""
+        tri, z = self._project(T_cam_target, K, size)
+        w, h = size
+        depth = np.full(h * w, np.inf)
+        if not len(tri):
+            return depth.reshape(h, w)
+        idx, x, y = _candidate_pixels(tri, w, h)
+        e = np.take(_edge_table(tri), idx, axis=0)
+        xf, yf = x.astype(float), y.astype(float)
+        ok = _inside_edges(e, xf, yf)
+        idx, e, xf, yf, x, y = idx[ok], e[ok], xf[ok], yf[ok], x[ok], y[ok]
+        # barycentric weights: the edge function opposite each vertex over their sum (twice the area)
+        f_ab, f_bc, f_ca = (e[:, j] * (yf - e[:, j + 3]) - e[:, j + 1] * (xf - e[:, j + 2]) for j in (0, 4, 8))
+        area = f_ab + f_bc + f_ca
+        good = np.abs(area) > 1e-12
+        inv_z = (f_bc * (1 / z[idx, 0]) + f_ca * (1 / z[idx, 1]) + f_ab * (1 / z[idx, 2]))[good] / area[good]
+        np.minimum.at(depth, y[good] * w + x[good], 1.0 / inv_z)
+        return depth.reshape(h, w)
+
+    def depth_buffer_reference(self, T_cam_target: np.ndarray, K: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+        """``depth_buffer`` one triangle at a time, barycentrics by a 2x2 solve (slow; for tests)."""
+        tri, z = self._project(T_cam_target, K, size)
+        w, h = size
+        depth = np.full((h, w), np.inf)
+        for t, zz in zip(tri, z, strict=True):
+            M = np.array([t[1] - t[0], t[2] - t[0]]).T
+            if abs(np.linalg.det(M)) < 1e-12:
+                continue
+            x0, y0 = np.clip(np.floor(t.min(axis=0)).astype(int), 0, [w - 1, h - 1])
+            x1, y1 = np.clip(np.ceil(t.max(axis=0)).astype(int), 0, [w - 1, h - 1])
+            for yy in range(y0, y1 + 1):
+                for xx in range(x0, x1 + 1):
+                    l1, l2 = np.linalg.solve(M, np.array([xx, yy], float) - t[0])
+                    l0 = 1 - l1 - l2
+                    if min(l0, l1, l2) >= -1e-9:
+                        depth[yy, xx] = min(depth[yy, xx], 1.0 / (l0 / zz[0] + l1 / zz[1] + l2 / zz[2]))
+        return depth
+
     def silhouette_reference(self, T_cam_target: np.ndarray, lit: LitMask) -> np.ndarray:
         """Each triangle's pixels tested one triangle at a time (slow; for tests)."""
-        uv = self._project(T_cam_target, lit)
+        uv, _ = self._project(T_cam_target, lit.K, lit.size)
         mask = np.zeros(lit.mask.shape, bool)
         for tri in uv:
             _fill_one(mask, tri)
         return mask
 
-    def _project(self, T_cam_target: np.ndarray, lit: LitMask) -> np.ndarray:
-        """Triangles (F, 3, 2) in working pixels, those with a vertex behind the camera dropped."""
+    def _project(self, T_cam_target: np.ndarray, K: np.ndarray, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """Triangles (F, 3, 2) in working pixels and their vertices' depths (F, 3), those with a
+        vertex behind the camera dropped."""
         v = self.model.vertices_m @ T_cam_target[:3, :3].T + T_cam_target[:3, 3]
         front = v[:, 2] > MIN_DEPTH_M
         F = self.model.faces
         faces = F[front[F[:, 0]] & front[F[:, 1]] & front[F[:, 2]]]
-        uv = (v @ lit.K.T)[:, :2] / v[:, 2:3]
+        uv = (v @ K.T)[:, :2] / v[:, 2:3]
         tri = np.take(uv, faces, axis=0)
-        w, h = lit.size
+        w, h = size
         a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
         lo, hi = np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
         keep = (hi[:, 0] >= 0) & (lo[:, 0] < w) & (hi[:, 1] >= 0) & (lo[:, 1] < h)
-        return tri[keep]
+        return tri[keep], np.take(v[:, 2], faces[keep])
 
     def coverage(self, T_cam_target: np.ndarray, lit: LitMask) -> float:
         """Fraction of the lit pixels inside the silhouette at ``T_cam_target`` (0 with none lit).
@@ -147,7 +187,11 @@ class SilhouetteScorer:
     def iou(self, T_cam_target: np.ndarray, lit: LitMask) -> float:
         """Intersection over union of the silhouette at ``T_cam_target`` and the lit pixels (0 when both
         are empty)."""
-        sil = self.silhouette(T_cam_target, lit)
+        return self.iou_of(self.silhouette(T_cam_target, lit), lit)
+
+    @staticmethod
+    def iou_of(sil: np.ndarray, lit: LitMask) -> float:
+        """IoU of a silhouette (bool (h, w), at ``lit``'s resolution) and the lit pixels."""
         union = np.count_nonzero(sil | lit.mask)
         return float(np.count_nonzero(sil & lit.mask) / union) if union else 0.0
 
@@ -175,6 +219,20 @@ def _inside(tri: np.ndarray, px: np.ndarray) -> np.ndarray:
         e.append(d[..., 0] * q[..., 1] - d[..., 1] * q[..., 0])
     e = np.stack(e)
     return np.all(e >= 0, axis=0) | np.all(e <= 0, axis=0)
+
+
+def _candidate_pixels(tri: np.ndarray, w: int, h: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every pixel (x, y) of every triangle's bounding box in the image, with its triangle's index:
+    (idx, x, y), each (K,) int64."""
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    lo = np.clip(np.floor(np.minimum(np.minimum(a, b), c)).astype(np.int64), 0, [w - 1, h - 1])
+    hi = np.clip(np.ceil(np.maximum(np.maximum(a, b), c)).astype(np.int64), 0, [w - 1, h - 1])
+    bw, bh = hi[:, 0] - lo[:, 0] + 1, hi[:, 1] - lo[:, 1] + 1
+    n = bw * bh
+    idx = np.repeat(np.arange(len(tri)), n)
+    local = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+    row, col = np.divmod(local, np.take(bw, idx))
+    return idx, np.take(lo[:, 0], idx) + col, np.take(lo[:, 1], idx) + row
 
 
 def _edge_table(tri: np.ndarray) -> np.ndarray:

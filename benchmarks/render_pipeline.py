@@ -10,6 +10,14 @@ the three measurements interleaved pass by pass (step, serial, threaded, step, .
 - **threaded path**: the same with the sensor / PNG worker thread (the default), end-to-end wall
   time per frame as the median interval between frames handed to the worker.
 
+The passes' ratio of best times swings with this machine's pace, which drifts by tens of percent
+from one second to the next (the three passes of one run gave 1.09, 1.52 and 0.92). So the same
+ratio is also taken frame by frame (**paired**): adjacent frames of one render alternate between the
+renderer step alone (the worker idle) and the step with the worker writing the previous frame
+beside it, timed up to the moment that frame's writes are done (a worker slower than the renderer
+counts in full), over ``2 x --frames`` frames; the figure is the median of the pairs' ratios, per
+pass.
+
 Then the memory of a 300-frame 640x480 render through the threaded path: RSS at frames 50 and 300.
 Goals (issue 15): work outside the render <= 20 % of its CPU at 1024x768/4 spp; threaded wall time
 per frame <= 1.2x the renderer step at both resolutions; RSS at frame 300 within 10 % of frame 50.
@@ -89,6 +97,45 @@ def production(sc, depth: int, on_frame=None) -> tuple[float, dict]:
     return 1e3 * float(np.median(np.diff(stamps[SKIP:]))), manifest
 
 
+def paired_ratios(sc) -> list[float]:
+    """Per pair of adjacent frames: (the step with the worker writing the frame before it, until
+    those writes are done) / (the step with the worker idle); the first ``SKIP`` pairs left out."""
+    from renderers.frame_writer import FrameWriter
+    from renderers.mitsuba.renderer import MitsubaStereoRenderer
+
+    work = Path(tempfile.mkdtemp(prefix="proxbench-bench-"))
+    for sub in ("left", "right", "radiance/left", "radiance/right"):
+        (work / sub).mkdir(parents=True)
+    r, spec, seeds = MitsubaStereoRenderer(sc), sc.spec, {}
+
+    def row_of(i: int) -> dict:
+        return {"frame": i, "t_s": float(sc.t_s[i])} | {f"render_seed_{e}": seeds[i, e] for e in ("left", "right")}
+
+    def written(w: FrameWriter, n: int) -> None:
+        while len(w.rows) < n:
+            time.sleep(1e-4)
+
+    alone, beside = [], []
+    try:
+        with FrameWriter(work, spec.sensor, spec.seed, row_of, depth=2) as w:
+            for i in range(sc.n_frames - sc.n_frames % 2):
+                if i % 2 == 0:
+                    written(w, i)  # the worker idle: this frame is the renderer step alone
+                t0 = time.perf_counter()
+                r.set_frame(i)
+                rad = {}
+                for k, eye in enumerate(("left", "right")):
+                    seeds[i, eye] = sm.render_seed(spec.seed, i, k)
+                    rad[eye] = r.render(eye, seeds[i, eye])
+                if i % 2 == 1:
+                    written(w, i)  # frame i - 1's writes, which ran beside this render, are done
+                (alone if i % 2 == 0 else beside).append(time.perf_counter() - t0)
+                w.submit(i, rad, {e: work / "radiance" / e / f"{i:06d}.npy" for e in rad})
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return [b / a for a, b in zip(alone, beside, strict=True)][SKIP:]
+
+
 def cpu_ticks() -> list[int] | None:
     """The machine's CPU time counters (``/proc/stat``'s first line), None off Linux."""
     try:
@@ -111,13 +158,14 @@ def per_frame_cpu_ms(manifest: dict, n: int) -> dict[str, float]:
 
 
 def bench(w: int, h: int, spp: int, frames: int, repeats: int) -> dict:
-    sc = scenario(w, h, spp, frames)
-    steps, serial, threaded, steal = [], [], [], []
+    sc, sc_pairs = scenario(w, h, spp, frames), scenario(w, h, spp, 2 * frames)
+    steps, serial, threaded, steal, paired = [], [], [], [], []
     for _ in range(repeats):  # interleaved, so a drift of the machine's pace hits all three alike
         s0 = cpu_ticks()
         steps.append(renderer_step_ms(sc))
         serial.append(production(sc, 0))
         threaded.append(production(sc, 2))
+        paired.append(float(np.median(paired_ratios(sc_pairs))))
         steal.append(steal_fraction(s0, cpu_ticks()))
     cpu = min((per_frame_cpu_ms(m, frames) for _, m in serial), key=lambda c: sum(c.values()))
     return {
@@ -128,6 +176,7 @@ def bench(w: int, h: int, spp: int, frames: int, repeats: int) -> dict:
         "threaded_ms": min(t for t, _ in threaded),
         "pass_ratios": [t / s for (t, _), s in zip(threaded, steps, strict=True)],
         "steal": steal,
+        "paired": paired,
         "cpu": cpu,
     }
 
@@ -165,6 +214,9 @@ def main() -> None:
         )
         passes = " ".join(f"{r:.2f} ({100 * st:.0f} %)" for r, st in zip(b["pass_ratios"], b["steal"], strict=True))
         print(f"{'':>9} threaded/step of each interleaved pass (CPU stolen by the host): {passes}")
+        pairs = " ".join(f"{r:.3f}" for r in b["paired"])
+        med = np.median(b["paired"])
+        print(f"{'':>9} paired, frame by frame (median of the pairs' ratios per pass): {pairs}; median {med:.3f}")
     if args.memory_frames:
         m50, m_end = memory(args.memory_frames)
         print(

@@ -170,3 +170,96 @@ def test_an_attempt_is_rejected_once_the_target_overfills_the_view(radarsat, rad
         pts = pts[np.argsort(pts[:, 2])[: len(pts) // 2]]
         r = acq.acquire(pts, lit_image(radarsat, T))
         assert ("too close to verify" in r.reason) == rejected, r.reason
+
+
+@pytest.mark.parametrize("name", ["radarsat", "comms"])
+def test_vectorised_depth_buffer_equals_the_reference(name, rng):
+    """Nearest depth per pixel centre, perspective-correct, against the per-triangle 2x2 solves; and
+    the depth at a face seen head on is that face's depth."""
+    from renderers.assets import build_target_model
+
+    model = build_target_model(name)
+    s = SilhouetteScorer(model, INTR)
+    for range_m in (25.0, 8.0, 3.0):
+        T = view_pose(rng, range_m)
+        K, size = s.working(range_m)
+        fast, ref = s.depth_buffer(T, K, size), s.depth_buffer_reference(T, K, size)
+        covered = np.isfinite(ref)
+        assert covered.any() and np.array_equal(np.isfinite(fast), covered)
+        np.testing.assert_allclose(fast[covered], ref[covered], rtol=1e-9)
+        # the covered pixels are the silhouette's, and every depth lies within the model's reach
+        lit = s.lit(np.zeros((480, 640), np.uint16), range_m)
+        assert np.array_equal(covered, s.silhouette(T, lit))
+        c = se3.transform_points(T, model.vertices_m)[:, 2]
+        assert fast[covered].min() >= c.min() - 1e-9 and fast[covered].max() <= c.max() + 1e-9
+
+
+def test_points_the_model_would_hide_break_a_tie_that_inliers_leave(model_cache, rng):
+    """The comms bus seen head on from its plain -x face, and the half turn about the target's y
+    that puts the dish (+x) on the camera's side (tracked from 18 m to 2 m on
+    mv_comms_rbar_highsun): both poses put a bus face exactly where the points are, so each point is
+    an inlier under either and the seed's ranking ties (within 0.01, a fifth of the flip check's margin). Under the
+    half turn the dish stands in front of the face's centre: those points lie behind the model's
+    visible surface, which the occlusion test (``occlusion_gate_factor``) counts against it."""
+    from algorithms.model_index import load_or_build_grid
+    from renderers.assets import build_target_model
+
+    comms = build_target_model("comms")
+    grid = load_or_build_grid(comms, comms.bounding_radius_m / 100.0, 0.5, model_cache)
+    R = np.array([[0, -1, 0], [0, 0, -1], [1.0, 0, 0]]) @ se3.so3_exp(rng.normal(size=3) * 0.05)  # looking along +x
+    T_true = se3.make_T(R, np.array([0, 0, 6.0]) + rng.normal(size=3) * 0.1)
+    T_flip = T_true @ se3.make_T(se3.so3_exp(np.array([0.0, np.pi, 0.0])), np.zeros(3))
+    s = comms.surface_points_m
+    face = s[(s[:, 0] < -0.899) & (np.abs(s[:, 1]) < 0.9) & (np.abs(s[:, 2]) < 0.9)]  # the face the camera sees
+    pts = se3.transform_points(T_true, face) + rng.normal(size=face.shape) * 0.01
+    scores = {}
+    for factor in (0.0, 2.0):
+        cfg = VoxelAcquisitionConfig(verify="silhouette_edges", occlusion_gate_factor=factor)
+        acq = VoxelAcquisition(
+            cfg, comms, icp=GridICP(GridICPConfig(), comms, grid=grid), cache_dir=model_cache, intrinsics=INTR
+        )
+        scores[factor] = acq.score_poses(pts, [T_flip, T_true], lit_image(comms, T_true), silhouette=False)
+    assert abs(scores[0.0][1] - scores[0.0][0]) < 0.01  # inliers alone: a tie
+    assert scores[2.0][1] == scores[0.0][1] > 0.99  # no point hidden at the truth
+    assert scores[2.0][1] - scores[2.0][0] > 0.15, scores  # three times the flip check's margin
+
+
+def test_hidden_points_are_those_behind_the_visible_surface(model_cache, radarsat, rng):
+    """A point on the far side of the model (a back face's closest point: an inlier by distance) is
+    hidden; the same point moved in front of the model is not; a point off the silhouette is not."""
+    cfg = VoxelAcquisitionConfig(verify="silhouette", occlusion_gate_factor=2.0)
+    acq = VoxelAcquisition(cfg, radarsat, cache_dir=model_cache, intrinsics=INTR)
+    T = view_pose(rng, 12.0)
+    p = se3.transform_points(T, radarsat.surface_points_m)
+    K, size = acq.scorer.working(12.0)
+    depth = acq.scorer.depth_buffer(T, K, size)
+    uv = np.rint((p @ K.T)[:, :2] / p[:, 2:3]).astype(int)
+    z_front = depth[uv[:, 1], uv[:, 0]]
+    back = p[p[:, 2] > z_front + 0.5][:50]  # samples well behind the surface that faces the camera
+    assert len(back) == 50
+    assert acq.hidden(back, T, 12.0, 0.24).all()
+    front = back * ((z_front[p[:, 2] > z_front + 0.5][:50] - 0.3) / back[:, 2])[:, None]  # same rays, nearer
+    assert not acq.hidden(front, T, 12.0, 0.24).any()
+    off = np.array([[30.0, 30.0, 12.0]])  # far off to the side
+    assert not acq.hidden(off, T, 12.0, 0.24).any()
+    with pytest.raises(ValueError, match="occlusion_gate_factor"):
+        VoxelAcquisition(
+            VoxelAcquisitionConfig(occlusion_gate_factor=2.0), radarsat, cache_dir=model_cache, intrinsics=INTR
+        )
+
+
+def test_view_fraction_is_the_share_of_the_silhouette_inside_the_image(radarsat, rng):
+    """1 with the whole model in view, about half with its centre on the image's edge (the
+    silhouette beyond it drawn on the wider canvas), 0 beyond the canvas."""
+    from algorithms.medium import view_fraction
+
+    s = SilhouetteScorer(radarsat, INTR)
+    T = view_pose(rng, 40.0)
+    assert view_fraction(s, T) == 1.0
+    c = se3.transform_points(T, radarsat.vertices_m.mean(axis=0)[None])[0]
+    edge = T.copy()
+    edge[0, 3] += (INTR.width_px - INTR.project(c[None])[0, 0]) * c[2] / INTR.fx_px  # centre onto the right edge
+    assert 0.3 < view_fraction(s, edge) < 0.7
+    gone = T.copy()
+    gone[0, 3] += 10 * c[2]  # far outside the canvas
+    assert view_fraction(s, gone) == 0.0

@@ -13,7 +13,7 @@ acquisition:
   # fresh-seed medium_approach runs half turned)
   config:
     {data_axes: 3, verify: silhouette_edges, depth_starts: 3, depth_step_frac: 0.1, min_range_radii: 1.5,
-     max_rivals: 5, max_points: 2000,
+     max_rivals: 5, max_points: 2000, occlusion_gate_factor: 2,
      icp_points: 1000, icp_iterations: 30, icp_exact_iterations: 0, voxels_per_radius: 10, coarse_points: 500, coarse_iterations: 15, coarse_keep: 6,
      fft_workers: 2}
 tracking: {name: grid_icp, config: {error: point_to_plane, point_weight: 0.1, max_iterations: 100}}
@@ -31,4 +31,4 @@ predictor: {name: constant_velocity}
 # stop is 10x finer): a start is only judged for its basin, and the winner is tracked afresh from there;
 # make demo's starts' ICP 0.22x the time (stereo, unchanged, 0.80x between the two runs), the ci suite's
 # accuracy medians unchanged (issue 15's note)
-medium: {edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5}
+medium: {edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2}
