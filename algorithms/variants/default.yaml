@@ -10,7 +10,10 @@ acquisition:
   # 10 voxels per radius, a slender correlation grid, coarse-to-fine ICP (all hypotheses on 500 points
   # for 15 iterations, the best 6 on 1000), two FFT threads: about 1.9 ->
   # 0.6-0.75 s per attempt inside the pipeline (issue 9's note; 250 coarse points re-acquired two CI
-  # fresh-seed medium_approach runs half turned)
+  # fresh-seed medium_approach runs half turned); no inlier where the model at the pose hides the point
+  # (occlusion_gate_factor 2), which also scores the rivals and the flip check: with the flip check at 80 %
+  # of the silhouette in view (flip_view_fraction) and its best two half turns edge-refined (flip_refine),
+  # flipped frames over the 8 mv_* views 94 -> 25, mv_comms_rbar_highsun 78 -> 15 (issue 9's note)
   config:
     {data_axes: 3, verify: silhouette_edges, depth_starts: 3, depth_step_frac: 0.1, min_range_radii: 1.5,
      max_rivals: 5, max_points: 2000, occlusion_gate_factor: 2,
