@@ -87,6 +87,25 @@ class MediumRangeSettings(BaseModel):
         description="the flip check also refines this many of the best half turns on the image's edges "
         "(edge_refine's refinement) and scores them again before it decides (0: ICP only)",
     )
+    flip_tol_factor: float = Field(
+        0.0,
+        ge=0,
+        description="the flip check's ICP of the half turns stops its grid phase at steps below this times the "
+        "tracker's tol_m / tol_deg (0: the tracker's own); the best flip_refine of them (at least one) are then "
+        "tracked afresh at the tracker's own stop before they are compared with the pose",
+    )
+    flip_points: int = Field(
+        0,
+        ge=0,
+        description="the flip check's first ICP of the half turns runs on this many of the points, spread evenly "
+        "(0: all); the best flip_refine of them (at least one) are then tracked afresh on all the points",
+    )
+    flip_turn_back: bool = Field(
+        False,
+        description="a half turn that wins the flip check is turned back (its own half turn nearest the pose, "
+        "tracked and polished as it was) and takes over only if it also beats that by flip_margin; otherwise "
+        "the turned-back pose, where it scores above the pose, replaces it (the estimate's flip_refused extra)",
+    )
     flip_view_fraction: float = Field(
         1.0,
         gt=0,

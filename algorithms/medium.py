@@ -393,26 +393,74 @@ class MediumRange:
         if not self._in_view(T):
             return T, {"flip_check": 0.0}
         t0 = time.perf_counter()
-        results, stage_ms = self._track_all(cloud, self.acquirer.half_turns(T, cloud.points_cam_m, through_points=True))
+        loose = self.cfg.flip_tol_factor or None
+        turns = self.acquirer.half_turns(T, cloud.points_cam_m, through_points=True)
+        results, stage_ms = self._track_all(_spread(cloud.points_cam_m, self.cfg.flip_points), turns, loose)
         _add(ms, "flip_check", stage_ms)
         cands = [T] + [r.T_cam_target for r in results if r.ok]
         scores = self._flip_scores(frame, cloud, cands)
-        if self.cfg.flip_refine and len(cands) > 1:
-            # the best half turns also refined on the edges, as the tracked pose was: ICP alone leaves
-            # one slid along the target (measured on mv_comms_rbar_highsun at 15 m: the right turn at
-            # 2.8 cm scored below the tracked half turn; refined, to 0.4 cm, above it by 0.07)
-            best = 1 + np.argsort(scores[1:], kind="stable")[::-1][: self.cfg.flip_refine]
-            refined = [self.refine_pose(frame, cloud, cands[j], ms) for j in best]
-            for j, s_j in zip(best, self._flip_scores(frame, cloud, refined), strict=True):
-                if s_j > scores[j]:
-                    cands[j], scores[j] = refined[list(best).index(j)], s_j
+        quick = loose is not None or self.cfg.flip_points > 0  # the first ICP short of the tracker's
+        n_best = self.cfg.flip_refine or (1 if quick else 0)
+        if n_best and len(cands) > 1:
+            # the best half turns brought to the tracked pose's standard before they are compared
+            # with it: ICP to the tracker's own stop (where it stopped early) and edge refinement, as
+            # the tracked pose had: ICP alone leaves one slid along the target (measured on
+            # mv_comms_rbar_highsun at 15 m: the right turn at 2.8 cm scored below the tracked half
+            # turn; refined, to 0.4 cm, above it by 0.07)
+            best = [int(j) for j in 1 + np.argsort(scores[1:], kind="stable")[::-1][:n_best]]
+            better = [self._flip_polish(frame, cloud, cands[j], quick, ms) for j in best]
+            for j, T_j, s_j in zip(best, better, self._flip_scores(frame, cloud, better), strict=True):
+                if quick or s_j > scores[j]:  # a quick ICP's pose is no tracked pose: replaced whatever it scored
+                    cands[j], scores[j] = T_j, s_j
         k = int(np.argmax(scores))
+        if k > 0 and scores[k] >= scores[0] + self.cfg.flip_margin and self.cfg.flip_turn_back:
+            back = self._turned_back(frame, cloud, T, cands[k], quick, ms)
+            if back is not None and scores[k] < back[1] + self.cfg.flip_margin:
+                # the tracked side, converged again from the winner's own half turn, holds its own:
+                # the track had slipped, not turned (measured on mv_cubesat_rbar_backlit at 3.2 m: the
+                # tracked pose 2.0 deg / 2.4 cm off scored 0.73, its half turn 0.81, the turn back 0.84)
+                if back[1] > scores[0]:  # the better converged pose goes on, the velocity kept
+                    if hasattr(self.predictor, "shift"):
+                        self.predictor.shift(back[0] @ se3.invert(T))
+                    T = back[0]
+                ms["flip_check.score"] = ms.get("flip_check.score", 0.0) + (time.perf_counter() - t0) * 1e3
+                return T, {"flip_check": 1.0, "flipped": 0.0, "flip_refused": 1.0}
         ms["flip_check.score"] = ms.get("flip_check.score", 0.0) + (time.perf_counter() - t0) * 1e3
         if k == 0 or scores[k] < scores[0] + self.cfg.flip_margin:
             return T, {"flip_check": 1.0, "flipped": 0.0}
         self.predictor.reset()
         self.predictor.update(frame.t_s, cands[k])
         return cands[k], {"flip_check": 1.0, "flipped": 1.0, "flip_gain": float(scores[k] - scores[0])}
+
+    def _turned_back(
+        self, frame, cloud, T: np.ndarray, T_win: np.ndarray, quick: bool, ms: dict[str, float]
+    ) -> tuple[np.ndarray, float] | None:
+        """The winning half turn's own half turn nearest the tracked pose ``T`` in rotation (within
+        90 deg), tracked and polished as the half turns were, with its score; None where no turn
+        comes back or its ICP fails."""
+        turns = self.acquirer.half_turns(T_win, cloud.points_cam_m, through_points=True)
+        angles = [se3.rotation_angle_deg(X[:3, :3].T @ T[:3, :3]) for X in turns]
+        if not turns or min(angles) > 90.0:
+            return None
+        near = turns[int(np.argmin(angles))]
+        results, stage_ms = self._track_all(
+            _spread(cloud.points_cam_m, self.cfg.flip_points), [near], self.cfg.flip_tol_factor or None
+        )
+        _add(ms, "flip_check", stage_ms)
+        if not results[0].ok:
+            return None
+        T_back = self._flip_polish(frame, cloud, results[0].T_cam_target, quick, ms)
+        return T_back, self._flip_scores(frame, cloud, [T_back])[0]
+
+    def _flip_polish(self, frame, cloud, T0: np.ndarray, quick: bool, ms: dict[str, float]) -> np.ndarray:
+        """A half turn tracked afresh on all the points at the tracker's own stop when its first
+        ICP ran short of that (``quick``: ``flip_tol_factor`` or ``flip_points``), then refined on
+        the edges with ``flip_refine``."""
+        if quick:
+            results, stage_ms = self._track_all(cloud, [T0])
+            _add(ms, "flip_check", stage_ms)
+            T0 = results[0].T_cam_target if results[0].ok else T0
+        return self.refine_pose(frame, cloud, T0, ms) if self.cfg.flip_refine else T0
 
     def _flip_scores(self, frame, cloud, poses: list[np.ndarray]) -> list[float]:
         return self.acquirer.score_poses(cloud, poses, frame.left, False, edges=True, bit_depth=frame.bit_depth)
@@ -470,8 +518,7 @@ class MediumRange:
         """The extra starts tracked on ``start_points`` of the points; the pose of the one whose fit
         there beats the prediction's result by ``start_margin``, the best such, or None."""
         t0 = time.perf_counter()
-        p = cloud.points_cam_m
-        sub = p[np.unique(np.linspace(0, len(p) - 1, min(len(p), self.cfg.start_points)).astype(int))]
+        sub = _spread(cloud.points_cam_m, self.cfg.start_points)
         best_T, best_cost = None, self.tracker.fit_cost(sub, res.T_cam_target)
         bar = (1.0 - self.cfg.start_margin) * best_cost
         fit_ms = (time.perf_counter() - t0) * 1e3
@@ -616,3 +663,11 @@ def view_fraction(scorer, T_cam_target: np.ndarray) -> float:
     sil = scorer.silhouette(T_cam_target, LitMask(np.zeros((3 * h, 3 * w), bool), 0, K_canvas))
     total = np.count_nonzero(sil)
     return float(np.count_nonzero(sil[h : 2 * h, w : 2 * w]) / total) if total else 0.0
+
+
+def _spread(points: np.ndarray, n: int) -> np.ndarray:
+    """``n`` of the points (N, 3), spread evenly through the array (all of them where n is 0 or
+    at least N)."""
+    if n <= 0 or n >= len(points):
+        return points
+    return points[np.unique(np.linspace(0, len(points) - 1, n).astype(int))]

@@ -498,6 +498,96 @@ def test_the_flip_check_turns_a_half_turned_track_round(model, every):
     assert sum(e.extras.get("flip_check", 0.0) for _, e in ok) >= 2  # checked again later, kept
 
 
+@TRACKING.register("fake_tracking_coarse_on_few")
+class CoarseOnFewTracking(FollowTracking):
+    """As ``fake_tracking_follow``, but 5 cm off along x when given a bare array of points (the
+    flip check's quick first ICP on a few of them) instead of the frame's cloud."""
+
+    def track(self, cloud, T_pred) -> PoseResult:
+        r = super().track(cloud, T_pred)
+        if isinstance(cloud, np.ndarray):
+            T = r.T_cam_target.copy()
+            T[0, 3] += 0.05
+            r = dataclasses.replace(r, T_cam_target=T)
+        return r
+
+
+def test_a_quick_flip_check_tracks_the_half_turn_it_takes_afresh_on_all_the_points(model):
+    """With ``flip_points`` the half turns' first ICP runs on a few points; the one that takes over
+    is the best of them tracked again on the whole cloud (here 5 cm nearer the truth), not the
+    quick result."""
+    from algorithms.config import MediumRangeSettings
+
+    world = World([15.0 - 0.1 * k for k in range(16)])
+    v = _variant(
+        acquisition=StageChoice(name="fake_acq_flipped"),
+        tracking=StageChoice(name="fake_tracking_coarse_on_few"),
+        medium=MediumRangeSettings(flip_check_every=3, flip_points=10),
+    )
+    out = _run(world, model, v)
+    turned = [(k, e) for k, (e, _) in enumerate(out) if e.extras.get("flipped") == 1.0]
+    assert len(turned) == 1
+    k, e = turned[0]
+    np.testing.assert_allclose(e.T_cam_target, WORLD.T(k), atol=1e-9)
+
+
+SLIP = se3.make_T(np.eye(3), np.array([0.03, 0.0, 0.0]))  # a track slid 3 cm off the truth
+
+
+def _at_truth(T) -> bool:
+    return bool(np.abs(T - WORLD.T(WORLD.current)).max() < 1e-9)
+
+
+@ACQUISITION.register("fake_acq_slipped")
+class SlippedAcquisition(FlippedAcquisition):
+    """Acquisition 3 cm off the truth; the image scores the truth 0.85, its half turn 0.80 and any
+    other pose (the slid track) 0.70: a half turn beats the slid track by more than the margin."""
+
+    def acquire(self, points, image=None, bit_depth=12) -> PoseResult:
+        WORLD.acquired.append(WORLD.current)
+        return PoseResult(status=Status.OK, confidence=0.9, T_cam_target=SLIP @ WORLD.T(WORLD.current))
+
+    def score_poses(self, points, poses, image, silhouette=True, edges=False, bit_depth=12) -> list[float]:
+        return [0.80 if _flipped(T) else 0.85 if _at_truth(T) else 0.70 for T in poses]
+
+
+@TRACKING.register("fake_tracking_slipping")
+class SlippingTracking(FollowTracking):
+    """From a half-turned start: the half-turned truth; from a start at the truth: the truth; from
+    any other start: 3 cm off the truth (a track that slid and stays slid)."""
+
+    def track(self, cloud, T_pred) -> PoseResult:
+        T = WORLD.T(WORLD.current)
+        T = T @ FLIP if _flipped(T_pred) else T if _at_truth(T_pred) else SLIP @ T
+        return PoseResult(status=Status.OK, confidence=0.8, T_cam_target=T, rms_m=0.01, inlier_fraction=0.8)
+
+
+@pytest.mark.parametrize("turn_back", [False, True])
+def test_a_slid_track_is_not_turned_round_when_its_turn_back_fits_better(model, turn_back):
+    """A slid track (0.70) loses the flip check to its half turn (0.80); turned back, that half
+    turn converges on the truth (0.85), which it does not beat by the margin: with
+    ``flip_turn_back`` the flip is refused and the truth goes on; without, the half turn is taken."""
+    from algorithms.config import MediumRangeSettings
+
+    world = World([15.0 - 0.1 * k for k in range(16)])
+    v = _variant(
+        acquisition=StageChoice(name="fake_acq_slipped"),
+        tracking=StageChoice(name="fake_tracking_slipping"),
+        medium=MediumRangeSettings(flip_check_every=3, flip_turn_back=turn_back),
+    )
+    out = _run(world, model, v)
+    ok = [(k, e) for k, (e, _) in enumerate(out) if e.status is Status.OK]
+    checked = [k for k, e in ok if e.extras.get("flip_check") == 1.0]
+    assert checked
+    k0 = checked[0]
+    if not turn_back:
+        assert out[k0][0].extras.get("flipped") == 1.0 and _flipped_at(k0, out[k0][0].T_cam_target)
+        return
+    assert not any(_flipped_at(k, e.T_cam_target) for k, e in ok)
+    assert out[k0][0].extras.get("flip_refused") == 1.0
+    np.testing.assert_allclose(out[k0][0].T_cam_target, WORLD.T(k0), atol=1e-9)
+
+
 @TRACKING.register("fake_tracking_turned")
 class TurnedTracking(FakeTracking):
     """ICP that stays where it starts unless the start is turned less than 1 deg from the truth (a
