@@ -100,11 +100,23 @@ class MediumRangeSettings(BaseModel):
         description="the flip check's first ICP of the half turns runs on this many of the points, spread evenly "
         "(0: all); the best flip_refine of them (at least one) are then tracked afresh on all the points",
     )
+    flip_polish_window: float = Field(
+        1.0,
+        ge=0,
+        description="only half turns whose first score is within this of the pose's are tracked afresh and refined "
+        "(flip_points, flip_tol_factor, flip_refine): one farther below cannot come out flip_margin above it",
+    )
     flip_turn_back: bool = Field(
         False,
         description="a half turn that wins the flip check is turned back (its own half turn nearest the pose, "
         "tracked and polished as it was) and takes over only if it also beats that by flip_margin; otherwise "
         "the turned-back pose, where it scores above the pose, replaces it (the estimate's flip_refused extra)",
+    )
+    flip_evidence_frames: int = Field(
+        0,
+        ge=0,
+        description="with flip_turn_back: a refused flip is checked again on up to this many next tracked frames, "
+        "and taken once the winners' leads over the turned-back pose, summed, reach flip_margin (0: one frame decides)",
     )
     flip_view_fraction: float = Field(
         1.0,

@@ -97,6 +97,7 @@ class MediumRange:
         self.prev_t_s: float | None = None
         self.hyps: list[Hypothesis] = []  # [winner, rivals...] while deciding
         self.tracked = 0  # frames tracked since the track began (the flip check's clock)
+        self.flip_watch, self.flip_sum = 0, 0.0  # refused flips: checks left, summed leads
 
     def reset(self, keep_stereo: bool = False) -> None:
         """Back to motion estimation. ``keep_stereo`` (after a lost track): the stereo keeps its
@@ -104,6 +105,7 @@ class MediumRange:
         settled at about 3.6x the true disparity after a loss (16-29 % gross mismatches, measured
         in ../shared/notes/medium-flip-diagnosis.md)."""
         self.mode, self.lost, self.tracked = "motion", 0, 0
+        self.flip_watch, self.flip_sum = 0, 0.0
         self.hyps = []
         if not keep_stereo:
             self.stereo.reset()
@@ -115,6 +117,7 @@ class MediumRange:
         self.predictor.reset()
         self.predictor.update(t_s, T_cam_target)
         self.mode, self.lost, self.tracked = "track", 0, 0
+        self.flip_watch, self.flip_sum = 0, 0.0
 
     @property
     def tracking(self) -> bool:
@@ -287,7 +290,8 @@ class MediumRange:
                 self.predictor.update(frame.t_s, res.T_cam_target)
                 self.tracked += 1
                 T, extras = res.T_cam_target, {}
-                if self.cfg.flip_check_every and self.tracked % self.cfg.flip_check_every == 0:
+                every = self.cfg.flip_check_every
+                if every and (self.tracked % every == 0 or self.flip_watch):
                     T, extras = self._flip_check(frame, cloud, T, ms)  # a half turn that fits better takes over
                 return self._estimate(frame, Status.OK, ms, T, res.confidence, "tracking", res, extras=extras)
         if self.hyps:
@@ -384,22 +388,32 @@ class MediumRange:
     def _flip_check(self, frame, cloud, T: np.ndarray, ms: dict[str, float]) -> tuple[np.ndarray, dict]:
         """The pose against its half turns (about the line of sight and the model's principal axes,
         each refined by ICP on this frame), scored by inliers x crease score on the left image. A turn
-        that scores ``flip_margin`` better replaces the pose and restarts the predictor there.
+        that scores ``flip_margin`` better replaces the pose and restarts the predictor there
+        (with ``flip_turn_back``, better than the pose's side converged again from that turn too).
         Only with the target in the image (``flip_view_fraction`` of its silhouette): with much of it
         outside, the creases that are left favour whichever pose puts its out-of-view part where the
         image is cut (measured: 8 of 126 CI runs turned a right track round at 2.7-3.4 m, where the
         target overfills the view).
-        Returns (pose, extras: ``flip_check`` 1 when checked, ``flipped`` 1 when replaced)."""
+        Returns (pose, extras: ``flip_check`` 1 when checked, ``flipped`` 1 when replaced,
+        ``flip_refused`` 1 when the turn back held)."""
         if not self._in_view(T):
             return T, {"flip_check": 0.0}
         t0 = time.perf_counter()
+        try:
+            return self._flip_decide(frame, cloud, T, ms)
+        finally:
+            ms["flip_check.score"] = ms.get("flip_check.score", 0.0) + (time.perf_counter() - t0) * 1e3
+
+    def _flip_rivals(self, frame, cloud, T: np.ndarray, ms: dict[str, float]) -> tuple[list, list[float], bool]:
+        """(poses: ``T`` then its half turns tracked by ICP, their scores, whether that ICP was
+        ``quick``: short of the tracker's own, on ``flip_points`` or to ``flip_tol_factor``)."""
         loose = self.cfg.flip_tol_factor or None
         turns = self.acquirer.half_turns(T, cloud.points_cam_m, through_points=True)
         results, stage_ms = self._track_all(_spread(cloud.points_cam_m, self.cfg.flip_points), turns, loose)
         _add(ms, "flip_check", stage_ms)
         cands = [T] + [r.T_cam_target for r in results if r.ok]
         scores = self._flip_scores(frame, cloud, cands)
-        quick = loose is not None or self.cfg.flip_points > 0  # the first ICP short of the tracker's
+        quick = loose is not None or self.cfg.flip_points > 0
         n_best = self.cfg.flip_refine or (1 if quick else 0)
         if n_best and len(cands) > 1:
             # the best half turns brought to the tracked pose's standard before they are compared
@@ -408,29 +422,58 @@ class MediumRange:
             # mv_comms_rbar_highsun at 15 m: the right turn at 2.8 cm scored below the tracked half
             # turn; refined, to 0.4 cm, above it by 0.07)
             best = [int(j) for j in 1 + np.argsort(scores[1:], kind="stable")[::-1][:n_best]]
+            best = [j for j in best if scores[j] >= scores[0] - self.cfg.flip_polish_window]
             better = [self._flip_polish(frame, cloud, cands[j], quick, ms) for j in best]
             for j, T_j, s_j in zip(best, better, self._flip_scores(frame, cloud, better), strict=True):
                 if quick or s_j > scores[j]:  # a quick ICP's pose is no tracked pose: replaced whatever it scored
                     cands[j], scores[j] = T_j, s_j
-        k = int(np.argmax(scores))
-        if k > 0 and scores[k] >= scores[0] + self.cfg.flip_margin and self.cfg.flip_turn_back:
-            back = self._turned_back(frame, cloud, T, cands[k], quick, ms)
-            if back is not None and scores[k] < back[1] + self.cfg.flip_margin:
-                # the tracked side, converged again from the winner's own half turn, holds its own:
-                # the track had slipped, not turned (measured on mv_cubesat_rbar_backlit at 3.2 m: the
-                # tracked pose 2.0 deg / 2.4 cm off scored 0.73, its half turn 0.81, the turn back 0.84)
-                if back[1] > scores[0]:  # the better converged pose goes on, the velocity kept
-                    if hasattr(self.predictor, "shift"):
-                        self.predictor.shift(back[0] @ se3.invert(T))
-                    T = back[0]
-                ms["flip_check.score"] = ms.get("flip_check.score", 0.0) + (time.perf_counter() - t0) * 1e3
-                return T, {"flip_check": 1.0, "flipped": 0.0, "flip_refused": 1.0}
-        ms["flip_check.score"] = ms.get("flip_check.score", 0.0) + (time.perf_counter() - t0) * 1e3
-        if k == 0 or scores[k] < scores[0] + self.cfg.flip_margin:
+        return cands, scores, quick
+
+    def _flip_decide(self, frame, cloud, T: np.ndarray, ms: dict[str, float]) -> tuple[np.ndarray, dict]:
+        cands, scores, quick = self._flip_rivals(frame, cloud, T, ms)
+        k, margin = int(np.argmax(scores)), self.cfg.flip_margin
+        lead = scores[k] - scores[0]
+        if k == 0 or (lead < margin and not self.flip_watch):
+            self.flip_watch, self.flip_sum = 0, 0.0
             return T, {"flip_check": 1.0, "flipped": 0.0}
-        self.predictor.reset()
-        self.predictor.update(frame.t_s, cands[k])
-        return cands[k], {"flip_check": 1.0, "flipped": 1.0, "flip_gain": float(scores[k] - scores[0])}
+        back = self._turned_back(frame, cloud, T, cands[k], quick, ms) if self.cfg.flip_turn_back else None
+        evidence = lead
+        if back is not None:
+            lead = scores[k] - max(scores[0], back[1])  # against the pose's side at its best
+            self.flip_sum += lead
+            evidence = self.flip_sum if self.cfg.flip_evidence_frames else lead
+            if evidence < margin:
+                return self._flip_refused(T, back, scores[0], lead)
+        elif lead < margin:  # watching, and no turn comes back: one check of the watch spent
+            self._watch_tick()
+            return T, {"flip_check": 1.0, "flipped": 0.0}
+        self.flip_watch, self.flip_sum = 0, 0.0
+        if hasattr(self.predictor, "rebase"):  # the same motion through the turned frame (a tumbling
+            self.predictor.rebase(cands[k])  # target's rate kept: restarted at rest, a 12.8 deg/s cubesat was lost)
+        else:
+            self.predictor.reset()
+            self.predictor.update(frame.t_s, cands[k])
+        return cands[k], {"flip_check": 1.0, "flipped": 1.0, "flip_gain": float(evidence)}
+
+    def _flip_refused(self, T: np.ndarray, back: tuple[np.ndarray, float], s0: float, lead: float):
+        """The tracked side, converged again from the winner's own half turn, holds its own: the
+        track had slipped, not turned (measured on mv_cubesat_rbar_backlit at 3.2 m: the tracked
+        pose 2.0 deg / 2.4 cm off scored 0.73, its half turn 0.81, the turn back 0.84). The turn
+        back goes on where it scores above the pose, the velocity kept. With
+        ``flip_evidence_frames`` the next tracked frames are checked too, the leads summed."""
+        self._watch_tick()
+        if back[1] > s0:
+            if hasattr(self.predictor, "shift"):
+                self.predictor.shift(back[0] @ se3.invert(T))
+            T = back[0]
+        return T, {"flip_check": 1.0, "flipped": 0.0, "flip_refused": 1.0, "flip_lead": float(lead)}
+
+    def _watch_tick(self) -> None:
+        """A refused flip starts a watch of ``flip_evidence_frames`` checks, or spends one of it; a
+        spent watch forgets its summed leads."""
+        self.flip_watch = self.cfg.flip_evidence_frames if not self.flip_watch else self.flip_watch - 1
+        if not self.flip_watch:
+            self.flip_sum = 0.0
 
     def _turned_back(
         self, frame, cloud, T: np.ndarray, T_win: np.ndarray, quick: bool, ms: dict[str, float]

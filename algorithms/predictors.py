@@ -52,6 +52,16 @@ class ConstantVelocityPredictor:
         if self.T is not None:
             self.T = dT_cam @ self.T
 
+    def rebase(self, T_cam_target: np.ndarray) -> None:
+        """The last pose replaced by the same instant seen through another target frame
+        (``T_cam_target`` = T H, H fixed in the target: a half turn taken over): the target turns as
+        before, so ``omega`` is kept, and the new origin moves at v + omega x (its offset from the
+        old origin), the rigid-body velocity of that point."""
+        if self.T is None:
+            return
+        self.v_mps = self.v_mps + np.cross(self.omega_rps, T_cam_target[:3, 3] - self.T[:3, 3])
+        self.T = T_cam_target.copy()
+
     def predict(self, t_s: float) -> np.ndarray | None:
         """Predicted T_cam_target at ``t_s``, or None before the first update."""
         if self.T is None or self.t_s is None:

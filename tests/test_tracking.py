@@ -209,3 +209,32 @@ def test_a_shifted_predictor_keeps_its_velocity():
     T2 = p.predict(1.0)
     np.testing.assert_allclose(T2[:3, 3], (dT @ T1)[:3, 3] + 0.5 * v, atol=1e-12)
     np.testing.assert_allclose(T2[:3, :3], se3.so3_exp(0.5 * w) @ (dT @ T1)[:3, :3], atol=1e-12)
+
+
+def test_a_rebased_predictor_follows_the_same_motion_through_another_target_frame():
+    """``rebase(T H)``: the motion of a target turning at 2 deg/s, seen through a frame half turned
+    about an axis 1 m from the origin (the new origin r = 2 m from the old), is predicted 0.5 s ahead
+    to within the constant-velocity model's own second-order error (|omega|^2 r dt^2 / 2 = 0.30 mm);
+    keeping the old origin's velocity misses it by about |omega| r dt = 3.5 cm."""
+    from algorithms.predictors import ConstantVelocityPredictor
+
+    w, v = np.radians([0.0, 2.0, 0.0]), np.array([0.0, 0.0, -0.2])
+    R0 = se3.so3_exp([0.1, 0.2, -0.3])
+
+    def pose(t):
+        return se3.make_T(se3.so3_exp(w * t) @ R0, np.array([0.3, 0.1, 8.0]) + v * t)
+
+    H = se3.make_T(se3.so3_exp([0.0, 0.0, np.pi]), [2.0, 0.0, 0.0])  # a half turn about z through x = 1 m
+    p = ConstantVelocityPredictor()
+    for t in (0.0, 0.5, 1.0):
+        p.update(t, pose(t))
+    kept = ConstantVelocityPredictor()
+    kept.__dict__.update({k: (x.copy() if isinstance(x, np.ndarray) else x) for k, x in p.__dict__.items()})
+    kept.shift(pose(1.0) @ H @ se3.invert(pose(1.0)))
+    p.rebase(pose(1.0) @ H)
+    want = pose(1.5) @ H
+    np.testing.assert_allclose(p.omega_rps, w, atol=1e-12)
+    np.testing.assert_allclose(p.predict(1.5)[:3, :3], want[:3, :3], atol=1e-12)
+    bound = np.linalg.norm(w) ** 2 * 2.0 * 0.5**2 / 2
+    assert np.linalg.norm(p.predict(1.5)[:3, 3] - want[:3, 3]) <= bound
+    assert np.linalg.norm(kept.predict(1.5)[:3, 3] - want[:3, 3]) > 100 * bound
