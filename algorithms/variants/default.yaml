@@ -13,7 +13,8 @@ acquisition:
   # fresh-seed medium_approach runs half turned); no inlier where the model at the pose hides the point
   # (occlusion_gate_factor 2), which also scores the rivals and the flip check: with the flip check at 80 %
   # of the silhouette in view (flip_view_fraction) and its best two half turns edge-refined (flip_refine),
-  # flipped frames over the 8 mv_* views 94 -> 25, mv_comms_rbar_highsun 78 -> 15 (issue 9's note)
+  # flipped frames over the 8 mv_* views 94 -> 25, mv_comms_rbar_highsun 78 -> 15 on one day's renders, 17 -> 6
+  # on another's (issue 9's note)
   config:
     {data_axes: 3, verify: silhouette_edges, depth_starts: 3, depth_step_frac: 0.1, min_range_radii: 1.5,
      max_rivals: 5, max_points: 2000, occlusion_gate_factor: 2,
@@ -34,4 +35,10 @@ predictor: {name: constant_velocity}
 # stop is 10x finer): a start is only judged for its basin, and the winner is tracked afresh from there;
 # make demo's starts' ICP 0.22x the time (stereo, unchanged, 0.80x between the two runs), the ci suite's
 # accuracy medians unchanged (issue 15's note)
+# the flip check's half turns tracked on 500 points to the starts' loose stop, the best two within 0.15 of
+# the pose tracked afresh on all of them (flip_points, flip_tol_factor, flip_polish_window): make demo's flip
+# check 2324 -> 708 ms, the same estimates; a winning half turn turned back and taken only if it beats that
+# too, a refused one watched over 4 more tracked frames (flip_turn_back, flip_evidence_frames), a flip
+# keeping the target's rate: flipped frames over the 8 mv_* views 6 -> 1, mv_comms_vbar_backlit 20-10 m
+# requirement fraction 0.50 -> 0.92, mv_cubesat_rbar_backlit 5-2 m 0.34 -> 0.60 (issue 9's note)
 medium: {edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
