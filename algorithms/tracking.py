@@ -41,6 +41,15 @@ class GridICPConfig(ComponentConfig):
     tol_m: float = Field(1e-5, gt=0, description="convergence: step below this (exact pass)")
     tol_deg: float = Field(1e-3, gt=0)
     grid_tol_factor: float = Field(10.0, ge=1, description="the grid phase stops at this times the tolerance")
+    near_m: float = Field(
+        0.0,
+        ge=0,
+        description="for a cloud whose median depth is below this (m), the grid phase stops at near_grid_tol_factor "
+        "and the exact phase runs up to near_exact_iterations (0: never): close in, the stereo is far finer than a "
+        "grid cell, and the grid's closest samples pull the fit along a weakly held direction",
+    )
+    near_grid_tol_factor: float = Field(100.0, ge=1, description="the grid phase's stop for a near cloud")
+    near_exact_iterations: int = Field(30, ge=0, description="the exact phase's passes for a near cloud")
     min_inlier_fraction: float = Field(0.3, ge=0, le=1)
     max_points: int = Field(4000, ge=MIN_POINTS, description="subsample the data beyond this")
     fit_trunc_frac: float = Field(
@@ -68,20 +77,27 @@ class GridICP:
             return few
         if len(p_cam) > self.cfg.max_points:
             p_cam = p_cam[np.linspace(0, len(p_cam) - 1, self.cfg.max_points).astype(int)]
+        grid_tol, n_exact = self._phases(p_cam, None)
         with t("icp"):
             T_target_cam, it = self._iterate(
-                p_cam,
-                se3.invert(T_cam_target_init),
-                self.grid.lookup,
-                self.cfg.max_iterations,
-                self.cfg.grid_tol_factor,
+                p_cam, se3.invert(T_cam_target_init), self.grid.lookup, self.cfg.max_iterations, grid_tol
             )
         with t("exact"):
             closest = self._exact_closest()
-            if self.cfg.exact_iterations:
-                T_target_cam, it2 = self._iterate(p_cam, T_target_cam, closest, self.cfg.exact_iterations, 1.0)
+            if n_exact:
+                T_target_cam, it2 = self._iterate(p_cam, T_target_cam, closest, n_exact, 1.0)
                 it += it2
             return self._result(p_cam, T_target_cam, it, t, closest)
+
+    def _phases(self, p_cam: np.ndarray, grid_tol_factor: float | None) -> tuple[float, int]:
+        """(the grid phase's stop factor, the exact phase's passes) for this cloud: the near
+        settings below ``near_m`` of median depth; a caller's ``grid_tol_factor`` wins."""
+        cfg = self.cfg
+        near = cfg.near_m > 0 and float(np.median(p_cam[:, 2])) < cfg.near_m
+        tol = cfg.near_grid_tol_factor if near else cfg.grid_tol_factor
+        return (tol if grid_tol_factor is None else grid_tol_factor), (
+            cfg.near_exact_iterations if near else cfg.exact_iterations
+        )
 
     def track_many(
         self, cloud: SparseCloud | np.ndarray, inits: list[np.ndarray], grid_tol_factor: float | None = None
@@ -101,14 +117,14 @@ class GridICP:
         if len(p_cam) > self.cfg.max_points:
             p_cam = p_cam[np.linspace(0, len(p_cam) - 1, self.cfg.max_points).astype(int)]
         T = np.stack([se3.invert(T0) for T0 in inits])  # (K, 4, 4) target <- camera
+        tol, n_exact = self._phases(p_cam, grid_tol_factor)
         with t("icp"):
             lookup = lambda p, rows: self.grid.lookup(p)  # noqa: E731
-            tol = self.cfg.grid_tol_factor if grid_tol_factor is None else grid_tol_factor
             its = self._iterate_many(p_cam, T, lookup, self.cfg.max_iterations, tol)
         with t("exact"):
             closest = self._exact_closest_many(len(inits), len(p_cam))
-            if self.cfg.exact_iterations:
-                its += self._iterate_many(p_cam, T, closest, self.cfg.exact_iterations, 1.0)
+            if n_exact:
+                its += self._iterate_many(p_cam, T, closest, n_exact, 1.0)
             p = _moved(T, p_cam)
             q, _, inside = closest(p.reshape(-1, 3), np.arange(len(T)))
             q, inside = q.reshape(p.shape), inside.reshape(p.shape[:2])

@@ -238,3 +238,19 @@ def test_a_rebased_predictor_follows_the_same_motion_through_another_target_fram
     bound = np.linalg.norm(w) ** 2 * 2.0 * 0.5**2 / 2
     assert np.linalg.norm(p.predict(1.5)[:3, 3] - want[:3, 3]) <= bound
     assert np.linalg.norm(kept.predict(1.5)[:3, 3] - want[:3, 3]) > 100 * bound
+
+
+def test_the_near_phases_apply_below_near_m_of_median_depth():
+    """``near_m``: a cloud whose median depth is below it gets the near grid stop and exact passes;
+    a farther one the config's own; a caller's grid stop (the starts') is kept either way."""
+    from algorithms.tracking import GridICP, GridICPConfig
+
+    cfg = GridICPConfig(near_m=5.0, near_grid_tol_factor=50.0, near_exact_iterations=12, exact_iterations=3)
+    icp = GridICP.__new__(GridICP)
+    icp.cfg = cfg
+    near, far = np.array([[0.0, 0.0, 4.0]] * 3 + [[0.0, 0.0, 9.0]]), np.array([[0.0, 0.0, 6.0]] * 4)
+    assert icp._phases(near, None) == (50.0, 12)
+    assert icp._phases(far, None) == (cfg.grid_tol_factor, 3)
+    assert icp._phases(near, 100.0) == (100.0, 12)
+    icp.cfg = cfg.model_copy(update={"near_m": 0.0})
+    assert icp._phases(near, None) == (cfg.grid_tol_factor, 3)
