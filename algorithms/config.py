@@ -180,9 +180,36 @@ def load_variant(name_or_path: str | Path) -> VariantSpec:
     return VariantSpec.model_validate(load_variant_document(name_or_path))
 
 
-def load_variant_document(name_or_path: str | Path) -> dict:
+def load_variant_document(name_or_path: str | Path, _seen: tuple[str, ...] = ()) -> dict:
     """The variant file as a mapping with its ``name`` (the harness takes its own sections, such as
-    ``fault_injection``, out of it before validating the rest as a ``VariantSpec``)."""
+    ``fault_injection``, out of it before validating the rest as a ``VariantSpec``). A file with
+    ``base: OTHER`` is OTHER's document with this one's fields merged over it, mapping by mapping
+    (``tracking: {config: {near_m: 5}}`` changes one setting and keeps the rest); its own
+    ``name`` and ``description`` stay its own."""
+    data = _variant_file(name_or_path)
+    base = data.pop("base", None)
+    if base is None:
+        return data
+    chain = (*_seen, data["name"])
+    if base in chain:
+        raise YamlError(f"variant '{data['name']}': its bases form a cycle ({' -> '.join((*chain, base))})")
+    merged = _merged(load_variant_document(base, chain), data)
+    merged["description"] = data.get("description", "")
+    return merged
+
+
+def _merged(base: dict, over: dict) -> dict:
+    """``base`` with ``over``'s fields laid over it: mappings merged key by key, anything else
+    replaced; a mapping that names another component (``name``) replaces the base's whole."""
+    if "name" in over and "name" in base and over["name"] != base["name"] and "config" in base:
+        return dict(over)
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merged(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _variant_file(name_or_path: str | Path) -> dict:
     p = Path(name_or_path)
     if not p.suffix:
         p = VARIANTS_DIR / f"{name_or_path}.yaml"

@@ -388,7 +388,7 @@ class MediumRange:
     def _flip_check(self, frame, cloud, T: np.ndarray, ms: dict[str, float]) -> tuple[np.ndarray, dict]:
         """The pose against its half turns (about the line of sight and the model's principal axes,
         each refined by ICP on this frame), scored by inliers x crease score on the left image. A turn
-        that scores ``flip_margin`` better replaces the pose and restarts the predictor there
+        that scores ``flip_margin`` better replaces the pose, the predictor rebased onto it
         (with ``flip_turn_back``, better than the pose's side converged again from that turn too).
         Only with the target in the image (``flip_view_fraction`` of its silhouette): with much of it
         outside, the creases that are left favour whichever pose puts its out-of-view part where the
@@ -407,13 +407,10 @@ class MediumRange:
     def _flip_rivals(self, frame, cloud, T: np.ndarray, ms: dict[str, float]) -> tuple[list, list[float], bool]:
         """(poses: ``T`` then its half turns tracked by ICP, their scores, whether that ICP was
         ``quick``: short of the tracker's own, on ``flip_points`` or to ``flip_tol_factor``)."""
-        loose = self.cfg.flip_tol_factor or None
-        turns = self.acquirer.half_turns(T, cloud.points_cam_m, through_points=True)
-        results, stage_ms = self._track_all(_spread(cloud.points_cam_m, self.cfg.flip_points), turns, loose)
-        _add(ms, "flip_check", stage_ms)
+        results = self._flip_track(cloud, self.acquirer.half_turns(T, cloud.points_cam_m, through_points=True), ms)
         cands = [T] + [r.T_cam_target for r in results if r.ok]
         scores = self._flip_scores(frame, cloud, cands)
-        quick = loose is not None or self.cfg.flip_points > 0
+        quick = bool(self.cfg.flip_tol_factor) or self.cfg.flip_points > 0
         n_best = self.cfg.flip_refine or (1 if quick else 0)
         if n_best and len(cands) > 1:
             # the best half turns brought to the tracked pose's standard before they are compared
@@ -440,16 +437,19 @@ class MediumRange:
         evidence = lead
         if back is not None:
             lead = scores[k] - max(scores[0], back[1])  # against the pose's side at its best
-            self.flip_sum += lead
-            evidence = self.flip_sum if self.cfg.flip_evidence_frames else lead
+            if self.cfg.flip_evidence_frames:
+                self.flip_sum += lead
+                evidence = self.flip_sum
+            else:
+                evidence = lead
             if evidence < margin:
                 return self._flip_refused(T, back, scores[0], lead)
         elif lead < margin:  # watching, and no turn comes back: one check of the watch spent
             self._watch_tick()
             return T, {"flip_check": 1.0, "flipped": 0.0}
         self.flip_watch, self.flip_sum = 0, 0.0
-        if hasattr(self.predictor, "rebase"):  # the same motion through the turned frame (a tumbling
-            self.predictor.rebase(cands[k])  # target's rate kept: restarted at rest, a 12.8 deg/s cubesat was lost)
+        if hasattr(self.predictor, "rebase"):  # the same motion through the turned frame: restarted at
+            self.predictor.rebase(cands[k])  # rest, mv_cubesat_rbar_backlit's track was lost 2 frames on
         else:
             self.predictor.reset()
             self.predictor.update(frame.t_s, cands[k])
@@ -485,15 +485,20 @@ class MediumRange:
         angles = [se3.rotation_angle_deg(X[:3, :3].T @ T[:3, :3]) for X in turns]
         if not turns or min(angles) > 90.0:
             return None
-        near = turns[int(np.argmin(angles))]
-        results, stage_ms = self._track_all(
-            _spread(cloud.points_cam_m, self.cfg.flip_points), [near], self.cfg.flip_tol_factor or None
-        )
-        _add(ms, "flip_check", stage_ms)
+        results = self._flip_track(cloud, [turns[int(np.argmin(angles))]], ms)
         if not results[0].ok:
             return None
         T_back = self._flip_polish(frame, cloud, results[0].T_cam_target, quick, ms)
         return T_back, self._flip_scores(frame, cloud, [T_back])[0]
+
+    def _flip_track(self, cloud, inits: list[np.ndarray], ms: dict[str, float]) -> list[PoseResult]:
+        """The flip check's first ICP of some poses: on ``flip_points`` of the points, to
+        ``flip_tol_factor`` (each: the tracker's own where 0)."""
+        results, stage_ms = self._track_all(
+            _spread(cloud.points_cam_m, self.cfg.flip_points), inits, self.cfg.flip_tol_factor or None
+        )
+        _add(ms, "flip_check", stage_ms)
+        return results
 
     def _flip_polish(self, frame, cloud, T0: np.ndarray, quick: bool, ms: dict[str, float]) -> np.ndarray:
         """A half turn tracked afresh on all the points at the tracker's own stop when its first

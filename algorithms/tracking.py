@@ -94,10 +94,8 @@ class GridICP:
         settings below ``near_m`` of median depth; a caller's ``grid_tol_factor`` wins."""
         cfg = self.cfg
         near = cfg.near_m > 0 and float(np.median(p_cam[:, 2])) < cfg.near_m
-        tol = cfg.near_grid_tol_factor if near else cfg.grid_tol_factor
-        return (tol if grid_tol_factor is None else grid_tol_factor), (
-            cfg.near_exact_iterations if near else cfg.exact_iterations
-        )
+        tol = grid_tol_factor or (cfg.near_grid_tol_factor if near else cfg.grid_tol_factor)
+        return tol, (cfg.near_exact_iterations if near else cfg.exact_iterations)
 
     def track_many(
         self, cloud: SparseCloud | np.ndarray, inits: list[np.ndarray], grid_tol_factor: float | None = None

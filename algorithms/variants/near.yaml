@@ -1,50 +1,9 @@
 description: the default with the tracker's near phases (tracking.near_m 5) - below 5 m of median depth the grid phase stops at 1 mm / 0.1 deg and up to 30 exact passes follow; measured in the notes of issue 9, not the default
-stereo: {name: edges, config: {n_points: 2000}}
-motion: {name: rigid_3d, config: {estimator: ransac}}
-acquisition:
-  name: pca_voxel
-  # verify: silhouette_edges ranks the hypotheses by inliers x silhouette x creases against the image's
-  # edges, and depth_starts slide the winner along the line of sight: one attempt per medium-range
-  # frame of the 8 mv_* views succeeded 14.5 -> 46.2 % (benchmarks/acquisition_frames.py; issue 9's note);
-  # no acquisition closer than 1.5 bounding radii (a CI short_capture run acquired 173 deg off at 1.8 m).
-  # 10 voxels per radius, a slender correlation grid, coarse-to-fine ICP (all hypotheses on 500 points
-  # for 15 iterations, the best 6 on 1000), two FFT threads: about 1.9 ->
-  # 0.6-0.75 s per attempt inside the pipeline (issue 9's note; 250 coarse points re-acquired two CI
-  # fresh-seed medium_approach runs half turned); no inlier where the model at the pose hides the point
-  # (occlusion_gate_factor 2), which also scores the rivals and the flip check: with the flip check at 80 %
-  # of the silhouette in view (flip_view_fraction) and its best two half turns edge-refined (flip_refine),
-  # flipped frames over the 8 mv_* views 94 -> 25, mv_comms_rbar_highsun 78 -> 15 on one day's renders, 17 -> 6
-  # on another's (issue 9's note)
-  config:
-    {data_axes: 3, verify: silhouette_edges, depth_starts: 3, depth_step_frac: 0.1, min_range_radii: 1.5,
-     max_rivals: 5, max_points: 2000, occlusion_gate_factor: 2,
-     icp_points: 1000, icp_iterations: 30, icp_exact_iterations: 0, voxels_per_radius: 10, coarse_points: 500, coarse_iterations: 15, coarse_keep: 6,
-     fft_workers: 2}
+base: default
 # close in the grid's closest samples (cells of 4.75 cm on comms) pull ICP along a weakly held direction: from the
 # truth on a mv_comms_interface_lowsun cloud at 3.9 m the grid phase ends 0.5 deg / 1 cm off, exact passes from the
 # truth stay at 0.01 deg / 0.3 mm; on the 8 mv_* views 5-2 m requirement fraction: comms_rbar_highsun 0.10 -> 0.55,
 # comms_interface_lowsun 0.74 -> 0.97, radarsat_interface_highsun 0.71 -> 0.77, comms_vbar_backlit 0.48 -> 0.55, but
 # availability comms_vbar_backlit 0.96 -> 0.88 (one half turn taken at 3.1 m), radarsat_rbar_sun70 0.83 -> 0.79, and
 # make demo's ICP about 1.4x the time for the same bands (issue 9's note)
-tracking: {name: grid_icp, config: {error: point_to_plane, point_weight: 0.1, max_iterations: 100, near_m: 5.0}}
-predictor: {name: constant_velocity}
-# rivals decided by inliers x the crease score (the model's visible creases against the image's
-# edges), and every 5th tracked frame checked against its half turns: over 126 CI-suite runs
-# (36 baseline, 90 fresh seeds) 2 runs with 47 flipped frames became 1 run with 1; four ICP starts
-# turned 2 deg about the points' centroid every 2nd tracked frame, the best fit kept: full_approach
-# (`make demo`) 10-5 m median 0.761 -> 0.383 % of range, 5-2 m 1.642 -> 0.217 % (issue 9's note);
-# a track slid along the translation its stereo points leave free to where the creases meet the
-# image's edges (slide_ratio): mv_comms_rbar_highsun 10-5 m 1.03 -> 0.03 % of range (issue 9's note)
-# every tracked pose refined on its points and the left image's edges together (edge_refine):
-# make demo 20-10 m rotation median 1.12 -> 0.37 deg, medium_approach 0.91 -> 0.37 (issue 9's note)
-# the starts' ICP stops its grid phase at steps of 1 mm / 0.1 deg (start_tol_factor 100; the tracker's own
-# stop is 10x finer): a start is only judged for its basin, and the winner is tracked afresh from there;
-# make demo's starts' ICP 0.22x the time (stereo, unchanged, 0.80x between the two runs), the ci suite's
-# accuracy medians unchanged (issue 15's note)
-# the flip check's half turns tracked on 500 points to the starts' loose stop, the best two within 0.15 of
-# the pose tracked afresh on all of them (flip_points, flip_tol_factor, flip_polish_window): make demo's flip
-# check 2324 -> 708 ms, the same estimates; a winning half turn turned back and taken only if it beats that
-# too, a refused one watched over 4 more tracked frames (flip_turn_back, flip_evidence_frames), a flip
-# keeping the target's rate: flipped frames over the 8 mv_* views 6 -> 1, mv_comms_vbar_backlit 20-10 m
-# requirement fraction 0.50 -> 0.92, mv_cubesat_rbar_backlit 5-2 m 0.34 -> 0.60 (issue 9's note)
-medium: {edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
+tracking: {config: {near_m: 5.0}}
