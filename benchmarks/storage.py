@@ -4,8 +4,8 @@ On rendered frames (``medium_approach`` at 1024x768, 4 spp, frames spread over t
 small target, then one that fills the view), one thread, best of 5 per frame, medians over frames:
 
 - 16-bit DN images (what the pipeline reads): PNG at zlib levels 0 / 1 / 3 / 6 with OpenCV's
-  adaptive row filters, and level 1 with Huffman-only coding and the 'up' filter (the format
-  ``renderers.sequence_io.write_png16`` writes);
+  adaptive row filters, level 0 unfiltered, and level 1 with Huffman-only coding and the 'up'
+  filter or none (the format ``renderers.sequence_io.write_png16`` writes);
 - radiance (the render cache, float32 H x W): ``.npy`` float32 (the cache's format), ``.npy``
   float16, zlib level 1 of the float32 bytes, OpenEXR (the ``openexr`` package, when installed).
   For the lossy float16 the largest change of the sensor output (DN, same noise draws) is printed.
@@ -45,8 +45,12 @@ def best_ms(fn, *args, n: int = 5) -> float:
 
 def png_formats() -> dict[str, list[int]]:
     out = {f"PNG level {lv}, adaptive filters": [cv2.IMWRITE_PNG_COMPRESSION, lv] for lv in (0, 1, 3, 6)}
-    out["PNG level 1, Huffman only, 'up' filter (used)"] = PNG_FLAGS
-    return out
+    none = [cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_NONE]
+    out["PNG level 0, no filter"] = [cv2.IMWRITE_PNG_COMPRESSION, 0, *none]
+    for name, f in (("'up' filter", cv2.IMWRITE_PNG_FILTER_UP), ("no filter", cv2.IMWRITE_PNG_FILTER_NONE)):
+        flags = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY]
+        out[f"PNG level 1, Huffman only, {name}"] = [*flags, cv2.IMWRITE_PNG_FILTER, f]
+    return {k + (" (used)" if v == PNG_FLAGS else ""): v for k, v in out.items()}
 
 
 def npy_bytes(a: np.ndarray) -> bytes:

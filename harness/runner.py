@@ -40,7 +40,7 @@ from harness.core.rundir import (
     write_run_info,
 )
 from harness.core.seqlayout import SequenceReader
-from harness.core.threads import lower_this_thread
+from harness.core.threads import blas_threads, lower_this_thread
 
 CHECKPOINT_S = 3.0  # at most this much pipeline work is lost to a crash or a kill
 CALIBRATION_STAGE = "calibration"
@@ -126,7 +126,7 @@ def run_sequence(
     bar.update(len(ests))
     timing_mode = single_threaded() if calibration is not None else contextlib.nullcontext()
     try:
-        with timing_mode:
+        with timing_mode, blas_threads():
             _frame_loop(seq, pipeline, idx, paths, ests, bar, calibration, info, read_ahead_frames)
         info["status"] = FINISHED
     except BaseException as exc:

@@ -34,16 +34,17 @@ from harness.core.types import FrameTruth
 # EYES, MODEL_FILE, frame_name: harness.core.seqlayout (re-exported here)
 
 
-# zlib level 1, Huffman coding only, the PNG 'up' filter on every row: on rendered 1024x768 frames
-# 14 ms and 526 KB an image, against 39 ms and 641 KB for level 1 with adaptive filters (the
-# setting before) and 12 ms and 1539 KB stored (level 0); benchmarks/storage.py prints the table
+# zlib level 1, Huffman coding only, no PNG row filter: on rendered 1024x768 frames (one thread,
+# benchmarks/storage.py) 447 KB an image, 24.7 ms to write and 11.3 ms to read, against 459 KB, 27.3
+# and 15.6 ms with the 'up' filter on every row (the setting before; its unfiltering and the
+# filter's larger residuals both cost) and 1576 KB, 7.4 and 3.0 ms stored (level 0, no filter)
 PNG_FLAGS = [
     cv2.IMWRITE_PNG_COMPRESSION,
     1,
     cv2.IMWRITE_PNG_STRATEGY,
     cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY,
     cv2.IMWRITE_PNG_FILTER,
-    cv2.IMWRITE_PNG_FILTER_UP,
+    cv2.IMWRITE_PNG_FILTER_NONE,
 ]
 
 

@@ -63,3 +63,18 @@ def test_shifted_chamfer_matches_one_pose_at_a_time(radarsat, rng):
         f = scorer._facing_along(eyes)
         mixed += int(np.sum(f.any(axis=0) & ~f.all(axis=0)))
     assert mixed > 0  # some samples turned towards or away from the camera along a line
+
+
+def test_the_log_view_table_gives_the_reference_bytes(rng):
+    """The lookup table is the reference's float64 expression evaluated once per DN: the same
+    uint8 view for every integer image, at any bit depth and knee, values above full scale too."""
+    from algorithms.edge_verification import log_view, log_view_reference
+
+    for bit_depth, knee in ((8, 4.0), (12, 8.0), (12, 2.5), (16, 30.0)):
+        img = rng.integers(0, 1 << 16, size=(97, 131), dtype=np.uint16)
+        img[0, :5] = (0, 1, (1 << bit_depth) - 1, min(1 << bit_depth, 65535), 65535)
+        assert np.array_equal(log_view(img, bit_depth, knee), log_view_reference(img, bit_depth, knee))
+        small = rng.integers(0, 256, size=(31, 17), dtype=np.uint8)
+        assert np.array_equal(log_view(small, bit_depth, knee), log_view_reference(small, bit_depth, knee))
+    floats = rng.uniform(0, 5000, size=(20, 30))  # not integers: the reference's own path
+    assert np.array_equal(log_view(floats, 12, 8.0), log_view_reference(floats, 12, 8.0))

@@ -24,3 +24,23 @@ def lower_this_thread(nice: int = HELPER_NICE) -> None:
         return
     with contextlib.suppress(OSError):
         os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
+
+
+PIPELINE_BLAS_THREADS = 1  # BLAS threads while a pipeline runs; see blas_threads for the measurement
+
+
+@contextlib.contextmanager
+def blas_threads(n: int = PIPELINE_BLAS_THREADS):
+    """BLAS (OpenBLAS, MKL, BLIS) limited to ``n`` threads inside the block, restored after
+    (``threadpoolctl``; the limit is the library's, so it holds for every thread of the process).
+
+    The pipeline's BLAS calls are small (ICP's 17 x N Gram matrices, 6 x 6 solves), and its
+    parallelism is its own threads (lookahead, frame readers). With OpenBLAS's default of one
+    thread per core, its workers spin while they wait for work and take the core those threads
+    need: make demo's command, the same estimates (sha256), 2-core machine, two interleaved
+    pairs: 25.8 and 26.7 CPU s at one BLAS thread against 35.1 and 33.4 at two; wall 20.6 and
+    21.6 s against 25.1 and 21.6 s."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=n, user_api="blas"):
+        yield
