@@ -21,7 +21,15 @@ from harness.calibration import WORKLOAD_VERSION, CalibrationWorkload, gc_betwee
 from harness.core import checkpoint
 from harness.core.errors import UsageError
 from harness.core.estimates import PoseEstimate, Status
-from harness.core.fileio import DamagedFileError, atomic_write_bytes, file_sha256, read_parquet, table_hash
+from harness.core.fileio import (
+    TRUTH_DIGEST,
+    DamagedFileError,
+    atomic_write_bytes,
+    file_sha256,
+    read_parquet,
+    table_hash,
+    truth_digest,
+)
 from harness.core.fileio import atomic_write_parquet as write_parquet
 from harness.core.progress import progress_bar
 from harness.core.provenance import environment, git_commit, package_versions
@@ -330,6 +338,7 @@ def score_run(run_root: Path, bands=None) -> tuple[pd.DataFrame, pd.DataFrame]:
         "estimates.parquet": table_hash(est),
         "timings.parquet": table_hash(timings),
         "truth.parquet": seq.manifest["tables"]["truth.parquet"],
+        TRUTH_DIGEST: truth_digest(seq.truth_df),
     }
     card = build_scorecard(run_root.name, frames, T_est, T_true, timings, seq.model()["scoring_points_m"], inputs)
     card.run = {k: info.get(k) for k in ("status", "frames_done", "frames_total")}

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import pandas as pd
 
+from harness.core.fileio import same_truth
 from metrics.scorecard import FAILED, NOT_APPLICABLE, Measurement, Scorecard
 
 # Relative tolerance of the calibrated latency (frame time / calibration time), from its measured
@@ -81,7 +82,7 @@ def compare(a: Scorecard, b: Scorecard, same_machine: bool = True, rules=DEFAULT
     reason = ""
     if a.metric_version != b.metric_version:
         reason = f"metric version {a.metric_version} vs {b.metric_version}"
-    elif a.inputs.get("truth.parquet") != b.inputs.get("truth.parquet"):
+    elif not same_truth(a.inputs, b.inputs):
         reason = "different input (truth) hashes"
     elif not (a.complete and b.complete) and a.run != b.run:
         reason = f"a partial run is not ranked against another (A: {a.completeness()}; B: {b.completeness()})"

@@ -36,7 +36,7 @@ import numpy as np
 import pandas as pd
 
 from harness.core.errors import UsageError
-from harness.core.fileio import DamagedFileError
+from harness.core.fileio import DamagedFileError, same_truth
 from metrics.aggregate import paired_median_ci
 from metrics.ranktest import rank_shift
 from metrics.scorecard import FAILED, NOT_APPLICABLE, Measurement, Scorecard
@@ -133,7 +133,7 @@ def not_comparable_reason(a: EntryRuns, b: EntryRuns) -> str:
         if len(same.cards) != len(b.cards):
             return f"{len(same.cards)} baseline runs, {len(b.cards)} now"
         for ca, cb in zip(same.cards, b.cards, strict=True):
-            if ca.inputs.get("truth.parquet") != cb.inputs.get("truth.parquet"):
+            if not same_truth(ca.inputs, cb.inputs):
                 return "different input (truth) hashes"
         return ""
     if a.spec and b.spec and _inputs(a.spec) != _inputs(b.spec):  # other seeds: the same scenario inputs

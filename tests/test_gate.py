@@ -129,3 +129,26 @@ def test_nothing_compared_fails():
     assert code == 1 and table.attrs["nothing_compared"] == ["e"]
     _, code = evaluate({"e": card()}, {"entries": {}}, "m1")
     assert code == 1
+
+
+def test_truths_equal_but_for_the_last_bits_are_the_same_truth():
+    """Truth computed on another CPU differs in the last bits (and in the sign of a zero): the runs
+    are still ranked against each other; a truth that moved by a micrometre is not the same."""
+    import pandas as pd
+
+    from harness.core.fileio import TRUTH_DIGEST, same_truth, truth_digest
+
+    rng = np.random.default_rng(3)
+    T = [[*rng.normal(size=16), 0.0] for _ in range(5)]
+    df = pd.DataFrame({"frame": range(5), "t_s": rng.uniform(0, 9, 5), "T": T, "eclipse": [False] * 5})
+    other = df.copy()
+    other["t_s"] = np.nextafter(df["t_s"].to_numpy(), 10.0)
+    other["T"] = [[*np.nextafter(np.asarray(t[:-1]), 5.0), -0.0] for t in T]
+    moved = df.copy()
+    moved["t_s"] = df["t_s"] + 2e-6
+    a, b, c = ({TRUTH_DIGEST: truth_digest(d), "truth.parquet": str(i)} for i, d in enumerate((df, other, moved)))
+    assert same_truth(a, b) and not same_truth(a, c)
+    assert compare(card(inputs=a), card(inputs=b))["verdict"].ne("not comparable").all()
+    assert (compare(card(inputs=a), card(inputs=c))["verdict"] == "not comparable").all()
+    # cards from before the digest fall back to the exact hash
+    assert not same_truth({"truth.parquet": "x"}, b) and same_truth({"truth.parquet": "1"}, b)

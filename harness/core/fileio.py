@@ -171,6 +171,41 @@ def table_hash(df: Any) -> str:
     return h.hexdigest()
 
 
+TRUTH_DIGEST = "truth"  # the scorecard input that says which truth a run was scored on (truth_digest)
+TRUTH_DECIMALS = 6  # truth_digest rounds to 1 um, 1 urad, 1 us: far above the last bits of a 20 m range
+
+
+def truth_digest(df: Any, decimals: int = TRUTH_DECIMALS) -> str:
+    """``table_hash`` of a truth table with every float rounded to ``decimals`` decimal places (and
+    -0.0 taken as 0.0).
+
+    The truth is computed from the scenario on the machine that renders it, and numpy's SIMD
+    paths for sin, cos and friends differ between CPUs in the last bits (an AMD EPYC with AVX2
+    against the Intel Xeon that made the CI baseline: every ci-suite truth.parquet hash differed,
+    the same code, and the gate ranked nothing). Runs are ranked against each other when their truths agree to
+    this digest; a changed trajectory or truth formula still changes it."""
+    import numpy as np
+
+    def rounded(v: Any) -> Any:
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        if isinstance(v, list | tuple):
+            return [rounded(x) for x in v]
+        if isinstance(v, float | np.floating):
+            return round(float(v), decimals) + 0.0
+        return v
+
+    return table_hash(df.apply(lambda col: col.map(rounded)) if len(df) else df)
+
+
+def same_truth(a: dict, b: dict) -> bool:
+    """Two runs' scorecard inputs were scored on the same truth: by ``truth_digest`` where both
+    record it, else by the truth table's exact hash (cards written before the digest)."""
+    if TRUTH_DIGEST in a and TRUTH_DIGEST in b:
+        return a[TRUTH_DIGEST] == b[TRUTH_DIGEST]
+    return a.get("truth.parquet") == b.get("truth.parquet")
+
+
 def parquet_hash(path: Path) -> str:
     import pandas as pd
 
