@@ -34,10 +34,10 @@ from harness.core.types import FrameTruth
 # EYES, MODEL_FILE, frame_name: harness.core.seqlayout (re-exported here)
 
 
-# zlib level 1, Huffman coding only, no PNG row filter: on rendered 1024x768 frames (one thread,
-# benchmarks/storage.py) 447 KB an image, 24.7 ms to write and 11.3 ms to read, against 459 KB, 27.3
-# and 15.6 ms with the 'up' filter on every row (the setting before; its unfiltering and the
-# filter's larger residuals both cost) and 1576 KB, 7.4 and 3.0 ms stored (level 0, no filter)
+# zlib level 1, Huffman coding only, no PNG row filter: on rendered 1024x768 frames
+# (benchmarks/storage.py, one thread, best of 5) 450 KB an image, 24.0 ms to write and 10.1 ms to read,
+# against 466 KB, 24.5 and 11.6 ms with the 'up' filter on every row (the setting before), 580 KB, 44.7
+# and 12.7 ms with adaptive filters, and 1539 KB, 3.0 and 2.7 ms stored (level 0, no filter: 3.4x the disk)
 PNG_FLAGS = [
     cv2.IMWRITE_PNG_COMPRESSION,
     1,
