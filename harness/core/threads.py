@@ -38,8 +38,9 @@ def blas_threads(n: int = PIPELINE_BLAS_THREADS):
     parallelism is its own threads (lookahead, frame readers). With OpenBLAS's default of one
     thread per core, its workers spin while they wait for work and take the core those threads
     need: make demo's command, the same estimates (sha256), 2-core machine, two interleaved
-    pairs: 25.8 and 26.7 CPU s at one BLAS thread against 35.1 and 33.4 at two; wall 20.6 and
-    21.6 s against 25.1 and 21.6 s."""
+    pairs with ``OPENBLAS_NUM_THREADS=1`` against the default: 25.8 and 26.7 CPU s against 35.1
+    and 33.4; wall 20.6 and 21.6 s against 25.1 and 21.6 s. Through this block instead of the
+    variable, two runs after: 24.1 and 23.8 CPU s, wall 17.6 and 17.0 s (issue 15's note)."""
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=n, user_api="blas"):
