@@ -35,13 +35,14 @@ import scipy.fft as sfft
 from pydantic import Field
 
 from algorithms.base import ACQUISITION, ComponentConfig, StageTimer
-from algorithms.model_index import cached_npz, default_cache_dir, mesh_hash, sample_surface
+from algorithms.model_index import default_cache_dir, mesh_hash, sample_surface
 from algorithms.registration import MIN_POINTS, cloud_points, too_few
 from algorithms.tracking import GridICP, GridICPConfig
 from algorithms.verification import SilhouetteScorer
 from harness.core import se3
 from harness.core.camera import CameraIntrinsics
 from harness.core.estimates import PoseResult, SparseCloud, Status
+from harness.core.npzcache import cached_npz
 from harness.core.types import TargetModel
 from harness.core.vec3 import norm3
 

@@ -10,22 +10,17 @@ Grids are cached on disk, keyed by the mesh hash and the grid parameters.
 from __future__ import annotations
 
 import hashlib
-import io
 import os
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
 
 import numpy as np
 
-from harness.core.checkpoint import mark_static
-from harness.core.fileio import atomic_write_bytes
 from harness.core.geometry import closest_points_on_triangles, sample_triangles
+from harness.core.npzcache import cached_npz
 from harness.core.types import TargetModel
 
 GRID_VERSION = 2
-T = TypeVar("T")
 
 
 def mesh_hash(model: TargetModel) -> str:
@@ -253,35 +248,6 @@ def build_grid(model: TargetModel, cell_m: float, padding_m: float, k_faces: int
 
 def default_cache_dir() -> Path:
     return Path(os.environ.get("PROXBENCH_CACHE", "cache")) / "models"
-
-
-def cached_npz(path: Path, load: Callable[[Any], T], build: Callable[[], T], arrays: Callable[[T], dict]) -> T:
-    """``load(np.load(path))`` when the cache file is good, else ``build()``, saved atomically.
-
-    Processes that share the cache (a sweep's workers, two runs) build a missing file once: the
-    builder holds a file lock beside it, and the others wait and load what it wrote."""
-    from filelock import FileLock
-
-    if (obj := _load_good(path, load)) is not None:
-        return obj
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with FileLock(str(path.with_name(path.name + ".lock"))):
-        if (obj := _load_good(path, load)) is not None:
-            return obj
-        obj = build()
-        buf = io.BytesIO()
-        np.savez(buf, **arrays(obj))
-        atomic_write_bytes(path, buf.getvalue())
-    return mark_static(obj, path.stem)
-
-
-def _load_good(path: Path, load: Callable[[Any], T]) -> T | None:
-    if not path.is_file():
-        return None
-    try:
-        return mark_static(load(np.load(path)), path.stem)
-    except (OSError, KeyError, ValueError, EOFError):
-        return None  # a damaged cache file is rebuilt, never trusted
 
 
 def load_or_build_grid(

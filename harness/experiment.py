@@ -85,7 +85,7 @@ def prepare_entry(scenario: str, overrides: dict, variant: str, cache: Path, pre
     input; the model's off-line structures come from ``cache/models``). ``prepared``: the
     scenario's ``render_job.prepare(scenario, overrides)`` when the caller has it already."""
     v, faults = load_variant_and_faults(variant)
-    sc = prepared if prepared is not None else render_job.prepare(scenario, overrides)
+    sc = prepared if prepared is not None else render_job.prepare(scenario, overrides, cache)
     # the system under test gets the calibration it is told (rig.json), not the rendering rig
     return Entry(sc, v, with_faults(build_pipeline(v, sc.model, sc.rig_given, cache), faults), faults)
 
@@ -201,7 +201,7 @@ def _finished_sequence(info: dict, cache: Path, progress: bool) -> Path:
     path = Path(info["sequence"])
     if (path / "manifest.json").exists() or not info.get("scenario_spec"):
         return path
-    sc = render_job.scenario_of(render_job.validate_spec(info["scenario_spec"]))
+    sc = render_job.scenario_of(render_job.validate_spec(info["scenario_spec"]), cache)
     return render_job.render(sc, cache, None, progress=progress).path
 
 
@@ -229,7 +229,7 @@ def resume_entry(run_root: Path, cache: Path, *, progress: bool = True) -> Resul
         variant = VariantSpec.model_validate(cfg["variant"])
     except (ValidationError, KeyError, TypeError):
         raise UsageError(f"{root / CONFIG}: not a run config this version can resume") from None
-    model = render_job.build_model(render_job.validate_spec(seq.manifest["spec"]))
+    model = render_job.build_model(render_job.validate_spec(seq.manifest["spec"]), cache)
     from harness.faults import FaultInjection
 
     faults = FaultInjection.model_validate(cfg.get("fault_injection") or {})

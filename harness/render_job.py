@@ -66,15 +66,31 @@ def cli_overrides(
     return over
 
 
-def build_model(spec: ScenarioSpec):
-    from renderers.assets import build_target_model
-
+def build_model(spec: ScenarioSpec, cache_root: Path | None = None, store: bool = True):
+    """The spec's target model; with ``cache_root``, from its ``models`` folder when built before
+    (``renderers.assets.model_cache``: a run on a cached sequence then never imports trimesh), and
+    stored there when built now unless ``store`` is False (``store_model`` does it later)."""
     try:
+        if cache_root is not None:
+            from renderers.assets.model_cache import cached_target_model
+
+            t = spec.target
+            return cached_target_model(t.mockup, t.params, Path(cache_root) / "models", store=store)
+        from renderers.assets import build_target_model
+
         return build_target_model(spec.target.mockup, spec.target.params)
     except UnknownNameError as e:
         raise SpecError([f"target.mockup: {e}"]) from None
     except ValidationError as e:
         raise SpecError([f"target.params.{line}" for line in format_errors(e)]) from None
+
+
+def store_model(sc: Scenario, cache_root: Path) -> None:
+    """Write the scenario's model into the cache (``build_model(..., store=False)`` left it out)."""
+    from renderers.assets.model_cache import store_target_model
+
+    t = sc.spec.target
+    store_target_model(sc.model, t.mockup, t.params, Path(cache_root) / "models")
 
 
 def validate_spec(data: dict) -> ScenarioSpec:
@@ -84,14 +100,17 @@ def validate_spec(data: dict) -> ScenarioSpec:
     return validate(data)
 
 
-def prepare(scenario: str, overrides: dict[str, Any] | None = None) -> Scenario:
-    """Validated scenario with its truth; raises SpecError (one line per problem)."""
-    return scenario_of(load_spec(scenario, overrides))
+def prepare(
+    scenario: str, overrides: dict[str, Any] | None = None, cache_root: Path | None = None, store: bool = True
+) -> Scenario:
+    """Validated scenario with its truth; raises SpecError (one line per problem). ``cache_root``:
+    the model comes from that cache when built before (``build_model``, with ``store``)."""
+    return scenario_of(load_spec(scenario, overrides), cache_root, store)
 
 
-def scenario_of(spec: ScenarioSpec) -> Scenario:
+def scenario_of(spec: ScenarioSpec, cache_root: Path | None = None, store: bool = True) -> Scenario:
     """The scenario (model and truth) of a validated spec; SpecError when it cannot be built."""
-    model = build_model(spec)
+    model = build_model(spec, cache_root, store)
     import numpy as np
 
     try:

@@ -57,8 +57,8 @@ def run_and_report(args: argparse.Namespace) -> int:
         raise SpecError([f"frames: must be at least 1 (got {args.frames})"])
     variant_name = "external" if args.estimator else load_variant_or_fail(args.variant).name
     overrides = render_job.cli_overrides(args.frames, args.spp, args.resolution)
-    sc = render_job.prepare(args.scenario, overrides)
     cache = args.cache or render_job.default_cache_root()
+    sc = render_job.prepare(args.scenario, overrides, cache, store=False)  # nothing written before the checks
     run_id = args.run_id or f"{sc.spec.name}-{variant_name}-{time.strftime('%Y%m%dT%H%M%S')}"
     try:
         check_safe_name(run_id, "run-id")
@@ -72,6 +72,7 @@ def run_and_report(args: argparse.Namespace) -> int:
     root = writable_dir(args.runs or default_runs_root(), "runs") / run_id
     if root.exists():
         raise UsageError(f"run: {root} exists; choose another --run-id (or --resume {root})")
+    render_job.store_model(sc, cache)
     if args.estimator:
         entry = prepare_external(args.scenario, overrides, args.estimator, args.estimator_timeout_s, sc)
     else:

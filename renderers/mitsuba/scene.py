@@ -10,12 +10,26 @@ import numpy as np
 from harness.core.camera import StereoRig
 from harness.core.conventions import mitsuba_pinhole
 from harness.core.types import TargetModel
-from renderers.assets.parts import triplanar_uv
 from renderers.mitsuba.materials import DEFAULT_TILE_M, TILE_M, bsdf_for
 from scenarios.spec import ScenarioSpec
 from scenarios.trajectories import R_EARTH_M
 
 EARTH_MAP_HEIGHT = 256
+
+
+def triplanar_uv(vertices: np.ndarray, faces: np.ndarray, tile_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unshare vertices per face and give each face planar UVs (metres / tile_m) along the two
+    world axes most parallel to it. Returns (vertices, faces, uv)."""
+    tri = vertices[faces]  # (F, 3, 3)
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    dominant = np.argmax(np.abs(n), axis=1)
+    axes = np.array([[1, 2], [2, 0], [0, 1]])[dominant]  # (F, 2) right-handed pairs
+    uv = np.take_along_axis(tri, axes[:, None, :].repeat(3, axis=1), axis=2) / tile_m
+    sign = np.sign(n[np.arange(len(n)), dominant])
+    uv[..., 0] *= np.where(sign < 0, -1.0, 1.0)[:, None]  # keep UV handedness with the normal
+    V = tri.reshape(-1, 3)
+    F = np.arange(len(V)).reshape(-1, 3)
+    return V, F, uv.reshape(-1, 2)
 
 
 def material_meshes(mi, model: TargetModel, texture_seed: int) -> dict[str, object]:
