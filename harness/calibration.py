@@ -8,11 +8,12 @@ SVDs as in Kabsch registration, a k-d-tree-free nearest-grid gather as in the cl
 measured in the same process right after each frame. A load that slows the pipeline slows the
 calibration by about as much; a change that slows the pipeline itself does not.
 
-Both are timed with OpenCV on one thread (``single_threaded``): measured on this 2-core kind of
-machine, with two busy processes beside it, the ratio of 30 frames moved by -11 % to +7.5 % with one
-thread and by -35 % to +26 % with OpenCV's default two (the two share the cores differently from the
-single-threaded numpy work); one thread cost the pipeline < 5 %. Over whole gate runs
-(``benchmarks/gate_latency.py``) the loaded ratio stayed within -10 % / +23 % of the baseline.
+Both are timed with OpenCV on one thread (``harness.core.threads.opencv_threads``, as every run now
+is): measured on this 2-core kind of machine, with two busy processes beside it, the ratio of 30
+frames moved by -11 % to +7.5 % with one thread and by -35 % to +26 % with OpenCV's default two (the
+two share the cores differently from the single-threaded numpy work); one thread cost the pipeline <
+5 %. Over whole gate runs (``benchmarks/gate_latency.py``) the loaded ratio stayed within -10 % /
++23 % of the baseline.
 
 ``CalibrationWorkload.run_ms()`` runs one chunk and returns its wall-clock duration in ms. The input
 data is built once from a seeded ``numpy.random.Generator`` so every chunk does identical work.
@@ -94,19 +95,6 @@ class CalibrationWorkload:
     def warm_up(self, n: int = 3) -> None:
         for _ in range(n):
             self.run_ms()
-
-
-@contextlib.contextmanager
-def single_threaded() -> Iterator[None]:
-    """OpenCV on one thread inside the block (restored after): the timing mode of calibrated runs."""
-    import cv2
-
-    before = cv2.getNumThreads()
-    cv2.setNumThreads(1)
-    try:
-        yield
-    finally:
-        cv2.setNumThreads(before)
 
 
 class BetweenFrames:

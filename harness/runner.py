@@ -7,7 +7,6 @@ loses nothing already computed. ``score_run`` reads those files and the sequence
 
 from __future__ import annotations
 
-import contextlib
 import pickle
 import time
 import traceback
@@ -17,7 +16,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from harness.calibration import WORKLOAD_VERSION, CalibrationWorkload, gc_between_frames, single_threaded
+from harness.calibration import WORKLOAD_VERSION, CalibrationWorkload, gc_between_frames
 from harness.core import checkpoint
 from harness.core.errors import UsageError
 from harness.core.estimates import PoseEstimate, Status
@@ -48,7 +47,7 @@ from harness.core.rundir import (
     write_run_info,
 )
 from harness.core.seqlayout import SequenceReader
-from harness.core.threads import blas_threads, lower_this_thread
+from harness.core.threads import blas_threads, lower_this_thread, opencv_threads
 
 CHECKPOINT_S = 3.0  # at most this much pipeline work is lost to a crash or a kill
 CALIBRATION_STAGE = "calibration"
@@ -132,9 +131,8 @@ def run_sequence(
         info, ests = start_run_folder(paths, seq, sequence_root, config, idx, calibration), []
     bar = progress_bar(len(idx), progress, "pipeline")
     bar.update(len(ests))
-    timing_mode = single_threaded() if calibration is not None else contextlib.nullcontext()
     try:
-        with timing_mode, blas_threads():
+        with blas_threads(), opencv_threads():
             _frame_loop(seq, pipeline, idx, paths, ests, bar, calibration, info, read_ahead_frames)
         info["status"] = FINISHED
     except BaseException as exc:

@@ -23,6 +23,7 @@ import numpy as np
 
 from harness.core.camera import StereoRig
 from harness.core.fileio import DamagedFileError, check_bytes, check_sizes
+from harness.core.png16 import decode_gray16
 from harness.core.types import FrameTruth, StereoFrame
 
 SCHEMA_VERSION = 3
@@ -75,12 +76,17 @@ def truth_from_row(row) -> FrameTruth:
 def decode_png16(data: bytes, bit_depth: int, shape: tuple[int, int], path: Path) -> np.ndarray:
     """DN image (H, W) uint16 from a sequence's 16-bit PNG bytes (DN = value >> (16 - bit_depth));
     DamagedFileError naming ``path`` when it is not a 16-bit image of ``shape``."""
-    import cv2
+    try:
+        img = decode_gray16(data)  # the sequence writer's kind of PNG, read fast
+    except ValueError:
+        raise DamagedFileError(path, f"not a 16-bit {shape[1]}x{shape[0]} image (damaged image data)") from None
+    if img is None:  # any other PNG: OpenCV's reader
+        import cv2
 
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
     if img is None or img.dtype != np.uint16 or img.shape != tuple(shape):
         raise DamagedFileError(path, f"not a 16-bit {shape[1]}x{shape[0]} image")
-    return (img >> (16 - bit_depth)).astype(np.uint16)
+    return np.right_shift(img, 16 - bit_depth, out=img)
 
 
 class SequenceReader:

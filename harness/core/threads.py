@@ -45,3 +45,27 @@ def blas_threads(n: int = PIPELINE_BLAS_THREADS):
 
     with threadpool_limits(limits=n, user_api="blas"):
         yield
+
+
+PIPELINE_OPENCV_THREADS = 1  # OpenCV's worker threads while a pipeline runs
+
+
+@contextlib.contextmanager
+def opencv_threads(n: int = PIPELINE_OPENCV_THREADS):
+    """OpenCV's own thread pool set to ``n`` threads inside the block, restored after
+    (``cv2.setNumThreads``: process-wide).
+
+    Its parallel loops (Canny, the blurs, remap, the distance transform) split each call over a
+    pool of one thread per core that runs at the caller's priority, beside the pipeline's own
+    threads and above the lowered helpers; on one thread each call runs on its caller. make demo's
+    pipeline (the same estimates), 2-core AMD EPYC, two interleaved pairs in one process: 26.8
+    and 26.1 CPU s against 27.5 and 27.5 with OpenCV's default; loop wall 17.2 and 16.4 s against
+    17.2 and 17.5 s (issue 15's note)."""
+    import cv2
+
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(n)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(before)
