@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -99,7 +98,6 @@ class MediumRange:
         self.hyps: list[Hypothesis] = []  # [winner, rivals...] while deciding
         self.tracked = 0  # frames tracked since the track began (the flip check's clock)
         self.flip_watch, self.flip_sum = 0, 0.0  # refused flips: checks left, summed leads
-        self._beside = False  # whether this frame's work may use a worker thread (untimed runs only)
 
     def reset(self, keep_stereo: bool = False) -> None:
         """Back to motion estimation. ``keep_stereo`` (after a lost track): the stereo keeps its
@@ -129,7 +127,6 @@ class MediumRange:
         """One frame; with ``next_frame`` (untimed runs), that frame's stereo and distance map
         start on a worker thread as soon as this frame's cloud is out (``algorithms.lookahead``:
         the same estimates)."""
-        self._beside = next_frame is not None  # untimed: work may run beside this frame's
         est = self._step(frame, next_frame)
         self.prev_t_s = frame.t_s
         return est
@@ -423,7 +420,7 @@ class MediumRange:
             # turn; refined, to 0.4 cm, above it by 0.07)
             best = [int(j) for j in 1 + np.argsort(scores[1:], kind="stable")[::-1][:n_best]]
             best = [j for j in best if scores[j] >= scores[0] - self.cfg.flip_polish_window]
-            better = self._polish_all(frame, cloud, [cands[j] for j in best], quick, ms)
+            better = [self._flip_polish(frame, cloud, cands[j], quick, ms) for j in best]
             for j, T_j, s_j in zip(best, better, self._flip_scores(frame, cloud, better), strict=True):
                 if quick or s_j > scores[j]:  # a quick ICP's pose is no tracked pose: replaced whatever it scored
                     cands[j], scores[j] = T_j, s_j
@@ -503,18 +500,6 @@ class MediumRange:
         _add(ms, "flip_check", stage_ms)
         return results
 
-    def _polish_all(self, frame, cloud, poses: list[np.ndarray], quick: bool, ms: dict[str, float]) -> list:
-        """``_flip_polish`` of each pose; in an untimed run the first on the worker thread beside
-        the others (each is independent of the rest: the same poses either way)."""
-        own = [dict() for _ in poses]
-        work = [
-            lambda T0=T0, m=m: self._flip_polish(frame, cloud, T0, quick, m) for T0, m in zip(poses, own, strict=True)
-        ]
-        out = _map_beside(work, self._beside)
-        for m in own:
-            _merge(ms, m)
-        return out
-
     def _flip_polish(self, frame, cloud, T0: np.ndarray, quick: bool, ms: dict[str, float]) -> np.ndarray:
         """A half turn tracked afresh on all the points at the tracker's own stop when its first
         ICP ran short of that (``quick``: ``flip_tol_factor`` or ``flip_points``), then refined on
@@ -557,15 +542,13 @@ class MediumRange:
         A start's win moves the predictor's last pose with it (no velocity is learnt from the move:
         learnt, it sent a 640x480 CI run 11 cm off at 3 m), and must beat the prediction's fit by
         5 %: at 640x480 the fit cannot tell 2 cm apart, and a 2 % margin made 5-2 m worse there."""
-        due = self.tracked % self.cfg.starts_every == 0 and not self.hyps  # rivals: each tracked from its own
-        starts = self._starts(cloud, T_pred) if due else []
-        batch = self._start_batch(cloud, starts)  # on a worker beside the ICP below, where allowed
         res = self.tracker.track(cloud, T_pred)
         _add(ms, "tracking", res.stage_ms)
+        due = self.tracked % self.cfg.starts_every == 0 and not self.hyps  # rivals: each tracked from its own
+        starts = self._starts(cloud, T_pred) if due else []
         if not starts or not res.ok:
-            batch.drain()  # nothing of this frame runs past it
             return res, None
-        T_start = self._best_start(cloud, res, batch, ms)
+        T_start = self._best_start(cloud, res, starts, ms)
         if T_start is None:
             return res, None
         polished = self.tracker.track(cloud, T_start)
@@ -579,26 +562,16 @@ class MediumRange:
             return res, None
         return polished, polished.T_cam_target @ se3.invert(res.T_cam_target)
 
-    def _start_batch(self, cloud: SparseCloud, starts) -> _StartBatch:
-        """The extra starts tracked on ``start_points`` of the points (``_track_all``): begun on
-        the worker thread in an untimed run (``beside``, set by ``step``: they need only the
-        prediction, so they run while the prediction's own ICP does), else when first asked for."""
-        inits = [T0 for _, T0 in starts]
-        if not inits:
-            return _StartBatch(None, lambda: ([], {}))
-        sub = _spread(cloud.points_cam_m, self.cfg.start_points)
-        tol = self.cfg.start_tol_factor or None
-        return _StartBatch(sub, lambda: self._track_all(sub, inits, tol), beside=self._beside)
-
-    def _best_start(self, cloud: SparseCloud, res: PoseResult, batch: _StartBatch, ms: dict[str, float]):
-        """The pose of the start (``_start_batch``) whose fit on the batch's points beats the
-        prediction's result by ``start_margin``, the best such, or None."""
+    def _best_start(self, cloud: SparseCloud, res: PoseResult, starts, ms: dict[str, float]) -> np.ndarray | None:
+        """The extra starts tracked on ``start_points`` of the points; the pose of the one whose fit
+        there beats the prediction's result by ``start_margin``, the best such, or None."""
         t0 = time.perf_counter()
-        sub = batch.points
+        sub = _spread(cloud.points_cam_m, self.cfg.start_points)
         best_T, best_cost = None, self.tracker.fit_cost(sub, res.T_cam_target)
         bar = (1.0 - self.cfg.start_margin) * best_cost
         fit_ms = (time.perf_counter() - t0) * 1e3
-        results, stage_ms = batch.result()
+        tol = self.cfg.start_tol_factor or None
+        results, stage_ms = self._track_all(sub, [T0 for _, T0 in starts], tol)
         _add(ms, "starts", stage_ms)
         for r in results:
             if not r.ok:
@@ -723,11 +696,6 @@ def _summed(stage_ms) -> dict[str, float]:
     return out
 
 
-def _merge(ms: dict[str, float], more: dict[str, float]) -> None:
-    for k, v in more.items():
-        ms[k] = ms.get(k, 0.0) + v
-
-
 def _add(ms: dict[str, float], prefix: str, stage_ms: dict[str, float]) -> None:
     for k, v in stage_ms.items():
         ms[f"{prefix}.{k}"] = ms.get(f"{prefix}.{k}", 0.0) + v
@@ -751,51 +719,3 @@ def _spread(points: np.ndarray, n: int) -> np.ndarray:
     if n <= 0 or n >= len(points):
         return points
     return points[np.unique(np.linspace(0, len(points) - 1, n).astype(int))]
-
-
-_BESIDE_POOL: ThreadPoolExecutor | None = None
-
-
-def _beside_pool() -> ThreadPoolExecutor:
-    """The one worker thread that runs a frame's independent work beside the main thread's."""
-    global _BESIDE_POOL
-    if _BESIDE_POOL is None:
-        _BESIDE_POOL = ThreadPoolExecutor(1, "proxbench-beside")
-    return _BESIDE_POOL
-
-
-def _map_beside(work: list, beside: bool) -> list:
-    """``[w() for w in work]``; with ``beside`` and more than one, the first runs on the worker
-    while the caller runs the rest (an error of either is raised here, after both are done)."""
-    if not beside or len(work) < 2:
-        return [w() for w in work]
-    first = _beside_pool().submit(work[0])
-    try:
-        rest = [w() for w in work[1:]]
-    finally:
-        head = first.result()
-    return [head, *rest]
-
-
-class _StartBatch:
-    """The extra starts' ICP batch of one frame: ``run()`` on the worker thread at once
-    (``beside``), else on the caller's thread when ``result()`` is first called. The same
-    results either way: the same calls on the same arrays."""
-
-    def __init__(self, points: np.ndarray | None, run, beside: bool = False):
-        self.points = points
-        self._run, self._future, self._result = run, None, None
-        if beside:
-            self._future = _beside_pool().submit(run)
-
-    def drain(self) -> None:
-        """Wait for the worker's run, if one was begun (its results unused, its error raised)."""
-        if self._future is not None:
-            self._future.result()
-
-    def result(self) -> tuple[list[PoseResult], dict[str, float]]:
-        if self._future is not None:
-            return self._future.result()
-        if self._result is None:
-            self._result = self._run()
-        return self._result

@@ -39,6 +39,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks.machine import cpu_ticks, steal_fraction
 from benchmarks.render import rss_mb
 from harness import render_job
 from renderers import sensor as sm
@@ -134,23 +135,6 @@ def paired_ratios(sc) -> list[float]:
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return [b / a for a, b in zip(alone, beside, strict=True)][SKIP:]
-
-
-def cpu_ticks() -> list[int] | None:
-    """The machine's CPU time counters (``/proc/stat``'s first line), None off Linux."""
-    try:
-        return [int(x) for x in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
-    except (OSError, ValueError):
-        return None
-
-
-def steal_fraction(a: list[int] | None, b: list[int] | None) -> float:
-    """Share of the CPU time between two readings that the hypervisor gave to other guests
-    (steal, the 8th counter): a pass with steal is timed on a machine shared with something else."""
-    if a is None or b is None or len(a) < 8:
-        return float("nan")
-    d = [y - x for x, y in zip(a, b, strict=False)]
-    return d[7] / max(sum(d[:8]), 1)
 
 
 def per_frame_cpu_ms(manifest: dict, n: int) -> dict[str, float]:
