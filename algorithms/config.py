@@ -145,6 +145,17 @@ class MediumRangeSettings(BaseModel):
         4.0, gt=0, description="edge_refine: crease samples further than this from an edge are left out"
     )
     edge_iterations: int = Field(5, ge=1, description="edge_refine: Gauss-Newton steps")
+    track_alpha: float = Field(
+        1.0,
+        gt=0,
+        le=1,
+        description="tracked poses pulled towards their constant-velocity prediction by this alpha filter "
+        "(1: raw; an innovation beyond track_gate of the range or 5 deg passes raw)",
+    )
+    track_gate: float = Field(0.02, gt=0, description="the track_alpha filter's gate, a fraction of the range")
+    track_alpha_from_m: float = Field(
+        0.0, ge=0, description="the track_alpha filter acts at ranges beyond this only (0: at every range)"
+    )
     rival_score: Literal["inliers", "inliers_x_silhouette", "inliers_x_edges"] = Field(
         "inliers",
         description="what rivals are scored by each frame: the shared-gate inlier fraction, that times the "

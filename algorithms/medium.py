@@ -27,6 +27,7 @@ from algorithms.components import build
 from algorithms.config import VariantSpec
 from algorithms.edge_refine import refine_with_edges
 from algorithms.lookahead import StereoLookahead
+from algorithms.predictors import alpha_filter
 from algorithms.verification import LitMask, SilhouetteScorer
 from harness.core import se3
 from harness.core.camera import StereoRig
@@ -287,6 +288,7 @@ class MediumRange:
                 res = self._edge_refine(frame, cloud, res, ms)
                 if moved_by is not None and hasattr(self.predictor, "shift"):
                     self.predictor.shift(moved_by)  # a start took the track elsewhere: no velocity from it
+                res = self._smoothed(res, T_pred if moved_by is None else moved_by @ T_pred)
                 self.predictor.update(frame.t_s, res.T_cam_target)
                 self.tracked += 1
                 T, extras = res.T_cam_target, {}
@@ -324,6 +326,15 @@ class MediumRange:
             return res, moved_by
         T = dT @ res.T_cam_target
         return dataclasses.replace(res, T_cam_target=T), dT if moved_by is None else dT @ moved_by
+
+    def _smoothed(self, res: PoseResult, T_pred: np.ndarray) -> PoseResult:
+        """With ``track_alpha`` < 1: the tracked pose pulled towards the prediction (an alpha-beta
+        tracker with the predictor's velocity update); a jump beyond the gate passes raw."""
+        a, range_m = self.cfg.track_alpha, float(np.linalg.norm(res.T_cam_target[:3, 3]))
+        if a >= 1.0 or self.predictor.n_updates < 2 or range_m < self.cfg.track_alpha_from_m:
+            return res
+        gate_m = self.cfg.track_gate * range_m
+        return dataclasses.replace(res, T_cam_target=alpha_filter(res.T_cam_target, T_pred, a, gate_m, 5.0))
 
     @property
     def ahead_ms(self) -> float:

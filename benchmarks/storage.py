@@ -5,7 +5,8 @@ small target, then one that fills the view), one thread, best of 5 per frame, me
 
 - 16-bit DN images (what the pipeline reads): PNG at zlib levels 0 / 1 / 3 / 6 with OpenCV's
   adaptive row filters, level 0 unfiltered, and level 1 with Huffman-only coding and the 'up'
-  filter or none (the format ``renderers.sequence_io.write_png16`` writes);
+  filter or none (the format ``renderers.sequence_io.write_png16`` writes), read with OpenCV and
+  with the sequence reader's own decoder (``harness.core.png16``, for the kinds it reads);
 - radiance (the render cache, float32 H x W): ``.npy`` float32 (the cache's format), ``.npy``
   float16, zlib level 1 of the float32 bytes, OpenEXR (the ``openexr`` package, when installed).
   For the lossy float16 the largest change of the sensor output (DN, same noise draws) is printed.
@@ -29,6 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from harness import render_job
+from harness.core.png16 import decode_gray16
 from renderers import sensor as sm
 from renderers.sequence import load_radiance
 from renderers.sequence_io import PNG_FLAGS
@@ -119,22 +121,26 @@ def main() -> None:
     rads, sensor = frames(args.frames, args.cache)
     dns = [sm.expose(r, sm.auto_exposure_ms(r, sensor), sensor, sm.sensor_rng(0, i, 0)) for i, r in enumerate(rads)]
     print(f"# {len(rads)} rendered frames, 1024x768, one eye each; medians over frames of the best of 5")
-    print(f"{'16-bit DN image':<48} {'KB':>7} {'write ms':>9} {'read ms':>8}")
+    print(f"{'16-bit DN image':<48} {'KB':>7} {'write ms':>9} {'read ms':>8} {'proxbench read ms':>18}")
     for name, flags in png_formats().items():
         rows = []
         for dn in dns:
             img = dn << 4
             buf = cv2.imencode(".png", img, flags)[1]
             assert np.array_equal(cv2.imdecode(buf, cv2.IMREAD_UNCHANGED), img)  # lossless
+            fast = decode_gray16(buf.tobytes())  # the sequence reader's own decoder, where it reads the kind
+            assert fast is None or np.array_equal(fast, img)
             rows.append(
                 (
                     len(buf) / 1024,
                     best_ms(cv2.imencode, ".png", img, flags),
                     best_ms(cv2.imdecode, buf, cv2.IMREAD_UNCHANGED),
+                    np.nan if fast is None else best_ms(decode_gray16, buf.tobytes()),
                 )
             )
-        kb, w, r = np.median(rows, axis=0)
-        print(f"{name:<48} {kb:7.0f} {w:9.1f} {r:8.1f}")
+        kb, w, r, f = np.median(rows, axis=0)
+        fast_col = "(OpenCV's)" if np.isnan(f) else f"{f:.1f}"
+        print(f"{name:<48} {kb:7.0f} {w:9.1f} {r:8.1f} {fast_col:>18}")
     print(f"\n{'radiance (float32 H x W)':<48} {'KB':>7} {'write ms':>9} {'read ms':>8}  max DN change")
     for name, (enc, dec) in radiance_formats().items():
         rows, dmax = [], 0

@@ -34,6 +34,7 @@ class World:
     track_rejects: set[int] = field(default_factory=set)
     track_jumps: set[int] = field(default_factory=set)
     medium_flipped: set[int] = field(default_factory=set)  # medium range's pose turned 180 deg
+    wobble_deg: float = 0.0  # tracked poses turned about the camera's y axis by +- this, alternately
     short_visible_below_m: float = 2.4
     short_fails: set[int] = field(default_factory=set)
     T_target_interface: np.ndarray = field(default_factory=lambda: np.eye(4))
@@ -118,6 +119,8 @@ class FakeTracking:
         T = WORLD.T(i) @ FLIP if i in WORLD.medium_flipped else WORLD.T(i)
         if i in WORLD.track_jumps:
             T = se3.make_T(np.eye(3), [2.0, 0.0, 0.0]) @ T
+        if WORLD.wobble_deg:
+            T = _turned_about_centre(T, (-1) ** i * WORLD.wobble_deg)
         return PoseResult(status=Status.OK, confidence=0.8, T_cam_target=T, rms_m=0.01, inlier_fraction=0.8)
 
 
@@ -142,6 +145,12 @@ class FakeTargets:
             return TargetResult(status=Status.NO_ESTIMATE, reason="no dots")
         self.predictor.T = WORLD.T(i)
         return TargetResult(status=Status.OK, confidence=0.95, T_cam_target=WORLD.T(i), reproj_rms_px=0.2, n_dots=5)
+
+
+def _turned_about_centre(T: np.ndarray, deg: float) -> np.ndarray:
+    """``T`` with the target turned by ``deg`` about the camera's y axis through its origin."""
+    R = se3.so3_exp(np.radians(deg) * np.array([0.0, 1.0, 0.0]))
+    return se3.make_T(R @ T[:3, :3], T[:3, 3])
 
 
 FAKE = {stage: StageChoice(name=f"fake_{stage}") for stage in ("stereo", "motion", "acquisition", "tracking")}
@@ -654,3 +663,24 @@ def test_a_start_that_fits_only_marginally_better_does_not_take_over(model):
         med = Pipeline(v, rig, model).medium
         res, _ = med._track_from(cloud, T_pred, {})
         assert (se3.rotation_angle_deg(res.T_cam_target[:3, :3].T @ T[:3, :3]) < 1e-9) is taken
+
+
+@pytest.mark.parametrize("alpha", [1.0, 0.5])
+def test_track_alpha_smooths_the_tracked_poses_beyond_its_range(model, alpha):
+    """Tracked poses that wobble by +-2 deg from frame to frame come out steadier through the
+    alpha filter beyond ``track_alpha_from_m``, and raw nearer than that (or with alpha 1)."""
+    world = World(ranges_m=_approach(60, 16.0, 2.0), wobble_deg=2.0)
+    v = _variant(medium={"track_alpha": alpha, "track_alpha_from_m": 8.0})
+    out = _run(world, model, v)
+    far, near = [], []
+    for i, (est, _) in enumerate(out):
+        if est.status != Status.OK or est.mode != Mode.MR_TRACK:
+            continue
+        err = se3.rotation_angle_deg(est.T_cam_target[:3, :3].T @ WORLD.T(i)[:3, :3])
+        (far if world.ranges_m[i] > 9.0 else near if world.ranges_m[i] < 7.5 else []).append(err)
+    assert len(far) > 10 and len(near) > 10
+    np.testing.assert_allclose(near, 2.0, atol=1e-6)  # raw: the filter is off nearer than 8 m
+    if alpha == 1.0:
+        np.testing.assert_allclose(far, 2.0, atol=1e-6)
+    else:
+        assert np.median(far[3:]) < 1.0, far

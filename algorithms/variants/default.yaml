@@ -40,5 +40,10 @@ predictor: {name: constant_velocity}
 # check 2324 -> 708 ms, the same estimates; a winning half turn turned back and taken only if it beats that
 # too, a refused one watched over 4 more tracked frames (flip_turn_back, flip_evidence_frames), a flip
 # keeping the target's rate: flipped frames over the 8 mv_* views 6 -> 1, mv_comms_vbar_backlit 20-10 m
-# requirement fraction 0.50 -> 0.92, mv_cubesat_rbar_backlit 5-2 m 0.34 -> 0.60 (issue 9's note)
-medium: {edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
+# requirement fraction 0.50 -> 0.92, mv_cubesat_rbar_backlit 5-2 m 0.34 -> 0.60 (issue 9's note);
+# beyond 10 m the tracked pose through an alpha filter (0.7) about its prediction (track_alpha): at 16-18 m
+# make demo's rotation swung 0.2 -> 1.6 -> 3.0 -> 0.4 deg from frame to frame (the fit is flat there);
+# 20-10 m requirement fraction 0.875 -> 0.917, medium_approach's bands within 0.02 % of range of before,
+# the mv_* views the same but radarsat_interface_highsun 20-10 m 0.88 -> 0.92, radarsat_vbar_backlit
+# 10-5 m 0.67 -> 0.58 (issue 9's note)
+medium: {track_alpha: 0.7, track_alpha_from_m: 10, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
