@@ -118,6 +118,12 @@ class MediumRangeSettings(BaseModel):
         description="with flip_turn_back: a refused flip is checked again on up to this many next tracked frames, "
         "and taken once the winners' leads over the turned-back pose, summed, reach flip_margin (0: one frame decides)",
     )
+    flip_watch_lead: float = Field(
+        0.0,
+        ge=0,
+        description="with flip_evidence_frames: a half turn that leads by at least this, short of flip_margin, "
+        "starts the watch as a refused flip does, its lead summed (0: only a refused flip starts one)",
+    )
     flip_view_fraction: float = Field(
         1.0,
         gt=0,

@@ -441,7 +441,8 @@ class MediumRange:
         cands, scores, quick = self._flip_rivals(frame, cloud, T, ms)
         k, margin = int(np.argmax(scores)), self.cfg.flip_margin
         lead = scores[k] - scores[0]
-        if k == 0 or (lead < margin and not self.flip_watch):
+        watch_from = self.cfg.flip_watch_lead if self.cfg.flip_watch_lead and self.cfg.flip_evidence_frames else margin
+        if k == 0 or (lead < min(watch_from, margin) and not self.flip_watch):
             self.flip_watch, self.flip_sum = 0, 0.0
             return T, {"flip_check": 1.0, "flipped": 0.0}
         back = self._turned_back(frame, cloud, T, cands[k], quick, ms) if self.cfg.flip_turn_back else None

@@ -684,3 +684,40 @@ def test_track_alpha_smooths_the_tracked_poses_beyond_its_range(model, alpha):
         np.testing.assert_allclose(far, 2.0, atol=1e-6)
     else:
         assert np.median(far[3:]) < 1.0, far
+
+
+@ACQUISITION.register("fake_acq_flipped_close")
+class CloseFlippedAcquisition(FlippedAcquisition):
+    """As ``fake_acq_flipped``, but the truth leads its half turn by 0.03 only, short of the
+    0.05 flip margin (measured on mv_comms_rbar_highsun at 18.9-14.1 m: 0.026, 0.041, 0.044)."""
+
+    def score_poses(self, points, poses, image, silhouette=True, edges=False, bit_depth=12) -> list[float]:
+        return [0.70 if _flipped(T) else 0.73 for T in poses]
+
+
+@pytest.mark.parametrize("watch_lead", [0.0, 0.02])
+def test_a_half_turn_that_keeps_leading_by_less_than_the_margin_takes_over(model, watch_lead):
+    """A half-turned track whose turn leads by 0.03 at every check: one check never reaches the
+    0.05 margin, so without ``flip_watch_lead`` the half turn is tracked to the end; with it the
+    first lead starts a watch, the next check's lead adds to it, and the track turns round."""
+    from algorithms.config import MediumRangeSettings
+
+    world = World([15.0 - 0.1 * k for k in range(16)])
+    medium = MediumRangeSettings(
+        flip_check_every=3, flip_turn_back=True, flip_evidence_frames=4, flip_watch_lead=watch_lead
+    )
+    v = _variant(
+        acquisition=StageChoice(name="fake_acq_flipped_close"),
+        tracking=StageChoice(name="fake_tracking_follow"),
+        medium=medium,
+    )
+    out = _run(world, model, v)
+    ok = [(k, e) for k, (e, _) in enumerate(out) if e.status is Status.OK]
+    flipped = [_flipped_at(k, e.T_cam_target) for k, e in ok]
+    if not watch_lead:
+        assert all(flipped)
+        return
+    turned = [k for k, e in ok if e.extras.get("flipped") == 1.0]
+    assert len(turned) == 1 and not any(f for (k, _), f in zip(ok, flipped, strict=True) if k >= turned[0])
+    checks = [k for k, e in ok if e.extras.get("flip_check") == 1.0]
+    assert turned[0] == checks[1]  # the second check: 0.03 + 0.03 >= 0.05

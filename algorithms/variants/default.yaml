@@ -45,5 +45,9 @@ predictor: {name: constant_velocity}
 # make demo's rotation swung 0.2 -> 1.6 -> 3.0 -> 0.4 deg from frame to frame (the fit is flat there);
 # 20-10 m requirement fraction 0.875 -> 0.917, medium_approach's bands within 0.02 % of range of before,
 # the mv_* views the same but radarsat_interface_highsun 20-10 m 0.88 -> 0.92, radarsat_vbar_backlit
-# 10-5 m 0.67 -> 0.58 (issue 9's note)
-medium: {track_alpha: 0.7, track_alpha_from_m: 10, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
+# 10-5 m 0.67 -> 0.58 (issue 9's note); a half turn that leads the pose by 0.02 or more, short of the margin,
+# starts the watch a refused flip starts (flip_watch_lead): on mv_comms_rbar_highsun the truth led the
+# tracked half turn by 0.026, 0.041 and 0.044 at 18.9, 16.3 and 14.1 m and was taken only at 12.2 m; now at
+# 17.8 m (flipped frames 15 -> 2, 20-10 m requirement fraction 0.29 -> 0.83), the other 7 views, make demo
+# and medium_approach unchanged (issue 9's note)
+medium: {track_alpha: 0.7, track_alpha_from_m: 10, flip_watch_lead: 0.02, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
