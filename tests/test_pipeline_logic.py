@@ -483,6 +483,19 @@ class FlippedAcquisition(FakeRivalAcquisition):
         return [0.6 if _flipped(T) else 0.9 for T in poses]
 
 
+def _turned_round(out: list, expected: bool) -> tuple[list, int | None]:
+    """(the frames with a pose, the frame the half-turned track turned round at): with
+    ``expected``, exactly one turn and no half turn from it on; without, half turned throughout."""
+    ok = [(k, e) for k, (e, _) in enumerate(out) if e.status is Status.OK]
+    flipped = [_flipped_at(k, e.T_cam_target) for k, e in ok]
+    if not expected:
+        assert all(flipped)
+        return ok, None
+    turned = [k for k, e in ok if e.extras.get("flipped") == 1.0]
+    assert len(turned) == 1 and not any(f for (k, _), f in zip(ok, flipped, strict=True) if k >= turned[0])
+    return ok, turned[0]
+
+
 @pytest.mark.parametrize("every", [0, 3])
 def test_the_flip_check_turns_a_half_turned_track_round(model, every):
     """A track that started half turned: with ``flip_check_every`` the third tracked frame compares
@@ -496,15 +509,9 @@ def test_the_flip_check_turns_a_half_turned_track_round(model, every):
         tracking=StageChoice(name="fake_tracking_follow"),
         medium=MediumRangeSettings(flip_check_every=every),
     )
-    out = _run(world, model, v)
-    ok = [(k, e) for k, (e, _) in enumerate(out) if e.status is Status.OK]
-    flipped = [_flipped_at(k, e.T_cam_target) for k, e in ok]
-    if not every:
-        assert all(flipped)
-        return
-    turned = [k for k, e in ok if e.extras.get("flipped") == 1.0]
-    assert len(turned) == 1 and not any(f for (k, _), f in zip(ok, flipped, strict=True) if k >= turned[0])
-    assert sum(e.extras.get("flip_check", 0.0) for _, e in ok) >= 2  # checked again later, kept
+    ok, _ = _turned_round(_run(world, model, v), expected=bool(every))
+    if every:
+        assert sum(e.extras.get("flip_check", 0.0) for _, e in ok) >= 2  # checked again later, kept
 
 
 @TRACKING.register("fake_tracking_coarse_on_few")
@@ -711,13 +718,7 @@ def test_a_half_turn_that_keeps_leading_by_less_than_the_margin_takes_over(model
         tracking=StageChoice(name="fake_tracking_follow"),
         medium=medium,
     )
-    out = _run(world, model, v)
-    ok = [(k, e) for k, (e, _) in enumerate(out) if e.status is Status.OK]
-    flipped = [_flipped_at(k, e.T_cam_target) for k, e in ok]
-    if not watch_lead:
-        assert all(flipped)
-        return
-    turned = [k for k, e in ok if e.extras.get("flipped") == 1.0]
-    assert len(turned) == 1 and not any(f for (k, _), f in zip(ok, flipped, strict=True) if k >= turned[0])
-    checks = [k for k, e in ok if e.extras.get("flip_check") == 1.0]
-    assert turned[0] == checks[1]  # the second check: 0.03 + 0.03 >= 0.05
+    ok, turned = _turned_round(_run(world, model, v), expected=bool(watch_lead))
+    if watch_lead:
+        checks = [k for k, e in ok if e.extras.get("flip_check") == 1.0]
+        assert turned == checks[1]  # the second check: 0.03 + 0.03 >= 0.05
