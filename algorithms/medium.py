@@ -272,6 +272,7 @@ class MediumRange:
         # predicted pose from the velocity tracker, refined by ICP against the model
         T_pred = self.predictor.predict(frame.t_s)
         res, moved_by = self._track_from(cloud, T_pred, ms)
+        started = moved_by is not None  # an extra start beat the prediction's ICP
         why = res.reason
         if res.ok:
             dt_m, dr = _jump(T_pred, res.T_cam_target)
@@ -291,10 +292,11 @@ class MediumRange:
                 res = self._smoothed(res, T_pred if moved_by is None else moved_by @ T_pred)
                 self.predictor.update(frame.t_s, res.T_cam_target)
                 self.tracked += 1
-                T, extras = res.T_cam_target, {}
+                T, extras = res.T_cam_target, ({"start_won": 1.0} if started else {})
                 every = self.cfg.flip_check_every
                 if every and (self.tracked % every == 0 or self.flip_watch):
-                    T, extras = self._flip_check(frame, cloud, T, ms)  # a half turn that fits better takes over
+                    T, flip = self._flip_check(frame, cloud, T, ms)  # a half turn that fits better takes over
+                    extras |= flip
                 return self._estimate(frame, Status.OK, ms, T, res.confidence, "tracking", res, extras=extras)
         if self.hyps:
             self.hyps[0].T_cam_target = T_pred

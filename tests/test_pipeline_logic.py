@@ -722,3 +722,34 @@ def test_a_half_turn_that_keeps_leading_by_less_than_the_margin_takes_over(model
     if watch_lead:
         checks = [k for k, e in ok if e.extras.get("flip_check") == 1.0]
         assert turned == checks[1]  # the second check: 0.03 + 0.03 >= 0.05
+
+
+@ACQUISITION.register("fake_acq_sideways")
+class SidewaysAcquisition(FakeAcquisition):
+    """Acquisition 5 cm off the truth sideways (camera x)."""
+
+    def acquire(self, points, image=None, bit_depth=12) -> PoseResult:
+        WORLD.acquired.append(WORLD.current)
+        T = se3.make_T(np.eye(3), [0.05, 0.0, 0.0]) @ WORLD.T(WORLD.current)
+        return PoseResult(status=Status.OK, confidence=0.9, T_cam_target=T, inlier_fraction=0.9)
+
+
+@pytest.mark.parametrize("starts", [0, 4])
+def test_a_start_that_takes_over_is_recorded_on_the_estimate(model, starts):
+    """The estimate of a frame where an extra start beat the prediction's ICP says so
+    (``start_won``); no other frame does."""
+    from algorithms.config import MediumRangeSettings
+
+    v = _variant(
+        acquisition=StageChoice(name="fake_acq_sideways"),
+        tracking=StageChoice(name="fake_tracking_sticky"),
+        medium=MediumRangeSettings(lateral_starts=starts, lateral_step_frac=0.004),
+    )
+    out = _run(World([10.0] * 10), model, v)
+    won = [i for i, (e, _) in enumerate(out) if e.extras.get("start_won") == 1.0]
+    if not starts:
+        assert not won
+        return
+    assert won == [WORLD.acquired[-1] + 1]  # the first tracked frame leaves the acquisition's slide
+    final = out[-1][0].T_cam_target
+    assert np.linalg.norm(final[:3, 3] - WORLD.T(9)[:3, 3]) < 0.02
