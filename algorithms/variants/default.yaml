@@ -43,9 +43,9 @@ predictor: {name: constant_velocity}
 # requirement fraction 0.50 -> 0.92, mv_cubesat_rbar_backlit 5-2 m 0.34 -> 0.60 (issue 9's note);
 # beyond 10 m the tracked pose through an alpha filter (0.7) about its prediction (track_alpha): at 16-18 m
 # make demo's rotation swung 0.2 -> 1.6 -> 3.0 -> 0.4 deg from frame to frame (the fit is flat there);
-# 20-10 m requirement fraction 0.875 -> 0.917, medium_approach's bands within 0.02 % of range of before,
+# 20-10 m requirement fraction 0.875 -> 0.917, medium_approach's bands within 0.03 % of range of before,
 # the mv_* views the same but radarsat_interface_highsun 20-10 m 0.88 -> 0.92, radarsat_vbar_backlit
-# 10-5 m 0.67 -> 0.58 (issue 9's note); a half turn that leads the pose by 0.02 or more, short of the margin,
+# availability 0.55 -> 0.58 and 10-5 m 0.67 -> 0.58 (issue 9's note); a half turn that leads the pose by 0.02 or more, short of the margin,
 # starts the watch a refused flip starts (flip_watch_lead): on mv_comms_rbar_highsun the truth led the
 # tracked half turn by 0.026, 0.041 and 0.044 at 18.9, 16.3 and 14.1 m and was taken only at 12.2 m; now at
 # 17.8 m (flipped frames 15 -> 2, 20-10 m requirement fraction 0.29 -> 0.83), the other 7 views, make demo

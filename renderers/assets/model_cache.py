@@ -1,8 +1,9 @@
 """Built mockup models cached on disk, so that a run on a cached sequence never imports trimesh.
 
 Building a mockup's ``TargetModel`` (``build_target_model``: trimesh's primitives, 20,000 surface
-samples, the symmetry search) took 0.95 s of `make demo`'s 3.8 s start on a 2-core AMD EPYC, 0.54 s
-of it trimesh's import. The built model is stored under ``<cache>/models/mockup-<key>.npz``, keyed
+samples, the symmetry search) took 0.98 s of `make demo`'s start under cProfile on a 2-core AMD EPYC
+(the start took 3.8 s to its first line without the profiler); trimesh's import alone is 0.54 s
+(``python -X importtime``). The built model is stored under ``<cache>/models/mockup-<key>.npz``, keyed
 by the mockup's name and parameters, the sample count, the source of the code that builds it
 (every module of this package and the geometry it calls) and the versions of trimesh and numpy
 (the surface samples come from their random streams): any change to any of them is a new key,
