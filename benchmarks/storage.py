@@ -104,7 +104,7 @@ def frames(n: int, cache: Path) -> list[np.ndarray]:
         "medium_approach", {"frames": 40, "rig": {"width_px": 1024, "height_px": 768}, "render": {"spp": 4}}
     )
     seq = render_job.render(sc, cache, progress=False)
-    from renderers.mitsuba.renderer import RENDERER_VERSION
+    from renderers.mitsuba.version import RENDERER_VERSION
     from renderers.sequence import sequence_keys
 
     rad_dir = cache / "radiance" / sequence_keys(sc, RENDERER_VERSION, "llvm_ad_rgb").radiance_hash

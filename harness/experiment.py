@@ -8,6 +8,7 @@ a reader that could reach the truth.
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -68,6 +69,7 @@ class Entry:
     variant: Any  # algorithms.config.VariantSpec
     pipeline: Any  # algorithms.pipeline.Pipeline, or harness.faults.FaultyPipeline around it
     faults: Any = None  # harness.faults.FaultInjection
+    cache_check: Any = None  # concurrent Future of render_job.cached(scenario, cache), begun beside the build
 
 
 @dataclass(frozen=True)
@@ -86,8 +88,27 @@ def prepare_entry(scenario: str, overrides: dict, variant: str, cache: Path, pre
     scenario's ``render_job.prepare(scenario, overrides)`` when the caller has it already."""
     v, faults = load_variant_and_faults(variant)
     sc = prepared if prepared is not None else render_job.prepare(scenario, overrides, cache)
+    check = _begin_cache_check(sc, cache)  # hashing the cached sequence's files, beside the pipeline's build
     # the system under test gets the calibration it is told (rig.json), not the rendering rig
-    return Entry(sc, v, with_faults(build_pipeline(v, sc.model, sc.rig_given, cache), faults), faults)
+    return Entry(sc, v, with_faults(build_pipeline(v, sc.model, sc.rig_given, cache), faults), faults, check)
+
+
+def _begin_cache_check(sc, cache: Path):
+    """``render_job.cached(sc, cache)`` on a thread of its own (a Future): the check hashes every
+    file of a cached sequence (189 MB for make demo's), which releases the GIL, while this thread
+    builds the pipeline (make demo: the two took 0.41 and 0.32 s one after the other)."""
+    from concurrent.futures import Future
+
+    out: Future = Future()
+
+    def check() -> None:
+        try:
+            out.set_result(render_job.cached(sc, cache))
+        except BaseException as e:  # raised where the result is taken
+            out.set_exception(e)
+
+    threading.Thread(target=check, name="proxbench-cache-check", daemon=True).start()
+    return out
 
 
 def with_faults(pipeline, faults):
@@ -169,7 +190,8 @@ def run_entry(
 def _sequence(entry: Entry, cache: Path, progress: bool, threads: int | None, stream: bool):
     """(RenderResult, None) for a sequence that is ready (cached, or rendered now), or (None,
     LiveSequence) for one that renders while the pipeline runs."""
-    cached = render_job.cached(entry.scenario, cache)
+    check = entry.cache_check
+    cached = check.result() if check is not None else render_job.cached(entry.scenario, cache)
     if cached is not None:
         return render_job.RenderResult(cached, True, entry.scenario.n_frames), None
     if stream and not hasattr(entry.pipeline, "bind"):

@@ -158,7 +158,7 @@ def render(
 
 def cached(sc: Scenario, cache_root: Path, variant: str = DEFAULT_VARIANT) -> Path | None:
     """The cached sequence of the scenario when one is finished and intact, else None."""
-    from renderers.mitsuba.renderer import RENDERER_VERSION
+    from renderers.mitsuba.version import RENDERER_VERSION
     from renderers.sequence import cached_sequence
 
     return cached_sequence(sc, Path(cache_root), RENDERER_VERSION, variant)

@@ -43,7 +43,7 @@ class LiveSequence:
 
     def __init__(self, sc, cache_root: Path, threads: int | None = None, memory_frames: int = MEMORY_FRAMES):
         from harness import render_job
-        from renderers.mitsuba.renderer import RENDERER_VERSION
+        from renderers.mitsuba.version import RENDERER_VERSION
         from renderers.sequence import RenderHooks, sequence_keys
 
         keys = sequence_keys(sc, RENDERER_VERSION, render_job.DEFAULT_VARIANT)

@@ -90,6 +90,18 @@ def test_prepare_from_the_cache_does_not_import_trimesh(tmp_path):
     assert [r.stdout.split() for r in runs] == [["True", "radarsat"], ["False", "radarsat"]]
 
 
+def test_the_cache_check_does_not_import_the_scene_code(tmp_path):
+    code = (
+        "import sys; from harness import render_job;"
+        f"sc = render_job.prepare('medium_approach', {{'frames': 3}}, {str(tmp_path)!r});"
+        "heavy = {'scipy.spatial', 'mitsuba', 'renderers.mitsuba.scene'};"
+        f"print(render_job.cached(sc, {str(tmp_path)!r}), sorted(heavy & set(sys.modules)))"
+    )
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT) for _ in range(2)]
+    assert [r.returncode for r in runs] == [0, 0], runs[-1].stderr
+    assert runs[1].stdout.split() == ["None", "[]"]  # the model cached by the first: no trimesh, no scipy
+
+
 def test_prepare_without_store_writes_nothing_until_asked(tmp_path):
     from harness import render_job
 

@@ -11,9 +11,9 @@ from renderers.backdrop import Backdrop, envmap_directions, frame_geometry
 from renderers.distortion import lens_warp
 from renderers.mitsuba.llvm import load_mitsuba
 from renderers.mitsuba.scene import EARTH_MAP_HEIGHT, earth_radiance, scene_dict
+from renderers.mitsuba.version import RENDERER_VERSION
 from scenarios.scenario import Scenario, scenario_at_times, subframe_times
 
-RENDERER_VERSION = "mitsuba-1"
 LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
 EYES = ("left", "right")
 
