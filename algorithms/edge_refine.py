@@ -47,26 +47,54 @@ class EdgeRefineResult:
 
 def _bilinear(img: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``img`` (H, W) read bilinearly at (u, v) (px, inside [0, W - 1] x [0, H - 1])."""
-    u0 = np.floor(u).astype(np.intp)
-    v0 = np.floor(v).astype(np.intp)
-    u0 = np.minimum(u0, img.shape[1] - 2)
-    v0 = np.minimum(v0, img.shape[0] - 2)
-    a, b = u - u0, v - v0
-    return (
-        img[v0, u0] * (1 - a) * (1 - b)
-        + img[v0, u0 + 1] * a * (1 - b)
-        + img[v0 + 1, u0] * (1 - a) * b
-        + img[v0 + 1, u0 + 1] * a * b
-    )
+    return _Bilinear(u, v, img.shape).read(img)
+
+
+class _Bilinear:
+    """The corners and weights of bilinear reads at (u, v) (px) in images of ``shape`` (H, W),
+    computed once for the several maps read at the same pixels (a distance map and its gradient);
+    each read is the same arithmetic, in the same order, as one ``_bilinear`` call."""
+
+    def __init__(self, u: np.ndarray, v: np.ndarray, shape: tuple[int, int]):
+        u0 = np.minimum(np.floor(u).astype(np.intp), shape[1] - 2)
+        v0 = np.minimum(np.floor(v).astype(np.intp), shape[0] - 2)
+        self.a, self.b = u - u0, v - v0
+        self.a1, self.b1 = 1 - self.a, 1 - self.b
+        self.i00, self.w = v0 * shape[1] + u0, shape[1]
+
+    def read(self, img: np.ndarray) -> np.ndarray:
+        f, i, w, a, b, a1, b1 = img.ravel(), self.i00, self.w, self.a, self.b, self.a1, self.b1
+        return f[i] * a1 * b1 + f[i + 1] * a * b1 + f[i + w] * a1 * b + f[i + w + 1] * a * b
+
+    def subset(self, keep: np.ndarray) -> _Bilinear:
+        out = object.__new__(_Bilinear)
+        out.a, out.b, out.a1, out.b1, out.i00, out.w = (
+            self.a[keep],
+            self.b[keep],
+            self.a1[keep],
+            self.b1[keep],
+            self.i00[keep],
+            self.w,
+        )
+        return out
 
 
 def point_terms(grid, points_cam_m: np.ndarray, T: np.ndarray, gate_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Point-to-plane residuals (K,) m and their Jacobians (K, 6) w.r.t. ``xi`` at pose ``T`` for the
     points (N, 3, camera frame) whose closest model point lies within ``gate_m``."""
-    T_tc = se3.invert(T)
-    p_t = se3.transform_points(T_tc, points_cam_m)
+    return _point_terms(_lookup(grid, points_cam_m, T), T, gate_m)
+
+
+def _lookup(grid, points_cam_m: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(closest model points (N, 3), their normals, inside (N,), point-to-plane residuals (N,) m),
+    target frame, of the points at ``T``: what the residuals and their Jacobians both start from."""
+    p_t = se3.transform_points(se3.invert(T), points_cam_m)
     m, n, inside = grid.lookup(p_t)
-    r = np.einsum("ij,ij->i", p_t - m, n)
+    return m, n, inside, np.einsum("ij,ij->i", p_t - m, n)
+
+
+def _point_terms(looked, T: np.ndarray, gate_m: float) -> tuple[np.ndarray, np.ndarray]:
+    m, n, inside, r = looked
     ok = inside & (np.abs(r) <= gate_m)
     R = T[:3, :3]
     n_c = n[ok] @ R.T
@@ -86,12 +114,23 @@ def edge_terms(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Distances (K,) px from the visible crease samples (M, 3, target frame; ``normals`` (M, 2, 3)
     of their faces) projected at ``T`` to the image's nearest edge, and their Jacobians (K, 6)."""
+    return _edge_terms(_seen(samples_m, normals, T, intr, dist), intr, grad, tau_px)
+
+
+def _seen(samples_m, normals, T, intr: CameraIntrinsics, dist: np.ndarray):
+    """(camera-frame points (K, 3), their bilinear reads, the distance map read there (K,) px) of
+    the visible crease samples at ``T``: what the edge distances and their Jacobians both start from."""
     X, u, v = _visible(samples_m, normals, T, intr, dist.shape)
-    Z = X[:, 2]
-    d = _bilinear(dist, u, v)
+    at = _Bilinear(u, v, dist.shape)
+    return X, at, at.read(dist)
+
+
+def _edge_terms(seen, intr: CameraIntrinsics, grad: tuple[np.ndarray, np.ndarray], tau_px: float):
+    X, at, d = seen
     near = d < tau_px
-    X, Z, u, v, d = X[near], Z[near], u[near], v[near], d[near]
-    gu, gv = _bilinear(grad[0], u, v), _bilinear(grad[1], u, v)
+    X, d, at = X[near], d[near], at.subset(near)
+    Z = X[:, 2]
+    gu, gv = at.read(grad[0]), at.read(grad[1])
     # d(dist)/dX through the pinhole projection
     dX = np.column_stack(
         [gu * intr.fx_px / Z, gv * intr.fy_px / Z, -(gu * intr.fx_px * X[:, 0] + gv * intr.fy_px * X[:, 1]) / Z**2]
@@ -104,18 +143,19 @@ def edge_terms(
 def point_residuals(grid, points_cam_m: np.ndarray, T: np.ndarray, gate_m: float) -> np.ndarray:
     """Point-to-plane residuals (N,) m of every point at ``T``, ``gate_m`` where the closest model
     point is beyond the gate or outside the grid (the cost of a point that left its gate)."""
-    p_t = se3.transform_points(se3.invert(T), points_cam_m)
-    m, n, inside = grid.lookup(p_t)
-    r = np.abs(np.einsum("ij,ij->i", p_t - m, n))
-    return np.where(inside, np.minimum(r, gate_m), gate_m)
+    return _residuals(_lookup(grid, points_cam_m, T), gate_m)
+
+
+def _residuals(looked, gate_m: float) -> np.ndarray:
+    _, _, inside, r = looked
+    return np.where(inside, np.minimum(np.abs(r), gate_m), gate_m)
 
 
 def edge_distances(
     samples_m: np.ndarray, normals: np.ndarray, T: np.ndarray, intr: CameraIntrinsics, dist: np.ndarray, tau_px: float
 ) -> np.ndarray:
     """Distances (K,) px, truncated at ``tau_px``, of every visible crease sample inside the image."""
-    _, u, v = _visible(samples_m, normals, T, intr, dist.shape)
-    return np.minimum(_bilinear(dist, u, v), tau_px)
+    return np.minimum(_seen(samples_m, normals, T, intr, dist)[2], tau_px)
 
 
 def _visible(samples_m, normals, T, intr: CameraIntrinsics, shape) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -161,22 +201,23 @@ def refine_with_edges(
 ) -> EdgeRefineResult:
     """Gauss-Newton on the joint point + edge cost from ``T0`` (module doc); shapes: points (N, 3)
     camera frame, m; crease samples (M, 3) target frame, m; ``dist``/``grad`` (H, W) px."""
-    r0, J0 = point_terms(grid, points_cam_m, T0, gate_m)
+    looked0 = _lookup(grid, points_cam_m, T0)  # T0's closest points and image reads: for its cost and its step
+    r0, J0 = _point_terms(looked0, T0, gate_m)
     if len(r0) < 6:
         return EdgeRefineResult(T0, False, np.nan, np.nan, len(r0), 0)
     sigma_p = max(1.4826 * float(np.median(np.abs(r0 - np.median(r0)))), 1e-4)
     k_p = 1.5 * sigma_p
+    seen0 = _seen(samples_m, normals, T0, intr, dist)
 
-    def cost(T: np.ndarray) -> tuple[float, int]:
-        rp = point_residuals(grid, points_cam_m, T, gate_m)
-        de = edge_distances(samples_m, normals, T, intr, dist, tau_px)
+    def cost(rp: np.ndarray, seen) -> tuple[float, int]:
+        de = np.minimum(seen[2], tau_px)
         return _huber_cost(rp, k_p) / sigma_p**2 + _huber_cost(de, HUBER_PX) / sigma_e_px**2, len(de)
 
-    c_start, n_e_start = cost(T0)
+    c_start, n_e_start = cost(_residuals(looked0, gate_m), seen0)
     T = T0
     for it in range(iterations):
-        rp, Jp = (r0, J0) if it == 0 else point_terms(grid, points_cam_m, T, gate_m)  # T0's: already looked up
-        de, Je = edge_terms(samples_m, normals, T, intr, dist, grad, tau_px)
+        rp, Jp = (r0, J0) if it == 0 else point_terms(grid, points_cam_m, T, gate_m)
+        de, Je = _edge_terms(seen0 if it == 0 else _seen(samples_m, normals, T, intr, dist), intr, grad, tau_px)
         wp = _huber_w(rp, k_p) / sigma_p**2
         we = _huber_w(de, HUBER_PX) / sigma_e_px**2
         H = (Jp * wp[:, None]).T @ Jp + (Je * we[:, None]).T @ Je
@@ -188,7 +229,7 @@ def refine_with_edges(
         T = se3.make_T(se3.so3_exp(xi[:3]), xi[3:]) @ T
         if np.linalg.norm(xi[:3]) < 1e-5 and np.linalg.norm(xi[3:]) < 1e-5:
             break
-    c_end, n_e = cost(T)
+    c_end, n_e = cost(point_residuals(grid, points_cam_m, T, gate_m), _seen(samples_m, normals, T, intr, dist))
     range_m = float(np.linalg.norm(T0[:3, 3]))
     moved_m = float(np.linalg.norm(T[:3, 3] - T0[:3, 3]))
     turned = se3.rotation_angle_deg(T0[:3, :3].T @ T[:3, :3])
