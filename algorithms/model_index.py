@@ -68,23 +68,45 @@ class ClosestPointGrid:
     triangles_m: np.ndarray  # (F, 3, 3)
 
     def __post_init__(self) -> None:
-        # flattened tables for the on-line loop: one gather per lookup
-        object.__setattr__(self, "_sample_of_cell", self.sample_of_seed[self.seed_of_cell].astype(np.int32))
-        object.__setattr__(self, "_face_of_cell", self.face_of_sample[self._sample_of_cell].astype(np.int32))
+        # flattened tables for the on-line loop, one gather per lookup, over the grid padded by one
+        # cell on every side: a padding cell repeats its nearest grid cell (where a point outside the
+        # grid is clamped to) and is marked outside, so that a lookup clamps once and reads
+        # "inside" from a table (``cells``: 0.6x the time of six comparisons at 2000 points)
+        def padded(table: np.ndarray) -> np.ndarray:
+            return np.pad(table.reshape(self.shape), 1, mode="edge").ravel()
+
+        sample = self.sample_of_seed[self.seed_of_cell].astype(np.int32)
         one_face = np.all(self.faces_of_seed == self.faces_of_seed[:, :1], axis=1)  # no other face nearby
-        object.__setattr__(self, "_one_face_cell", one_face[self.seed_of_cell])
+        object.__setattr__(self, "_seed_of_cell", padded(self.seed_of_cell.astype(np.int32)))
+        object.__setattr__(self, "_sample_of_cell", padded(sample))
+        object.__setattr__(self, "_face_of_cell", padded(self.face_of_sample[sample].astype(np.int32)))
+        object.__setattr__(self, "_one_face_cell", padded(one_face[self.seed_of_cell]))
+        inside = np.pad(np.ones(self.shape, bool), 1, constant_values=False).ravel()
+        object.__setattr__(self, "_inside_cell", inside)
+        n_j, n_k = self.shape[1] + 2, self.shape[2] + 2
+        strides = np.array([n_j * n_k, n_k, 1], dtype=float)
+        object.__setattr__(self, "_strides", strides)
+        object.__setattr__(self, "_offset", float(strides.sum()))  # grid cell (0, 0, 0) in the padded grid
+        object.__setattr__(self, "_last", np.array(self.shape, dtype=float))  # the far padding cell
         object.__setattr__(self, "_pn", np.hstack([self.points_m, self.normals]))
-        object.__setattr__(self, "_shape", np.array(self.shape))
-        object.__setattr__(self, "_strides", np.array([self.shape[1] * self.shape[2], self.shape[2], 1]))
 
     def cells(self, p_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Flat cell index (N,) of each point and whether it lies inside the grid."""
-        ijk = np.rint((p_m - self.origin_m) * (1.0 / self.cell_m)).astype(np.int64)
-        (i, j, k), (ni, nj, nk) = ijk.T, self.shape  # written out: np.all(axis=1) and an integer
-        inside = (i >= 0) & (i < ni) & (j >= 0) & (j < nj) & (k >= 0) & (k < nk)  # matmul cost 2x more
-        np.maximum(ijk, 0, out=ijk)  # np.clip's own overhead is most of its cost here
-        np.minimum(ijk, self._shape - 1, out=ijk)
-        return (i * self._strides[0] + j * self._strides[1]) + k, inside
+        """Flat cell index (N,) of each point in the padded tables, and whether it lies inside the
+        grid. ``cells_reference`` is the same without the padding."""
+        ijk = np.rint((p_m - self.origin_m) * (1.0 / self.cell_m))
+        np.fmax(ijk, -1.0, out=ijk)  # fmax, fmin: a NaN goes to the padding (outside)
+        np.fmin(ijk, self._last, out=ijk)
+        cell = (ijk @ self._strides + self._offset).astype(np.intp)  # exact: integers far below 2**53
+        return cell, self._inside_cell.take(cell)
+
+    def cells_reference(self, p_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Flat index (N,) into the unpadded grid of each point's cell (i, j, k), clamped to the
+        grid, and whether it lies inside the grid: what ``cells`` finds in the padded tables."""
+        with np.errstate(invalid="ignore"):  # a NaN casts to the lowest integer: outside, clamped to 0
+            ijk = np.rint((p_m - self.origin_m) * (1.0 / self.cell_m)).astype(np.int64)
+        inside = np.all((ijk >= 0) & (ijk < np.array(self.shape)), axis=1)
+        ijk = np.clip(ijk, 0, np.array(self.shape) - 1)
+        return np.ravel_multi_index(ijk.T, self.shape), inside
 
     def lookup(self, p_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Grid closest points (N, 3), their normals (N, 3) and the inside mask (N,)."""
@@ -100,7 +122,7 @@ class ClosestPointGrid:
         point-triangle test (``harness.core.geometry``, the reference).
         """
         cell, inside = self.cells(p_m)
-        faces = np.take(self.faces_of_seed, np.take(self.seed_of_cell, cell), axis=0)  # (N, K)
+        faces = np.take(self.faces_of_seed, np.take(self._seed_of_cell, cell), axis=0)  # (N, K)
         fp = _face_planes(self)
         n = np.take(fp.normal, faces, axis=0)  # (N, K, 3)
         rel = p_m[:, None, :] - np.take(fp.v0, faces, axis=0)

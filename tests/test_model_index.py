@@ -50,3 +50,25 @@ def test_cache_round_trip(radarsat, tmp_path):
 def test_build_is_deterministic(radarsat):
     a, b = build_grid(radarsat, 0.25, 0.2), build_grid(radarsat, 0.25, 0.2)
     assert np.array_equal(a.sample_of_seed, b.sample_of_seed)
+
+
+def test_padded_cells_read_what_the_unpadded_grid_holds(radarsat_grid, rng):
+    """``cells`` (padded tables, inside from a table) against ``cells_reference`` (the grid's own
+    tables, clamped): the same samples, faces and inside flags, for points in the grid, beyond
+    each of its six faces and its corners, and NaN."""
+    g = radarsat_grid
+    lo = g.origin_m - 0.5 * g.cell_m
+    hi = lo + np.array(g.shape) * g.cell_m
+    span = hi - lo
+    p = lo + rng.uniform(-0.3, 1.3, (20000, 3)) * span  # a quarter of them inside: 0.625 ** 3
+    p[:50] = lo - rng.uniform(0, 3, (50, 3))  # beyond the low corner
+    p[50:100] = hi + rng.uniform(0, 3, (50, 3))  # beyond the high corner
+    p[100, 1] = np.nan
+    cell, inside = g.cells(p)
+    ref, inside_ref = g.cells_reference(p)
+    assert 0.2 < inside.mean() < 0.3
+    assert np.array_equal(inside, inside_ref)
+    sample = g.sample_of_seed[g.seed_of_cell]
+    assert np.array_equal(g._sample_of_cell[cell], sample[ref])
+    assert np.array_equal(g._seed_of_cell[cell], g.seed_of_cell[ref])
+    assert np.array_equal(g._face_of_cell[cell], g.face_of_sample[sample[ref]])
