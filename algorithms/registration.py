@@ -81,7 +81,9 @@ def _gram_columns(src: np.ndarray, dst: np.ndarray, normals: np.ndarray, point_t
     """(..., N, 17), or (..., N, 7) without ``point_terms``: per point the columns whose Gram matrix
     X^T X holds every sum of the normal equations: the point-to-plane Jacobian row and residual,
     and for the point-to-point term the point, a one, p x d and d (d = dst - src)."""
-    X = np.empty((*src.shape[:-1], 17 if point_terms else 7))
+    # one problem (N, 17): column-major, so that each column below is written contiguously (0.6x
+    # the time at 1800 points; X^T X the same to the bit, one BLAS thread, 200 seeded problems)
+    X = np.empty((*src.shape[:-1], 17 if point_terms else 7), order="F" if src.ndim == 2 else "C")
     d = dst - src
     cross3(src, normals, X[..., _PXN])
     X[..., _N] = normals
