@@ -14,6 +14,8 @@ from harness.core.estimates import PoseResult, SparseCloud, Status
 from harness.core.vec3 import cross3, dot3
 
 MIN_POINTS = 10
+_EYE3, _EYE6 = np.eye(3), np.eye(6)  # read-only constants of the normal equations
+_EYE3.flags.writeable = _EYE6.flags.writeable = False
 
 
 def cloud_points(cloud) -> np.ndarray:
@@ -99,7 +101,7 @@ def _gram_columns(src: np.ndarray, dst: np.ndarray, normals: np.ndarray, point_t
 def _normal_equations(M: np.ndarray, point_weight: float) -> tuple[np.ndarray, np.ndarray]:
     """H (..., 6, 6) and g (..., 6) of the step from the Gram matrices M (..., 17, 17; 7, 7 without
     the point-to-point term)."""
-    H = M[..., :6, :6] + 1e-9 * np.eye(6)
+    H = M[..., :6, :6] + 1e-9 * _EYE6
     g = M[..., :6, _B].copy()
     if point_weight > 0:
         # residual q - p ~ omega x p + t = [-[p]x, I] x: its normal equations from the sums
@@ -107,10 +109,10 @@ def _normal_equations(M: np.ndarray, point_weight: float) -> tuple[np.ndarray, n
         S = M[..., _ONE, _P]  # sum p
         n = M[..., _ONE, _ONE]
         Hrt = _skew_many(S)  # sum (-[p]x)^T = sum [p]x = [S]x
-        H[..., :3, :3] += point_weight * (np.trace(PtP, axis1=-2, axis2=-1)[..., None, None] * np.eye(3) - PtP)
+        H[..., :3, :3] += point_weight * (np.trace(PtP, axis1=-2, axis2=-1)[..., None, None] * _EYE3 - PtP)
         H[..., :3, 3:] += point_weight * Hrt
         H[..., 3:, :3] += point_weight * np.swapaxes(Hrt, -1, -2)
-        H[..., 3:, 3:] += point_weight * n[..., None, None] * np.eye(3)
+        H[..., 3:, 3:] += point_weight * n[..., None, None] * _EYE3
         g[..., :3] += point_weight * M[..., _ONE, _PXD]  # sum p x d
         g[..., 3:] += point_weight * M[..., _ONE, _D]  # sum d
     return H, g
@@ -152,7 +154,7 @@ def _so3_exp_many(w: np.ndarray) -> np.ndarray:
     t = np.where(small, 1.0, theta)
     a = np.where(small, 1.0, np.sin(t) / t)
     b = np.where(small, 0.5, (1 - np.cos(t)) / t**2)
-    return np.eye(3) + a[:, None, None] * K + b[:, None, None] * (K @ K)
+    return _EYE3 + a[:, None, None] * K + b[:, None, None] * (K @ K)
 
 
 def kabsch_many(src: np.ndarray, dst: np.ndarray, mask: np.ndarray) -> np.ndarray:

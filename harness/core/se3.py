@@ -10,11 +10,15 @@ from __future__ import annotations
 import numpy as np
 
 _EPS = 1e-12
+# identities for the small-matrix helpers below, never written to (np.eye costs more than the
+# arithmetic it starts: 23k calls in make demo's pipeline)
+_EYE3, _EYE4 = np.eye(3), np.eye(4)
+_EYE3.flags.writeable = _EYE4.flags.writeable = False
 
 
 def make_T(R: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Build a 4x4 transform from a 3x3 rotation and a 3-vector translation."""
-    T = np.eye(4)
+    T = _EYE4.copy()
     T[:3, :3] = R
     T[:3, 3] = np.asarray(t, dtype=float).reshape(3)
     return T
@@ -51,8 +55,8 @@ def so3_exp(rotvec: np.ndarray) -> np.ndarray:
     theta = float(np.linalg.norm(rotvec))
     K = skew(rotvec)
     if theta < 1e-8:
-        return np.eye(3) + K + 0.5 * K @ K
-    return np.eye(3) + np.sin(theta) / theta * K + (1 - np.cos(theta)) / theta**2 * K @ K
+        return _EYE3 + K + 0.5 * K @ K
+    return _EYE3 + np.sin(theta) / theta * K + (1 - np.cos(theta)) / theta**2 * K @ K
 
 
 def so3_log(R: np.ndarray) -> np.ndarray:
