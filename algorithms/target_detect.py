@@ -90,14 +90,20 @@ def highpass(img8: np.ndarray, size: int) -> np.ndarray:
 def _circular(
     lab: np.ndarray, stat: np.ndarray, k: int, min_circularity: float = 0.85, min_solidity: float = 0.85
 ) -> bool:
-    """Roundness of a blob of 40 pixels or more (smaller ones are too coarse for a shape test and
-    pass; the fill test still applies): 4 pi area / perimeter^2 of the convex hull of its contour
-    (after opening the mask with a 3x3 cross, which removes one-pixel noise spurs) and its
-    solidity (contour area / hull area). Measured on digitised discs of radius 3.6-14 px at any
-    sub-pixel centre, with or without two noise pixels on the rim: hull circularity 0.886-0.992;
-    the contour's own circularity, used before, gave 0.76-0.95 (integer-radius discs failed 0.8).
-    Triangles, streaks and concave glints fail; a square at this pixel scale gives 0.79-0.94 and
-    cannot be told from a disc by shape (identification and the size check handle it)."""
+    """Whether a blob of 40 pixels or more is an ellipse (smaller ones are too coarse for a shape
+    test and pass; the fill test still applies): the roundness of its convex hull, 4 pi area /
+    perimeter^2, once the blob is whitened by its own second moments, and its solidity (contour
+    area / hull area). The mask is opened with a 3x3 cross first, which removes one-pixel noise
+    spurs.
+
+    Whitening maps an ellipse, a disc seen at a slant, onto a disc. Roundness alone, used before,
+    is 0.84 for a 2:1 ellipse: it rejected the dots the right camera saw 58-61 deg off their normal
+    on mv_cubesat_rbar_backlit (the left camera, at 50 deg, saw them), so the pose was refused at
+    1.5-1.0 m. Polygons keep their shape class under it: a triangle becomes an equilateral one
+    (0.60), a rectangle a square. Measured on digitised discs of radius 3.6-14 px at any sub-pixel
+    centre, with or without two noise pixels on the rim: hull roundness 0.886-0.992. Triangles,
+    streaks and concave glints fail; a square at this pixel scale gives 0.79-0.94 and cannot be
+    told from a disc by shape (identification and the size check handle it)."""
     if stat[cv2.CC_STAT_AREA] < 40:
         return True
     x, y, w, h = (int(stat[i]) for i in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
@@ -108,10 +114,29 @@ def _circular(
         return False
     c = max(contours, key=cv2.contourArea)
     hull = cv2.convexHull(c)
-    P, A_hull = cv2.arcLength(hull, True), cv2.contourArea(hull)
-    if P <= 0 or A_hull <= 0:
+    A_contour, A_hull = cv2.contourArea(c), cv2.contourArea(hull)
+    if A_hull <= 0 or A_contour / A_hull < min_solidity:  # solidity: an area ratio, the same whitened
         return False
-    return 4 * np.pi * A_hull / P**2 >= min_circularity and cv2.contourArea(c) / A_hull >= min_solidity
+    white = _whitened(sub, c.reshape(-1, 2).astype(np.float64))
+    if white is None:
+        return False
+    hull_w = cv2.convexHull(white.astype(np.float32))
+    P, A = cv2.arcLength(hull_w, True), cv2.contourArea(hull_w)
+    return P > 0 and 4 * np.pi * A / P**2 >= min_circularity
+
+
+def _whitened(mask: np.ndarray, points: np.ndarray) -> np.ndarray | None:
+    """``points`` (N, 2) about the centroid of the binary ``mask``, in the frame where its second
+    moments are the identity (None for a mask with no extent in some direction)."""
+    m = cv2.moments(mask, binaryImage=True)
+    if m["m00"] <= 0:
+        return None
+    cov = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / m["m00"]
+    evals, evecs = np.linalg.eigh(cov)
+    if evals[0] <= 1e-9 * max(evals[1], 1e-12):
+        return None
+    centre = np.array([m["m10"], m["m01"]]) / m["m00"]
+    return ((points - centre) @ evecs) / np.sqrt(evals)
 
 
 _CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))

@@ -119,6 +119,34 @@ def test_a_noisy_rim_pixel_keeps_a_dot_round():
     assert len(uv) == 1
 
 
+@pytest.mark.parametrize("aspect", [1.0, 1.5, 2.0, 2.5, 3.0])
+def test_a_dot_seen_at_a_slant_is_a_dot(rng, aspect):
+    """A disc seen 60 deg off its normal is a 2:1 ellipse (the right camera's dots at 1.5-1.0 m on
+    mv_cubesat_rbar_backlit): the shape test whitens the blob before it asks for roundness, so
+    ellipses pass at any angle and sub-pixel centre while polygons still fail."""
+    yy, xx = np.mgrid[:80, :80]
+    for _ in range(20):
+        a = rng.uniform(4.0, 14.0) * np.sqrt(aspect)
+        b, ang = a / aspect, rng.uniform(0, np.pi)
+        cx, cy = 40 + rng.uniform(-0.5, 0.5, 2)
+        u = (xx - cx) * np.cos(ang) + (yy - cy) * np.sin(ang)
+        v = -(xx - cx) * np.sin(ang) + (yy - cy) * np.cos(ang)
+        img = np.where((u / a) ** 2 + (v / b) ** 2 <= 1, 200, 0).astype(np.uint8)
+        uv, _ = blobs(img, level=100)
+        assert len(uv) == 1 and np.allclose(uv[0], [cx, cy], atol=0.3), (a, b, ang)
+
+
+def test_polygons_are_not_dots_however_they_are_stretched():
+    for pts in (
+        [[10, 10], [60, 14], [14, 60]],
+        [[10, 10], [70, 20], [15, 30]],
+        [[10, 20], [70, 20], [70, 50], [10, 50]],
+    ):
+        img = np.zeros((80, 80), np.uint8)
+        cv2.fillPoly(img, [np.array(pts, np.int32)], 200)
+        assert len(blobs(img, level=100)[0]) == 0, pts
+
+
 def test_a_mirrored_layout_is_no_view_of_the_plate(radarsat, rng):
     """The dots are seen from the plate's front: the layout's mirror image (which a mirrored
     hypothesis would match dot for dot) is not taken for the whole target."""
