@@ -140,6 +140,16 @@ class MediumRangeSettings(BaseModel):
         "along it to where the model's creases best meet the image's edges (0: never)",
     )
     slide_px: int = Field(16, ge=1, description="that search's reach either way, in pixels of image motion")
+    visibility_gate: float = Field(
+        0.0,
+        ge=0,
+        lt=1,
+        description="tracking: only the stereo points within this fraction of the range (at least "
+        "visibility_gate_min_m) of the model's visible surface at the predicted pose go to ICP, its starts, the "
+        "slide and the edge refinement (the flip check sees them all): reflections in a specular face and "
+        "mismatches lie off every surface the camera could see (0: all points, as the seed)",
+    )
+    visibility_gate_min_m: float = Field(0.05, gt=0, description="the visibility gate's floor")
     edge_refine: bool = Field(
         False,
         description="tracking: the tracked pose refined by a few Gauss-Newton steps on its points' point-to-plane "

@@ -28,7 +28,8 @@ from algorithms.config import VariantSpec
 from algorithms.edge_refine import refine_with_edges
 from algorithms.lookahead import StereoLookahead
 from algorithms.predictors import alpha_filter
-from algorithms.verification import LitMask, SilhouetteScorer
+from algorithms.registration import MIN_POINTS
+from algorithms.verification import LitMask, SilhouetteScorer, near_visible_surface
 from harness.core import se3
 from harness.core.camera import StereoRig
 from harness.core.estimates import PoseEstimate, PoseResult, SparseCloud, Status
@@ -272,6 +273,11 @@ class MediumRange:
         # predicted pose from the velocity tracker, refined by ICP against the model
         T_pred = self.predictor.predict(frame.t_s)
         res, moved_by = self._track_from(cloud, T_pred, ms)
+        seen = cloud
+        if not (res.ok and self._within_jump(T_pred, res.T_cam_target)):
+            seen = self._visible(cloud, T_pred, ms)  # again on the points near a surface the prediction shows
+            if seen is not cloud:
+                res, moved_by = self._track_from(seen, T_pred, ms)
         started = moved_by is not None  # an extra start beat the prediction's ICP
         why = res.reason
         if res.ok:
@@ -285,14 +291,16 @@ class MediumRange:
                     self.hyps[0].T_cam_target = res.T_cam_target
                     self._track_rivals(frame, cloud, ms)
                     return self._decide(frame, cloud, ms, res.confidence, "tracking", res)
-                res, moved_by = self._slide(frame, cloud, res, moved_by, ms)
-                res = self._edge_refine(frame, cloud, res, ms)
+                res, moved_by = self._slide(frame, seen, res, moved_by, ms)
+                res = self._edge_refine(frame, seen, res, ms)
                 if moved_by is not None and hasattr(self.predictor, "shift"):
                     self.predictor.shift(moved_by)  # a start took the track elsewhere: no velocity from it
                 res = self._smoothed(res, T_pred if moved_by is None else moved_by @ T_pred)
                 self.predictor.update(frame.t_s, res.T_cam_target)
                 self.tracked += 1
                 T, extras = res.T_cam_target, ({"start_won": 1.0} if started else {})
+                if seen is not cloud:
+                    extras["visible_points"] = float(len(seen))
                 every = self.cfg.flip_check_every
                 if every and (self.tracked % every == 0 or self.flip_watch):
                     T, flip = self._flip_check(frame, cloud, T, ms)  # a half turn that fits better takes over
@@ -305,6 +313,36 @@ class MediumRange:
             self.reset(keep_stereo=True)
             return self._estimate(frame, Status.LOST, ms, reason=f"tracking: {why}; re-acquiring")
         return self._estimate(frame, Status.REJECTED, ms, reason=f"tracking: {why}")
+
+    def _visible(self, cloud: SparseCloud, T_pred: np.ndarray, ms: dict[str, float]) -> SparseCloud:
+        """With ``visibility_gate``, the points within the gate of the model's visible surface at the
+        predicted pose (``near_visible_surface`` on the scorer's depth buffer at the cloud's working
+        resolution): a track that failed or jumped on all the points is tracked again on these. The
+        whole cloud while rival hypotheses are tracked, or where fewer than ``MIN_POINTS`` would be
+        left. Measured on mv_radarsat_vbar_backlit at 4.7-4.4 m, ICP from the truth turned 3 deg and
+        slid 1.3 % of the range: 36-56 deg and 10-17 % off on the whole cloud (153 of its 263 points
+        0.13-0.9 m off the model: the bus's specular foil reflects), 0.3-1.6 deg and 0.1-1.7 % on the
+        47-84 points the gate keeps at 2 %. Gating every frame instead cost flips on three of the
+        eight mv_* views (a track on 30-50 points that the flip check then turned wrongly)."""
+        if not self.cfg.visibility_gate or self.hyps:
+            return cloud
+        t0 = time.perf_counter()
+        p = cloud.points_cam_m
+        range_m = float(np.median(p[:, 2]))
+        K, size = self.view_scorer.working(range_m)
+        depth = self.view_scorer.depth_buffer(T_pred, K, size)
+        tol = max(self.cfg.visibility_gate_min_m, self.cfg.visibility_gate * range_m)
+        keep = near_visible_surface(p, depth, K, tol)
+        ms["tracking.visibility"] = (time.perf_counter() - t0) * 1e3
+        if np.count_nonzero(keep) < MIN_POINTS or keep.all():
+            return cloud
+        return dataclasses.replace(
+            cloud,
+            points_cam_m=p[keep],
+            uv_left=cloud.uv_left[keep],
+            uv_right=cloud.uv_right[keep],
+            quality=cloud.quality[keep],
+        )
 
     def _slide(
         self, frame, cloud: SparseCloud, res: PoseResult, moved_by: np.ndarray | None, ms: dict[str, float]

@@ -261,3 +261,47 @@ def _fill_one(mask: np.ndarray, tri: np.ndarray) -> None:
     px = np.stack([xs.ravel(), ys.ravel()], -1)[None].astype(float)
     ok = _inside(tri[None], px)[0]
     mask[ys.ravel()[ok], xs.ravel()[ok]] = True
+
+
+def near_visible_surface(
+    points_cam_m: np.ndarray, depth: np.ndarray, K: np.ndarray, tol_m: float, reach_px: int = 2
+) -> np.ndarray:
+    """Per point (N, 3), camera frame: within ``tol_m`` of the model's visible surface at its pixel
+    (bool (N,)). ``depth`` (h, w) is the model's visible depth under ``K`` (3, 3) (m, inf where no
+    triangle covers the pixel: ``SilhouetteScorer.depth_buffer``); the surface at a pixel is the
+    span [nearest, farthest] of the finite depths within ``reach_px`` pixels of it, so that a pose
+    a few pixels off keeps the points on its edges. False outside the image or the silhouette
+    (dilated by ``reach_px``) and for points behind the camera. ``near_visible_surface_reference``
+    is the slow one."""
+    h, w = depth.shape
+    k = np.ones((2 * reach_px + 1, 2 * reach_px + 1), np.uint8)
+    finite = np.isfinite(depth)
+    nearest = cv2.erode(np.where(finite, depth, np.inf).astype(np.float32), k, borderValue=np.inf)
+    farthest = cv2.dilate(np.where(finite, depth, -np.inf).astype(np.float32), k, borderValue=-np.inf)
+    z = points_cam_m[:, 2]
+    uv = (points_cam_m @ K.T)[:, :2] / np.where(z > 0, z, np.inf)[:, None]
+    u, v = np.rint(uv[:, 0]).astype(np.int64), np.rint(uv[:, 1]).astype(np.int64)
+    ok = (z > 0) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    out = np.zeros(len(points_cam_m), bool)
+    zo, lo, hi = z[ok], nearest[v[ok], u[ok]], farthest[v[ok], u[ok]]
+    out[ok] = np.isfinite(lo) & (zo >= lo - tol_m) & (zo <= hi + tol_m)
+    return out
+
+
+def near_visible_surface_reference(
+    points_cam_m: np.ndarray, depth: np.ndarray, K: np.ndarray, tol_m: float, reach_px: int = 2
+) -> np.ndarray:
+    """``near_visible_surface`` one point at a time over its pixel's window (slow; for tests)."""
+    h, w = depth.shape
+    out = np.zeros(len(points_cam_m), bool)
+    for i, p in enumerate(points_cam_m):
+        if p[2] <= 0:
+            continue
+        q = K @ p
+        u, v = int(np.rint(q[0] / p[2])), int(np.rint(q[1] / p[2]))
+        if not (0 <= u < w and 0 <= v < h):
+            continue
+        win = depth[max(0, v - reach_px) : v + reach_px + 1, max(0, u - reach_px) : u + reach_px + 1]
+        win = win[np.isfinite(win)].astype(np.float32)
+        out[i] = bool(len(win)) and win.min() - tol_m <= p[2] <= win.max() + tol_m
+    return out
