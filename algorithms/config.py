@@ -150,6 +150,13 @@ class MediumRangeSettings(BaseModel):
         "mismatches lie off every surface the camera could see (0: all points, as the seed)",
     )
     visibility_gate_min_m: float = Field(0.05, gt=0, description="the visibility gate's floor")
+    odometry_predict: bool = Field(
+        False,
+        description="tracking: the prediction is the last frame's pose moved by the target's motion between the "
+        "two stereo pairs (their points followed by Lucas-Kanade in both eyes and triangulated again: "
+        "algorithms.motion.StereoOdometry), where that motion is found, instead of the constant-velocity "
+        "extrapolation (a face that fills the view leaves its in-plane translation to the prediction)",
+    )
     edge_refine: bool = Field(
         False,
         description="tracking: the tracked pose refined by a few Gauss-Newton steps on its points' point-to-plane "

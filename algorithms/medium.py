@@ -27,6 +27,7 @@ from algorithms.components import build
 from algorithms.config import VariantSpec
 from algorithms.edge_refine import refine_with_edges
 from algorithms.lookahead import StereoLookahead
+from algorithms.motion import RigidMotion, RigidMotionConfig, StereoOdometry
 from algorithms.predictors import alpha_filter
 from algorithms.registration import MIN_POINTS
 from algorithms.verification import LitMask, SilhouetteScorer, near_visible_surface
@@ -79,6 +80,11 @@ class MediumRange:
             intrinsics=rig.left,
         )
         self.predictor = build(PREDICTORS, variant.predictor.name, variant.predictor.config)
+        self.odometry = None
+        if self.cfg.odometry_predict:
+            motion_cfg = self.motion.cfg if isinstance(self.motion, RigidMotion) else RigidMotionConfig()
+            self.odometry = StereoOdometry(motion_cfg, rig)
+        self._last_tracked: tuple[int, np.ndarray] | None = None  # (frame index, pose) of the last tracked frame
         if variant.acquisition.config.get("max_rivals", 0) and not self.cfg.rival_frames:
             raise ValueError(
                 "acquisition.config.max_rivals hands on rival hypotheses, which need medium.rival_frames > 0"
@@ -109,13 +115,20 @@ class MediumRange:
         self.mode, self.lost, self.tracked = "motion", 0, 0
         self.flip_watch, self.flip_sum = 0, 0.0
         self.hyps = []
+        self._reset_odometry()
         if not keep_stereo:
             self.stereo.reset()
         self.motion.reset()
         self.predictor.reset()
 
+    def _reset_odometry(self) -> None:
+        self._last_tracked = None
+        if self.odometry is not None:
+            self.odometry.reset()
+
     def seed_track(self, t_s: float, T_cam_target: np.ndarray) -> None:
         """Start tracking from a pose known from elsewhere (the short range, on a departure)."""
+        self._reset_odometry()
         self.predictor.reset()
         self.predictor.update(t_s, T_cam_target)
         self.mode, self.lost, self.tracked = "track", 0, 0
@@ -271,7 +284,7 @@ class MediumRange:
 
     def _track(self, frame: StereoFrame, cloud: SparseCloud, ms: dict[str, float]) -> PoseEstimate:
         # predicted pose from the velocity tracker, refined by ICP against the model
-        T_pred = self.predictor.predict(frame.t_s)
+        T_pred = self._odometry_prediction(frame, cloud, ms)
         res, moved_by = self._track_from(cloud, T_pred, ms)
         seen = cloud
         if not (res.ok and self._within_jump(T_pred, res.T_cam_target)):
@@ -305,6 +318,7 @@ class MediumRange:
                 if every and (self.tracked % every == 0 or self.flip_watch):
                     T, flip = self._flip_check(frame, cloud, T, ms)  # a half turn that fits better takes over
                     extras |= flip
+                self._last_tracked = (frame.index, T)
                 return self._estimate(frame, Status.OK, ms, T, res.confidence, "tracking", res, extras=extras)
         if self.hyps:
             self.hyps[0].T_cam_target = T_pred
@@ -313,6 +327,21 @@ class MediumRange:
             self.reset(keep_stereo=True)
             return self._estimate(frame, Status.LOST, ms, reason=f"tracking: {why}; re-acquiring")
         return self._estimate(frame, Status.REJECTED, ms, reason=f"tracking: {why}")
+
+    def _odometry_prediction(self, frame: StereoFrame, cloud: SparseCloud, ms: dict[str, float]) -> np.ndarray:
+        """The predictor's pose; with ``odometry_predict``, the previous frame's tracked pose moved by
+        the stereo odometry between the two pairs where the previous frame was tracked and the
+        odometry found the motion (the odometry steps on every tracked frame)."""
+        T_pred = self.predictor.predict(frame.t_s)
+        if self.odometry is None or self.hyps:
+            return T_pred
+        t0 = time.perf_counter()
+        T_cur_prev = self.odometry.step(frame, cloud)
+        ms["tracking.odometry"] = (time.perf_counter() - t0) * 1e3
+        last, self._last_tracked = self._last_tracked, None
+        if T_cur_prev is None or last is None or last[0] != frame.index - 1:
+            return T_pred
+        return T_cur_prev @ last[1]
 
     def _visible(self, cloud: SparseCloud, T_pred: np.ndarray, ms: dict[str, float]) -> SparseCloud:
         """With ``visibility_gate``, the points within the gate of the model's visible surface at the

@@ -19,6 +19,7 @@ from algorithms.base import MOTION, ComponentConfig, StageTimer
 from algorithms.imageops import robust_max, to_uint8
 from algorithms.registration import kabsch
 from harness.core import se3
+from harness.core.camera import StereoRig
 from harness.core.estimates import Outcome, SparseCloud, Status
 from harness.core.types import StereoFrame
 
@@ -146,24 +147,33 @@ class RigidMotion:
         return np.flatnonzero(ok)[good], j[good]
 
     def _robust(self, A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        z = np.maximum(A[:, 2], 0.1)
-        thr = self.cfg.inlier_m * (z / 10.0) ** 2 + 1e-3  # stereo depth error grows with range^2
-        best_T, best_cost, best_inl = np.eye(4), np.inf, np.zeros(len(A), bool)
-        for _ in range(self.cfg.iterations):
-            s = self.rng.choice(len(A), 3, replace=False)
-            T = kabsch(A[s], B[s])
-            r = np.linalg.norm(se3.transform_points(T, A) - B, axis=1)
-            if self.cfg.estimator == "ransac":
-                inl = r < thr
-                cost = -np.count_nonzero(inl)
-            else:  # LMedS: the median of the squared (range-normalised) residuals
-                cost = float(np.median((r / thr) ** 2))
-                inl = r < 2.5 * 1.4826 * np.sqrt(cost) * thr
-            if cost < best_cost:
-                best_T, best_cost, best_inl = T, cost, inl
-        if np.count_nonzero(best_inl) >= 3:
-            best_T = kabsch(A[best_inl], B[best_inl])
-        return best_T, best_inl
+        return robust_rigid_fit(A, B, self.cfg, self.rng)
+
+
+def robust_rigid_fit(
+    A: np.ndarray, B: np.ndarray, cfg: RigidMotionConfig, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """``T`` (4, 4) with B ~ T A (matched points (N, 3), metres) by RANSAC or LMedS (``cfg.estimator``)
+    over 3-point Kabsch fits, refitted on the inliers, and the inlier mask (N,); the inlier distance
+    grows with range squared, as stereo depth error does."""
+    z = np.maximum(A[:, 2], 0.1)
+    thr = cfg.inlier_m * (z / 10.0) ** 2 + 1e-3  # stereo depth error grows with range^2
+    best_T, best_cost, best_inl = np.eye(4), np.inf, np.zeros(len(A), bool)
+    for _ in range(cfg.iterations):
+        s = rng.choice(len(A), 3, replace=False)
+        T = kabsch(A[s], B[s])
+        r = np.linalg.norm(se3.transform_points(T, A) - B, axis=1)
+        if cfg.estimator == "ransac":
+            inl = r < thr
+            cost = -np.count_nonzero(inl)
+        else:  # LMedS: the median of the squared (range-normalised) residuals
+            cost = float(np.median((r / thr) ** 2))
+            inl = r < 2.5 * 1.4826 * np.sqrt(cost) * thr
+        if cost < best_cost:
+            best_T, best_cost, best_inl = T, cost, inl
+    if np.count_nonzero(best_inl) >= 3:
+        best_T = kabsch(A[best_inl], B[best_inl])
+    return best_T, best_inl
 
 
 def _rigid_subset(A: np.ndarray, B: np.ndarray, cfg: RigidMotionConfig, max_n: int = 400) -> np.ndarray:
@@ -185,3 +195,76 @@ def _rigid_subset(A: np.ndarray, B: np.ndarray, cfg: RigidMotionConfig, max_n: i
     good_ref = votes >= 0.5 * ref
     v_all = ((np.abs(da - db) < tol_all) & good_ref[None]).mean(axis=1) / max(good_ref.mean(), 1e-9)
     return v_all >= 0.5
+
+
+def follow_stereo_points(
+    prev8: tuple[np.ndarray, np.ndarray],
+    cur8: tuple[np.ndarray, np.ndarray],
+    cloud: SparseCloud,
+    rig: StereoRig,
+    max_reproj_px: float = 1.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The previous pair's stereo points followed into the current pair: each point's left and right
+    pixels (``cloud.uv_left``, ``uv_right``) tracked by pyramidal Lucas-Kanade in their own eye's
+    8-bit images (``prev8``, ``cur8``: (left, right), unrectified), then triangulated again from the
+    two new pixels (linear, on undistorted rays). Unlike matching to the current pair's own sparse
+    points, this needs no second detection of the same edge pixel: with thousands of edge pixels at
+    close range and 2000 points sampled from them, fewer than 10 of 250 tracked points fell within
+    1.5 px of a current point on mv_radarsat_vbar_backlit at 4.3-2 m. Returns (indices into
+    ``cloud`` (M,), the points in the current left camera frame (M, 3), metres) for the tracks that
+    both eyes kept, in front of both cameras, whose point reprojects within ``max_reproj_px`` of
+    both new pixels."""
+    if not len(cloud):
+        return np.zeros(0, dtype=np.intp), np.zeros((0, 3))
+    lk = {"winSize": (15, 15), "maxLevel": 3}
+    p0, q0 = (cloud.uv_left.astype(np.float32).reshape(-1, 1, 2), cloud.uv_right.astype(np.float32).reshape(-1, 1, 2))
+    p1, sl, _ = cv2.calcOpticalFlowPyrLK(prev8[0], cur8[0], p0, None, **lk)
+    q1, sr, _ = cv2.calcOpticalFlowPyrLK(prev8[1], cur8[1], q0, None, **lk)
+    p1, q1 = p1.reshape(-1, 2).astype(float), q1.reshape(-1, 2).astype(float)
+    idx = np.flatnonzero((sl.ravel() == 1) & (sr.ravel() == 1))
+    if not len(idx):
+        return idx, np.zeros((0, 3))
+    xl = cv2.undistortPoints(p1[idx].reshape(-1, 1, 2), rig.left.K, np.asarray(rig.left.dist)).reshape(-1, 2)
+    xr = cv2.undistortPoints(q1[idx].reshape(-1, 1, 2), rig.right.K, np.asarray(rig.right.dist)).reshape(-1, 2)
+    T_right_left = se3.invert(rig.T_left_right)
+    X = cv2.triangulatePoints(np.eye(3, 4), T_right_left[:3], xl.T, xr.T)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pts = (X[:3] / X[3]).T
+    pr = se3.transform_points(T_right_left, pts)
+    ok = np.isfinite(pts).all(axis=1) & (pts[:, 2] > 0) & (pr[:, 2] > 0)
+    e_l = np.full(len(idx), np.inf)
+    e_r = np.full(len(idx), np.inf)
+    e_l[ok] = np.linalg.norm(rig.left.project(pts[ok]) - p1[idx[ok]], axis=1)
+    e_r[ok] = np.linalg.norm(rig.right.project(pr[ok]) - q1[idx[ok]], axis=1)
+    good = ok & (e_l <= max_reproj_px) & (e_r <= max_reproj_px)
+    return idx[good], pts[good]
+
+
+class StereoOdometry:
+    """The target's rigid motion from one stereo pair to the next during tracking: the previous
+    pair's points followed into this one (``follow_stereo_points``), pruned by rigidity and fitted
+    by ``robust_rigid_fit`` (the model-free motion stage's settings). ``step`` returns
+    ``T_cur_prev`` (4, 4) or None (no previous pair, or fewer than ``MIN_MATCHES`` inliers)."""
+
+    def __init__(self, config: RigidMotionConfig, rig: StereoRig):
+        self.cfg, self.rig = config, rig
+        self.rng = np.random.default_rng(config.seed)
+        self.prev: tuple[tuple[np.ndarray, np.ndarray], SparseCloud] | None = None
+
+    def reset(self) -> None:
+        self.prev = None
+
+    def step(self, frame: StereoFrame, cloud: SparseCloud) -> np.ndarray | None:
+        cur8 = (to_uint8(frame.left, robust_max(frame.left)), to_uint8(frame.right, robust_max(frame.right)))
+        prev, self.prev = self.prev, (cur8, cloud)
+        if prev is None:
+            return None
+        idx, pts = follow_stereo_points(prev[0], cur8, prev[1], self.rig)
+        if len(idx) < MIN_MATCHES:
+            return None
+        A = prev[1].points_cam_m[idx]
+        keep = _rigid_subset(A, pts, self.cfg)
+        if np.count_nonzero(keep) < MIN_MATCHES:
+            return None
+        T, inl = robust_rigid_fit(A[keep], pts[keep], self.cfg, self.rng)
+        return T if np.count_nonzero(inl) >= MIN_MATCHES else None

@@ -1,0 +1,121 @@
+"""Stereo odometry for tracking's prediction: the previous pair's points followed into the next pair
+in both eyes (``algorithms.motion.follow_stereo_points``) and the rigid motion fitted to them."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from algorithms.motion import RigidMotionConfig, StereoOdometry, follow_stereo_points
+from harness.core import se3
+from harness.core.camera import CameraIntrinsics, StereoRig
+from harness.core.estimates import SparseCloud, Status
+from harness.core.types import StereoFrame
+
+W, H, TEX_PX_PER_M = 320, 240, 400.0
+
+
+def _texture(rng: np.random.Generator) -> np.ndarray:
+    """A smooth random texture (1.5 m square at TEX_PX_PER_M), blobs a few pixels wide."""
+    n = int(1.5 * TEX_PX_PER_M)
+    return cv2.GaussianBlur(rng.uniform(0, 255, (n, n)).astype(np.float32), (0, 0), 3.0)
+
+
+def _view(tex: np.ndarray, cam: CameraIntrinsics, T_cam_plane: np.ndarray) -> np.ndarray:
+    """The plane z = 0 (texture centred on its origin) seen by ``cam`` at ``T_cam_plane``."""
+    c = tex.shape[0] / 2
+    S_plane_tex = np.array(
+        [[1 / TEX_PX_PER_M, 0, -c / TEX_PX_PER_M], [0, 1 / TEX_PX_PER_M, -c / TEX_PX_PER_M], [0, 0, 1]]
+    )
+    H_img_plane = cam.K @ np.c_[T_cam_plane[:3, :2], T_cam_plane[:3, 3]]
+    img = cv2.warpPerspective(tex, H_img_plane @ S_plane_tex, (W, H), flags=cv2.INTER_LINEAR)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def _pair(tex, rig: StereoRig, T_left_plane: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return _view(tex, rig.left, T_left_plane), _view(tex, rig.right, se3.invert(rig.T_left_right) @ T_left_plane)
+
+
+def _cloud(rig: StereoRig, T_left_plane: np.ndarray, rng) -> SparseCloud:
+    """Points on the plane's central part, with their exact pixels in both eyes."""
+    xy = rng.uniform(-0.35, 0.35, (300, 2))
+    p = se3.transform_points(T_left_plane, np.c_[xy, np.zeros(300)])
+    uv_l = rig.left.project(p)
+    uv_r = rig.right.project(se3.transform_points(se3.invert(rig.T_left_right), p))
+    return SparseCloud(status=Status.OK, points_cam_m=p, uv_left=uv_l, uv_right=uv_r, quality=np.ones(300))
+
+
+@pytest.fixture(scope="module")
+def world():
+    rng = np.random.default_rng(0)
+    rig = StereoRig.parallel(CameraIntrinsics.from_hfov(W, H, 50.0), 0.3)
+    tilt = se3.so3_exp(np.radians(20.0) * np.array([0.0, 1.0, 0.0]))
+    T0 = se3.make_T(tilt, [0.05, -0.03, 1.6])
+    turn = se3.so3_exp(np.radians(1.5) * np.array([0.3, 1.0, 0.2]) / np.linalg.norm([0.3, 1.0, 0.2]))
+    T_cur_prev = se3.make_T(turn, [0.03, -0.02, -0.06])  # 7 cm and 1.5 deg between the pairs
+    return rig, _texture(rng), T0, T_cur_prev, rng
+
+
+def test_followed_points_are_where_the_motion_took_them(world):
+    rig, tex, T0, T_cur_prev, rng = world
+    T1 = T_cur_prev @ T0
+    cloud = _cloud(rig, T0, rng)
+    idx, pts = follow_stereo_points(_pair(tex, rig, T0), _pair(tex, rig, T1), cloud, rig)
+    assert len(idx) > 200
+    moved = se3.transform_points(T_cur_prev, cloud.points_cam_m[idx])
+    err = np.linalg.norm(pts - moved, axis=1)
+    assert np.median(err) < 0.005 and np.percentile(err, 90) < 0.015
+
+
+def test_odometry_recovers_the_motion_between_pairs(world):
+    rig, tex, T0, T_cur_prev, rng = world
+    T1 = T_cur_prev @ T0
+    odo = StereoOdometry(RigidMotionConfig(), rig)
+    frames = []
+    for i, T in enumerate((T0, T1)):
+        L, R = _pair(tex, rig, T)
+        frames.append((StereoFrame(i, 0.5 * i, L.astype(np.uint16), R.astype(np.uint16), 2.0, 8), _cloud(rig, T, rng)))
+    assert odo.step(*frames[0]) is None  # no previous pair
+    T = odo.step(*frames[1])
+    E = se3.invert(T_cur_prev) @ T
+    assert se3.rotation_angle_deg(E[:3, :3]) < 0.3 and np.linalg.norm(E[:3, 3]) < 0.01
+    odo.reset()
+    assert odo.step(*frames[1]) is None
+
+
+def test_nothing_to_follow_in_a_blank_pair(world):
+    rig = world[0]
+    blank = (np.zeros((H, W), np.uint8), np.zeros((H, W), np.uint8))
+    idx, pts = follow_stereo_points(blank, blank, SparseCloud(status=Status.OK), rig)
+    assert len(idx) == 0 and pts.shape == (0, 3)
+
+
+def test_tracking_predicts_by_odometry_from_a_frame_tracked_just_before(world):
+    """With ``odometry_predict`` (``variants/odometry.yaml``) the prediction is the previous frame's
+    tracked pose moved by the odometry; without a tracked previous frame, the predictor's."""
+    from algorithms.config import load_variant
+    from algorithms.medium import MediumRange
+    from renderers.assets import build_target_model
+
+    rig, tex, T0, T_cur_prev, rng = world
+    model = build_target_model("cubesat", n_surface_points=500)
+    assert MediumRange(load_variant("default"), rig, model).odometry is None
+    med = MediumRange(load_variant("odometry"), rig, model)
+    T_track = se3.make_T(np.eye(3), [0.0, 0.0, 1.5])  # any pose: the odometry moves whatever was tracked
+    frames = []
+    for i, T in enumerate((T0, T_cur_prev @ T0)):
+        L, R = _pair(tex, rig, T)
+        frames.append((StereoFrame(i, 0.5 * i, L.astype(np.uint16), R.astype(np.uint16), 2.0, 8), _cloud(rig, T, rng)))
+    med.seed_track(0.0, T_track)
+    ms: dict = {}
+    np.testing.assert_allclose(med._odometry_prediction(*frames[0], ms), T_track)  # nothing to follow yet
+    assert "tracking.odometry" in ms
+    med._last_tracked = (0, T_track)
+    T_pred = med._odometry_prediction(*frames[1], ms)
+    E = se3.invert(T_cur_prev @ T_track) @ T_pred
+    assert se3.rotation_angle_deg(E[:3, :3]) < 0.3 and np.linalg.norm(E[:3, 3]) < 0.01
+    med.seed_track(0.0, T_track)
+    med._odometry_prediction(*frames[0], {})
+    med._last_tracked = None  # the previous frame was not tracked
+    np.testing.assert_allclose(med._odometry_prediction(*frames[1], {}), med.predictor.predict(0.5))
