@@ -283,12 +283,13 @@ class MediumRange:
         )
 
     def _track(self, frame: StereoFrame, cloud: SparseCloud, ms: dict[str, float]) -> PoseEstimate:
-        # predicted pose from the velocity tracker, refined by ICP against the model
+        # predicted pose from the velocity tracker (or the stereo odometry), refined by ICP against the model
         T_pred = self._odometry_prediction(frame, cloud, ms)
         res, moved_by = self._track_from(cloud, T_pred, ms)
         seen = cloud
         if not (res.ok and self._within_jump(T_pred, res.T_cam_target)):
-            seen = self._visible(cloud, T_pred, ms)  # again on the points near a surface the prediction shows
+            # failed or jumped: again on the points near a surface the predicted pose shows
+            seen = self._visible(cloud, T_pred, ms)
             if seen is not cloud:
                 res, moved_by = self._track_from(seen, T_pred, ms)
         started = moved_by is not None  # an extra start beat the prediction's ICP
