@@ -124,6 +124,11 @@ class MediumRangeSettings(BaseModel):
         description="with flip_evidence_frames: a half turn that leads by at least this, short of flip_margin, "
         "starts the watch as a refused flip does, its lead summed (0: only a refused flip starts one)",
     )
+    flip_watch_holds: bool = Field(
+        False,
+        description="a track's first pose (hypotheses just decided) is held back while the flip check watches a "
+        "half turn that leads it short of the margin; the next tracked frames' checks decide (off: output at once)",
+    )
     flip_view_fraction: float = Field(
         1.0,
         gt=0,

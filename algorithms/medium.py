@@ -244,6 +244,10 @@ class MediumRange:
         T, extras = winner.T_cam_target, {}
         if self.cfg.flip_check_every:  # the decided hypothesis against its half turns, once more
             T, extras = self._flip_check(frame, cloud, T, ms)
+            if self.cfg.flip_watch_holds and self.flip_watch and not extras.get("flipped"):
+                # a half turn leads the decided pose, short of the margin: no first pose until the watch ends
+                why = f"the decided pose's half turn leads it by {extras.get('flip_lead', 0.0):.3f}: watching"
+                return self._estimate(frame, Status.REJECTED, ms, reason=why, conf=conf, extras=extras)
         T = self.refine_pose(frame, cloud, T, ms)
         return self._estimate(frame, Status.OK, ms, T, conf, source=source, res=res, extras=extras)
 

@@ -753,3 +753,52 @@ def test_a_start_that_takes_over_is_recorded_on_the_estimate(model, starts):
     assert won == [WORLD.acquired[-1] + 1]  # the first tracked frame leaves the acquisition's slide
     final = out[-1][0].T_cam_target
     assert np.linalg.norm(final[:3, 3] - WORLD.T(9)[:3, 3]) < 0.02
+
+
+@ACQUISITION.register("fake_acq_flipped_close_rival")
+class CloseFlippedRivalAcquisition(CloseFlippedAcquisition):
+    """As ``fake_acq_flipped_close`` (the winner is the half turn, the truth leads it by 0.03 only),
+    with a rival 1 m off, so that the first pose comes from deciding between hypotheses."""
+
+    def acquire(self, points, image=None, bit_depth=12) -> PoseResult:
+        res = super().acquire(points, image, bit_depth)
+        far = se3.make_T(np.eye(3), [1.0, 0.0, 0.0]) @ res.T_cam_target
+        return dataclasses.replace(res, alternatives=(far,))
+
+    def score_poses(self, points, poses, image, silhouette=True, edges=False, bit_depth=12) -> list[float]:
+        near = [np.linalg.norm(T[:3, 3] - WORLD.T(WORLD.current)[:3, 3]) < 0.5 for T in poses]
+        return [s if n else 0.3 for s, n in zip(super().score_poses(points, poses, image), near, strict=True)]
+
+
+@pytest.mark.parametrize("holds", [False, True])
+def test_a_first_pose_whose_half_turn_leads_it_is_held_while_watched(model, holds):
+    """The hypotheses are decided for the half turn; the decision's flip check finds the truth
+    leading it by 0.03, short of the margin, and starts a watch. Without ``flip_watch_holds`` that
+    half-turned first pose is output, and the next check turns the track round; with it, the first
+    frame gives no pose ("watching") and no half-turned pose is ever output (measured on
+    mv_cubesat_rbar_backlit: one flipped frame at 3.6 m, turned round the next frame)."""
+    from algorithms.config import MediumRangeSettings
+
+    medium = MediumRangeSettings(
+        rival_frames=4,
+        flip_check_every=3,
+        flip_turn_back=True,
+        flip_evidence_frames=4,
+        flip_watch_lead=0.02,
+        flip_watch_holds=holds,
+    )
+    v = _variant(
+        acquisition=StageChoice(name="fake_acq_flipped_close_rival", config={"max_rivals": 1}),
+        tracking=StageChoice(name="fake_tracking_follow"),
+        medium=medium,
+    )
+    out = _run(World([15.0 - 0.1 * k for k in range(12)]), model, v)
+    k_dec = next(k for k in range(WORLD.acquired[0], 12) if "deciding" not in out[k][0].reason)
+    ok, turned = _turned_round(out, expected=True)
+    watching = [k for k, (e, _) in enumerate(out) if "watching" in e.reason]
+    if holds:
+        assert watching == [k_dec] and out[k_dec][0].status is Status.REJECTED
+        assert not any(_flipped_at(k, e.T_cam_target) for k, e in ok) and ok[0][0] == k_dec + 1
+    else:
+        assert not watching and ok[0][0] == k_dec and _flipped_at(k_dec, ok[0][1].T_cam_target)
+    assert turned == k_dec + 1

@@ -54,5 +54,9 @@ predictor: {name: constant_velocity}
 # specular foil's reflections and mismatches lie off it; availability on mv_radarsat_vbar_backlit
 # 0.53 -> 0.92, mv_radarsat_rbar_sun70 0.83 -> 0.97, mv_comms_vbar_backlit 0.96 -> 1.00, flipped frames over
 # the 8 mv_* views the same (1), the other five views unchanged (issue 9's note; gating every frame
-# instead: flipped frames over the 8 views 1 -> 10)
-medium: {visibility_gate: 0.02, track_alpha: 0.7, track_alpha_from_m: 10, flip_watch_lead: 0.02, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
+# instead: flipped frames over the 8 views 1 -> 10); a first pose whose half turn leads it short of the
+# margin held back while the flip check watches (flip_watch_holds): mv_cubesat_rbar_backlit's one flipped
+# frame (3.6 m, turned round the next frame) is gone, so none on the 8 views; first poses one frame later on
+# comms_rbar_highsun and comms_vbar_backlit (20-10 m requirement fraction 0.75 -> 0.71, 0.92 -> 0.88), make
+# demo and medium_approach unchanged (issue 9's note)
+medium: {flip_watch_holds: true, visibility_gate: 0.02, track_alpha: 0.7, track_alpha_from_m: 10, flip_watch_lead: 0.02, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
