@@ -145,6 +145,24 @@ class MediumRangeSettings(BaseModel):
         "along it to where the model's creases best meet the image's edges (0: never)",
     )
     slide_px: int = Field(16, ge=1, description="that search's reach either way, in pixels of image motion")
+    hold_weak: float = Field(
+        0.0,
+        ge=0,
+        lt=1,
+        description="tracking: a prior at the prediction, ``hold_weak`` x the best-pinned twist's point-to-plane "
+        "information: the tracked pose's move from the prediction shrunk along each eigen-twist by "
+        "lambda / (lambda + hold_weak lambda_max), so that the twists the points leave free (a flat face's slides "
+        "and turn) keep the prediction's value; not where the slide moved the pose (0: never)",
+    )
+    hold_weak_within_m: float = Field(10.0, gt=0, description="that prior only at ranges below this")
+    slide_learnt_within_m: float = Field(
+        0.0,
+        ge=0,
+        description="tracking: below this range the slide's correction is learnt by the predictor's velocity; "
+        "beyond it (and everywhere at 0) it moves the predictor's last pose with it and no velocity is learnt "
+        "from it, so that a prediction once off along the slide stays off by as much and the slide must find "
+        "it again every frame",
+    )
     visibility_gate: float = Field(
         0.0,
         ge=0,

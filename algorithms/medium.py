@@ -25,6 +25,7 @@ import numpy as np
 from algorithms.base import ACQUISITION, MOTION, PREDICTORS, STEREO, TRACKING
 from algorithms.components import build
 from algorithms.config import VariantSpec
+from algorithms.degeneracy import pose_information, shrunk_pose
 from algorithms.edge_refine import refine_with_edges
 from algorithms.lookahead import StereoLookahead
 from algorithms.motion import RigidMotion, RigidMotionConfig, StereoOdometry
@@ -309,7 +310,8 @@ class MediumRange:
                     self.hyps[0].T_cam_target = res.T_cam_target
                     self._track_rivals(frame, cloud, ms)
                     return self._decide(frame, cloud, ms, res.confidence, "tracking", res)
-                res, moved_by = self._slide(frame, seen, res, moved_by, ms)
+                T_from = T_pred if moved_by is None else moved_by @ T_pred
+                res, moved_by = self._slide(frame, seen, res, moved_by, T_from, ms)
                 res = self._edge_refine(frame, seen, res, ms)
                 if moved_by is not None and hasattr(self.predictor, "shift"):
                     self.predictor.shift(moved_by)  # a start took the track elsewhere: no velocity from it
@@ -379,7 +381,13 @@ class MediumRange:
         )
 
     def _slide(
-        self, frame, cloud: SparseCloud, res: PoseResult, moved_by: np.ndarray | None, ms: dict[str, float]
+        self,
+        frame,
+        cloud: SparseCloud,
+        res: PoseResult,
+        moved_by: np.ndarray | None,
+        T_pred: np.ndarray,
+        ms: dict[str, float],
     ) -> tuple[PoseResult, np.ndarray | None]:
         """With ``slide_ratio``: the tracked pose slid along the translation its points leave free.
 
@@ -390,16 +398,38 @@ class MediumRange:
         direction of the normals' scatter (``translation_weakness``) is searched, in steps of image
         pixels out to ``slide_px``, for the pose whose visible creases lie nearest the left image's
         edges (``EdgeScorer.chamfer_px``); a better one replaces the pose (returned with the
-        correction composed into ``moved_by``)."""
+        correction composed into ``moved_by`` beyond ``slide_learnt_within_m``; nearer, the velocity
+        learns it). Where no slide is made, the pose goes through ``_held`` (about ``T_pred``, the
+        prediction the track started from)."""
         if not self.cfg.slide_ratio or not hasattr(self.acquirer, "edge_scorer") or not hasattr(self.tracker, "grid"):
-            return res, moved_by
+            return self._held(cloud, res, T_pred), moved_by
         t0 = time.perf_counter()
         dT = self._slide_move(frame, cloud, res.T_cam_target)
         ms["slide"] = (time.perf_counter() - t0) * 1e3
         if dT is None:
-            return res, moved_by
+            return self._held(cloud, res, T_pred), moved_by
         T = dT @ res.T_cam_target
-        return dataclasses.replace(res, T_cam_target=T), dT if moved_by is None else dT @ moved_by
+        if float(np.linalg.norm(T[:3, 3])) >= self.cfg.slide_learnt_within_m:
+            moved_by = dT if moved_by is None else dT @ moved_by
+        return dataclasses.replace(res, T_cam_target=T), moved_by
+
+    def _held(self, cloud: SparseCloud, res: PoseResult, T_pred: np.ndarray) -> PoseResult:
+        """With ``hold_weak``, below ``hold_weak_within_m``: the tracked pose's move from ``T_pred``
+        shrunk along the twists its points pin least (``algorithms.degeneracy.shrunk_pose``): along a
+        flat face's slides and turn the fit is noise and the prediction the estimate."""
+        T = res.T_cam_target
+        far = float(np.linalg.norm(T[:3, 3])) >= self.cfg.hold_weak_within_m
+        if not self.cfg.hold_weak or far or not hasattr(self.tracker, "grid"):
+            return res
+        p = cloud.points_cam_m
+        _, n_target, inside = self.tracker.grid.lookup(se3.transform_points(se3.invert(T), p))
+        p, n = p[inside], n_target[inside] @ T[:3, :3].T
+        if len(p) < MIN_POINTS:
+            return res
+        c = p.mean(axis=0)
+        lever = float(np.sqrt(np.mean(np.sum((p - c) ** 2, axis=1))))
+        info = pose_information(p, n, c, lever)
+        return dataclasses.replace(res, T_cam_target=shrunk_pose(T, T_pred, info, self.cfg.hold_weak, c, lever))
 
     def _smoothed(self, res: PoseResult, T_pred: np.ndarray) -> PoseResult:
         """With ``track_alpha`` < 1: the tracked pose pulled towards the prediction (an alpha-beta

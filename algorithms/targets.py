@@ -52,6 +52,18 @@ class DotTrackerConfig(ComponentConfig):
     window_factor: float = Field(3.0, gt=1, description="window half-size in predicted dot radii")
     window_margin_px: int = Field(6, ge=0)
     max_lost: int = Field(3, ge=1, description="frames without a pose before a full-image search")
+    hint_gate_deg: float = Field(
+        0.0,
+        ge=0,
+        description="a first pose (no track yet) further than this from the hint is rejected unless the right "
+        "camera confirms it (at least half of the dots it should see, and 3, where the pose puts them): a pose "
+        "from glints elsewhere cannot overrule medium range, a confirmed one still can (0: off)",
+    )
+    hint_windows: bool = Field(
+        False,
+        description="with a hint (medium range's pose) and no track: windows where the hint puts each dot first, "
+        "before the search of the hint's region and the whole image",
+    )
     bias_correction: bool = Field(True, description="correct ellipse centres for perspective")
     max_subsets: int = Field(35, ge=1, description="4-dot subsets tried by the robust solver")
     highpass_px: int = Field(129, ge=3, description="local-mean box for the full-image search")
@@ -120,7 +132,7 @@ class DotTracker:
             if T_pred is not None:
                 ids, uv, rad = self._detect_windows(img8, T_pred)
             else:
-                ids, uv, rad = self._detect_full(img8, hint)
+                ids, uv, rad = self._detect_hinted(img8, image, hint)
                 if len(ids) < self.cfg.min_dots and hint is not None:  # the hint may be wrong: whole image
                     ids, uv, rad = self._detect_full(img8)
         if len(ids) < self.cfg.min_dots:
@@ -145,6 +157,11 @@ class DotTracker:
             if n_expected >= 4 and n_seen < 3:
                 why = f"the right camera sees {n_seen} of {n_expected} dots where the pose puts them"
                 return self._fail(Status.REJECTED, why, t)
+            off = self._off_hint_deg(T, hint) if T_pred is None else 0.0
+            confirmed = n_seen >= max(3, (n_expected + 1) // 2)
+            if not confirmed and off > self.cfg.hint_gate_deg > 0:
+                why = f"a first pose {off:.0f} deg from the hint that the right camera does not confirm"
+                return self._fail(Status.REJECTED, why, t)
         self.lost = 0
         T = self._filter(T, T_pred)
         self.predictor.update(t_s, T)  # 6. velocity tracker
@@ -158,6 +175,11 @@ class DotTracker:
             inlier_fraction=float(inl.mean()),
             n_dots=int(inl.sum()),
         )
+
+    @staticmethod
+    def _off_hint_deg(T_cam_target: np.ndarray, hint: np.ndarray | None) -> float:
+        """The rotation (deg) between a pose and the hint (0 without one)."""
+        return 0.0 if hint is None else se3.rotation_angle_deg(T_cam_target[:3, :3].T @ hint[:3, :3])
 
     def _size_ratio(self, T_cam_target: np.ndarray, ids: np.ndarray, rad_px: np.ndarray) -> float:
         """Median over dots of the blob's radius (px, from its area) over the radius the pose
@@ -247,6 +269,20 @@ class DotTracker:
     def _detect_windows(self, img8: _LogImage, T_pred: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         uv_pred, r_px = self.project_dots(T_pred)
         return _window_blobs(img8, uv_pred, r_px, self.cfg)
+
+    def _detect_hinted(
+        self, img8: _LogImage, image: np.ndarray, hint: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The first detection: with ``hint_windows``, windows where the hint puts each dot, kept
+        where the dots found there give one consistent pose; otherwise (or where they do not) the
+        search of the region where the hint puts the target (``_detect_full``)."""
+        if hint is not None and self.cfg.hint_windows:
+            ids, uv, rad = self._detect_windows(img8, hint)
+            if len(ids) >= self.cfg.min_dots:
+                _, inl, _ = self._robust_pose(ids, self._refine_centroids(image, uv, ids, hint), None)
+                if inl.sum() >= self.cfg.min_dots:
+                    return ids, uv, rad
+        return self._detect_full(img8, hint)
 
     def _detect_full(
         self, img8: _LogImage, hint: np.ndarray | None = None

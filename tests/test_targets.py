@@ -195,3 +195,63 @@ def test_a_pose_at_the_wrong_range_for_the_dots_size_is_rejected(radarsat, rng):
     T_far = T.copy()
     T_far[:3, 3] *= 30  # a four-dot fit can put the target 30x as far away
     assert trk._size_ratio(T_far, ids, r_px) > 20
+
+
+# ---- the first detection with medium range's pose as a hint ---------------------------------
+def _spied(trk):
+    calls = []
+    full = trk._detect_full
+
+    def spy(img8, hint=None):
+        calls.append(hint is not None)
+        return full(img8, hint)
+
+    trk._detect_full = spy
+    return calls
+
+
+@pytest.mark.parametrize("hint_windows", [True, False])
+def test_a_hint_is_first_looked_at_dot_by_dot(radarsat, rng, hint_windows):
+    """With ``hint_windows`` and a hint 1 deg / 5 mm off the truth, the dots come from windows where
+    the hint puts each of them and no region or whole-image search runs (on mv_comms_vbar_backlit
+    at 3.1 m the region search found none of the dots and the whole image gave six glints at its
+    edge: a pose 96 deg off); without it, the region search runs as before."""
+    T = facing_pose(radarsat, 1.0, rng)
+    hint = T @ se3.make_T(se3.so3_exp(np.radians(1.0) * np.array([0.0, 1.0, 0.0])), [0.005, 0, 0])
+    trk = tracker(radarsat, hint_windows=hint_windows)
+    calls = _spied(trk)
+    r = trk.step(target_image(radarsat, INTR, T, rng), 12, 0.0, hint=hint)
+    assert r.ok and errors(r.T_cam_target, T)[0] < 5.0
+    assert calls == ([] if hint_windows else [True])
+
+
+def test_a_hint_whose_windows_miss_the_dots_falls_back_to_the_search(radarsat, rng):
+    T = facing_pose(radarsat, 1.0, rng)
+    hint = T.copy()
+    hint[:3, 3] += [0.12, 0.0, 0.0]  # the windows fall beside the dots; the hint's region still holds them
+    trk = tracker(radarsat, hint_windows=True)
+    calls = _spied(trk)
+    r = trk.step(target_image(radarsat, INTR, T, rng), 12, 0.0, hint=hint)
+    assert r.ok and errors(r.T_cam_target, T)[0] < 5.0
+    assert calls[0] is True  # the hint's region, after the windows
+
+
+@pytest.mark.parametrize(("hint_deg", "hidden", "ok"), [(40.0, 0, True), (40.0, 5, False), (1.0, 5, True)])
+def test_a_first_pose_far_from_the_hint_needs_the_right_camera(radarsat, rng, hint_deg, hidden, ok):
+    """``hint_gate_deg``: a first pose 40 deg from the hint stands where the right camera confirms
+    it (the visual target overrules a wrong medium-range pose) and is rejected where the right
+    camera finds only 3 of its 8 dots (on mv_radarsat_vbar_backlit at 2.5 m, five glints gave a pose
+    63 deg off that the right camera matched with 3 of 8); near the hint, 3 of 8 still do."""
+    rig = StereoRig.parallel(INTR, 0.1)  # all 8 dots in the right image too
+    trk = DotTracker(DotTrackerConfig(hint_gate_deg=20.0), radarsat, INTR, rig)
+    T = facing_pose(radarsat, 1.0, rng)
+    hint = T @ se3.make_T(se3.so3_exp(np.radians(hint_deg) * np.array([0.0, 0.0, 1.0])), [0.0, 0.0, 0.0])
+    T_right = se3.invert(rig.T_left_right) @ T
+    right = target_image(radarsat, rig.right, T_right, rng, hide=tuple(range(hidden)))
+    r = trk.step(target_image(radarsat, INTR, T, rng), 12, 0.0, right, hint=hint)
+    if ok:
+        assert r.ok and errors(r.T_cam_target, T)[1] < 1.0
+    else:
+        assert r.status is Status.REJECTED and "from the hint that the right camera does not confirm" in r.reason
+        ungated = DotTracker(DotTrackerConfig(), radarsat, INTR, rig)  # the gate is what rejects it
+        assert ungated.step(target_image(radarsat, INTR, T, rng), 12, 0.0, right, hint=hint).ok

@@ -58,5 +58,20 @@ predictor: {name: constant_velocity}
 # margin held back while the flip check watches (flip_watch_holds): mv_cubesat_rbar_backlit's one flipped
 # frame (3.6 m, turned round the next frame) is gone, so none on the 8 views; first poses one frame later on
 # comms_rbar_highsun and comms_vbar_backlit (20-10 m requirement fraction 0.75 -> 0.71, 0.92 -> 0.88), make
-# demo and medium_approach unchanged (issue 9's note)
-medium: {flip_watch_holds: true, visibility_gate: 0.02, track_alpha: 0.7, track_alpha_from_m: 10, flip_watch_lead: 0.02, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
+# demo and medium_approach unchanged (issue 9's note); below 10 m a prior at the prediction on the
+# tracked pose (hold_weak 0.05 of the best-pinned twist's point-to-plane information: a flat face's
+# slides and turn keep the prediction's value) and the slide's correction learnt by the velocity
+# (slide_learnt_within_m; moved with the predictor's last pose, a prediction 7.7 cm off along the face
+# stayed so every frame at 4.9-4.5 m on mv_comms_rbar_highsun until the slide lost it), and the dots
+# looked for first where medium range's pose puts them (targets.hint_windows: on mv_comms_vbar_backlit at
+# 3.1 m the hint's region search found none of the 8 and the whole image gave 6 glints at the image's
+# edge, a pose 96 deg off that medium range was then re-seeded with), and a first dots pose over 20 deg
+# from medium range's pose kept only where the right camera finds half its dots (targets.hint_gate_deg:
+# on mv_radarsat_vbar_backlit at 2.5 m five glints gave a pose 63 deg off that 3 of 8 let through): on
+# the 8 mv_* views 5-2 m requirement fraction comms_rbar_highsun 0.10 -> 0.58, comms_vbar_backlit
+# 0.48 -> 0.84, radarsat_interface_highsun 0.71 -> 0.74, radarsat_vbar_backlit 0.39 -> 0.35, 10-5 m
+# radarsat_vbar_backlit 0.33 -> 0.67 (availability 0.92 -> 0.96), radarsat_interface_highsun
+# 0.67 -> 0.75, comms_interface_lowsun availability 1.00 -> 0.97, no flipped frame; make demo's and
+# medium_approach's bands within 0.01 % of range of before (issue 9's note)
+medium: {hold_weak: 0.05, hold_weak_within_m: 10, slide_learnt_within_m: 10, flip_watch_holds: true, visibility_gate: 0.02, track_alpha: 0.7, track_alpha_from_m: 10, flip_watch_lead: 0.02, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
+targets: {name: dots, config: {hint_windows: true, hint_gate_deg: 20}}
