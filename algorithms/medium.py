@@ -69,7 +69,7 @@ class MediumRange:
         self.view_scorer = SilhouetteScorer(model, rig.left)  # how much of the model a pose puts in view
         stereo = build(STEREO, variant.stereo.name, variant.stereo.config, rig=rig)
         self.stereo = StereoLookahead(stereo) if getattr(stereo, "shallow_copy_state", False) else stereo
-        self.motion = build(MOTION, variant.motion.name, variant.motion.config)
+        self.motion = build(MOTION, variant.motion.name, variant.motion.config, rig=rig)
         self.tracker = build(TRACKING, variant.tracking.name, variant.tracking.config, model=model, cache_dir=cache_dir)
         self.acquirer = build(
             ACQUISITION,

@@ -55,6 +55,12 @@ class RigidMotionConfig(ComponentConfig):
     rigidity_rel: float = Field(0.03, gt=0, description="pairwise distance tolerance, relative")
     rigidity_abs_m: float = Field(0.02, ge=0)
     match_px: float = Field(1.5, gt=0, description="tracked feature to stereo feature distance")
+    match: str = Field(
+        "redetect",
+        pattern="^(redetect|follow)$",
+        description="redetect: right-image features tracked to the current pair's own stereo points (the seed); "
+        "follow: the previous pair's points tracked in both eyes and triangulated again (follow_stereo_points)",
+    )
     max_speed_mps: float = Field(1.0, gt=0, description="'safe to approach' limits")
     max_rate_dps: float = Field(3.0, gt=0)
     max_accumulated: int = Field(8000, ge=100)
@@ -65,13 +71,15 @@ class RigidMotionConfig(ComponentConfig):
 class RigidMotion:
     Config = RigidMotionConfig
 
-    def __init__(self, config: RigidMotionConfig):
-        self.cfg = config
+    def __init__(self, config: RigidMotionConfig, rig: StereoRig | None = None):
+        if config.match == "follow" and rig is None:
+            raise ValueError("motion.config.match 'follow' needs the stereo rig")
+        self.cfg, self.rig = config, rig
         self.rng = np.random.default_rng(config.seed)
         self.reset()
 
     def reset(self) -> None:
-        self.prev: tuple[StereoFrame, SparseCloud, np.ndarray] | None = None
+        self.prev: tuple[StereoFrame, SparseCloud, tuple[np.ndarray, np.ndarray]] | None = None
         self.points = np.zeros((0, 3))
         self.n_frames = 0
 
@@ -80,9 +88,9 @@ class RigidMotion:
         if not cloud.ok or len(cloud) < MIN_MATCHES:
             self.reset()
             return MotionResult(Status.NO_ESTIMATE, cloud.reason or "too few stereo points", stage_ms=t.ms)
-        right8 = to_uint8(frame.right, robust_max(frame.right))
+        eyes8 = self._eyes8(frame)
         if self.prev is None:
-            self._start(frame, cloud, right8)
+            self._start(frame, cloud, eyes8)
             return MotionResult(
                 Status.NO_ESTIMATE,
                 "first frame: no motion yet",
@@ -91,19 +99,18 @@ class RigidMotion:
                 points_cam_m=self.points.copy(),
             )
         prev_frame, prev_cloud, prev8 = self.prev
-        with t("match"):  # 1. right-image features across the pairs, with 3D in both
-            i_prev, i_cur = self._match(prev8, right8, prev_cloud, cloud)
+        with t("match"):  # 1. features across the pairs, with 3D in both
+            i_prev, B = self._match(prev8, eyes8, prev_cloud, cloud)
         with t("rigidity"):  # 2. prune false matches by rigidity
-            keep = _rigid_subset(prev_cloud.points_cam_m[i_prev], cloud.points_cam_m[i_cur], self.cfg)
-            i_prev, i_cur = i_prev[keep], i_cur[keep]
+            keep = _rigid_subset(prev_cloud.points_cam_m[i_prev], B, self.cfg)
+            i_prev, B = i_prev[keep], B[keep]
         if len(i_prev) < MIN_MATCHES:
-            self._start(frame, cloud, right8)
+            self._start(frame, cloud, eyes8)
             return MotionResult(
                 Status.NO_ESTIMATE, f"only {len(i_prev)} rigid matches", stage_ms=t.ms, n_matches=len(i_prev)
             )
         with t("robust_fit"):  # 3. rigid motion with true scale, RANSAC or LMedS
-            A, B = prev_cloud.points_cam_m[i_prev], cloud.points_cam_m[i_cur]
-            T, inl = self._robust(A, B)
+            T, inl = self._robust(prev_cloud.points_cam_m[i_prev], B)
         dt = frame.t_s - prev_frame.t_s
         with t("accumulate"):  # 4. the target's points, carried into the current frame
             c_prev = self.points.mean(axis=0)
@@ -111,7 +118,7 @@ class RigidMotion:
             if len(self.points) > self.cfg.max_accumulated:
                 self.points = self.points[-self.cfg.max_accumulated :]
         self.n_frames += 1
-        self.prev = (frame, cloud, right8)
+        self.prev = (frame, cloud, eyes8)
         v = (se3.transform_points(T, c_prev[None])[0] - c_prev) / dt if dt > 0 else np.full(3, np.nan)
         w = np.degrees(se3.so3_log(T[:3, :3])) / dt if dt > 0 else np.full(3, np.nan)
         safe = bool(np.linalg.norm(v) <= self.cfg.max_speed_mps and np.linalg.norm(w) <= self.cfg.max_rate_dps)
@@ -131,20 +138,28 @@ class RigidMotion:
             self.points.copy(),
         )
 
-    def _start(self, frame: StereoFrame, cloud: SparseCloud, right8: np.ndarray) -> None:
-        self.prev = (frame, cloud, right8)
+    def _eyes8(self, frame: StereoFrame) -> tuple[np.ndarray | None, np.ndarray]:
+        """8-bit (left, right) images: the left only where ``match`` follows points in both eyes."""
+        left8 = to_uint8(frame.left, robust_max(frame.left)) if self.cfg.match == "follow" else None
+        return left8, to_uint8(frame.right, robust_max(frame.right))
+
+    def _start(self, frame: StereoFrame, cloud: SparseCloud, eyes8) -> None:
+        self.prev = (frame, cloud, eyes8)
         self.points = cloud.points_cam_m.copy()
         self.n_frames = 1
 
     def _match(self, prev8, cur8, prev_cloud: SparseCloud, cloud: SparseCloud) -> tuple[np.ndarray, np.ndarray]:
+        """(indices into ``prev_cloud`` (M,), their points in the current camera frame (M, 3))."""
+        if self.cfg.match == "follow":
+            return follow_stereo_points(prev8, cur8, prev_cloud, self.rig)
         from scipy.spatial import cKDTree
 
         p0 = prev_cloud.uv_right.astype(np.float32).reshape(-1, 1, 2)
-        p1, st, _ = cv2.calcOpticalFlowPyrLK(prev8, cur8, p0, None, winSize=(15, 15), maxLevel=3)
+        p1, st, _ = cv2.calcOpticalFlowPyrLK(prev8[1], cur8[1], p0, None, winSize=(15, 15), maxLevel=3)
         ok = st.ravel() == 1
         d, j = cKDTree(cloud.uv_right).query(p1.reshape(-1, 2)[ok], distance_upper_bound=self.cfg.match_px)
         good = np.isfinite(d)
-        return np.flatnonzero(ok)[good], j[good]
+        return np.flatnonzero(ok)[good], cloud.points_cam_m[j[good]]
 
     def _robust(self, A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return robust_rigid_fit(A, B, self.cfg, self.rng)

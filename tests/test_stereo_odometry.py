@@ -119,3 +119,34 @@ def test_tracking_predicts_by_odometry_from_a_frame_tracked_just_before(world):
     med._odometry_prediction(*frames[0], {})
     med._last_tracked = None  # the previous frame was not tracked
     np.testing.assert_allclose(med._odometry_prediction(*frames[1], {}), med.predictor.predict(0.5))
+
+
+@pytest.mark.parametrize("match", ["follow", "redetect"])
+def test_the_motion_stage_follows_points_the_next_pair_did_not_detect_again(world, match):
+    """``motion.config.match``: the next pair's stereo points are other pixels of the same surface
+    (no point within 1.5 px of a followed one, as with thousands of edge pixels sampled to 2000 at
+    close range): following the previous points in both eyes finds the motion, matching them to the
+    next pair's own points finds too few."""
+    from algorithms.motion import RigidMotion
+
+    rig, tex, T0, T_cur_prev, rng = world
+    T1 = T_cur_prev @ T0
+    motion = RigidMotion(RigidMotionConfig(match=match), rig)
+    c0 = _cloud(rig, T0, rng)
+    c1 = _cloud(rig, T1, rng)
+    moved = rig.right.project(se3.transform_points(se3.invert(rig.T_left_right) @ T_cur_prev, c0.points_cam_m))
+    gap = np.linalg.norm(c1.uv_right[:, None] - moved[None], axis=2).min(axis=1)
+    far = gap > 3.0  # none of the next pair's points where a followed one lands
+    c1 = SparseCloud(status=Status.OK, points_cam_m=c1.points_cam_m[far], uv_left=c1.uv_left[far],
+                     uv_right=c1.uv_right[far], quality=c1.quality[far])  # fmt: skip
+    frames = []
+    for i, (T, c) in enumerate(((T0, c0), (T1, c1))):
+        L, R = _pair(tex, rig, T)
+        frames.append((StereoFrame(i, 0.5 * i, L.astype(np.uint16), R.astype(np.uint16), 2.0, 8), c))
+    assert motion.update(*frames[0]).reason == "first frame: no motion yet"
+    r = motion.update(*frames[1])
+    if match == "follow":
+        E = se3.invert(T_cur_prev) @ r.T_cur_prev
+        assert r.ok and se3.rotation_angle_deg(E[:3, :3]) < 0.3 and np.linalg.norm(E[:3, 3]) < 0.01
+    else:
+        assert not r.ok and "rigid matches" in r.reason
