@@ -402,18 +402,18 @@ class MediumRange:
         learns it). Where no slide is made, the pose goes through ``_held`` (about ``T_pred``, the
         prediction the track started from)."""
         if not self.cfg.slide_ratio or not hasattr(self.acquirer, "edge_scorer") or not hasattr(self.tracker, "grid"):
-            return self._held(cloud, res, T_pred), moved_by
+            return self._held(cloud, res, T_pred, ms), moved_by
         t0 = time.perf_counter()
         dT = self._slide_move(frame, cloud, res.T_cam_target)
         ms["slide"] = (time.perf_counter() - t0) * 1e3
         if dT is None:
-            return self._held(cloud, res, T_pred), moved_by
+            return self._held(cloud, res, T_pred, ms), moved_by
         T = dT @ res.T_cam_target
         if float(np.linalg.norm(T[:3, 3])) >= self.cfg.slide_learnt_within_m:
             moved_by = dT if moved_by is None else dT @ moved_by
         return dataclasses.replace(res, T_cam_target=T), moved_by
 
-    def _held(self, cloud: SparseCloud, res: PoseResult, T_pred: np.ndarray) -> PoseResult:
+    def _held(self, cloud: SparseCloud, res: PoseResult, T_pred: np.ndarray, ms: dict[str, float]) -> PoseResult:
         """With ``hold_weak``, below ``hold_weak_within_m``: the tracked pose's move from ``T_pred``
         shrunk along the twists its points pin least (``algorithms.degeneracy.shrunk_pose``): along a
         flat face's slides and turn the fit is noise and the prediction the estimate."""
@@ -421,6 +421,7 @@ class MediumRange:
         far = float(np.linalg.norm(T[:3, 3])) >= self.cfg.hold_weak_within_m
         if not self.cfg.hold_weak or far or not hasattr(self.tracker, "grid"):
             return res
+        t0 = time.perf_counter()
         p = cloud.points_cam_m
         _, n_target, inside = self.tracker.grid.lookup(se3.transform_points(se3.invert(T), p))
         p, n = p[inside], n_target[inside] @ T[:3, :3].T
@@ -428,8 +429,9 @@ class MediumRange:
             return res
         c = p.mean(axis=0)
         lever = float(np.sqrt(np.mean(np.sum((p - c) ** 2, axis=1))))
-        info = pose_information(p, n, c, lever)
-        return dataclasses.replace(res, T_cam_target=shrunk_pose(T, T_pred, info, self.cfg.hold_weak, c, lever))
+        T = shrunk_pose(T, T_pred, pose_information(p, n, c, lever), self.cfg.hold_weak, c, lever)
+        ms["hold"] = (time.perf_counter() - t0) * 1e3
+        return dataclasses.replace(res, T_cam_target=T)
 
     def _smoothed(self, res: PoseResult, T_pred: np.ndarray) -> PoseResult:
         """With ``track_alpha`` < 1: the tracked pose pulled towards the prediction (an alpha-beta

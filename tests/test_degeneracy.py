@@ -125,10 +125,11 @@ def test_a_track_on_one_face_keeps_the_prediction_across_it(comms, hold, within_
     T_tracked = T_pred.copy()
     T_tracked[:3, 3] += [0.05, -0.05, -0.02]
     med = _medium(comms, hold, within_m)
-    out = med._held(cloud, PoseResult(status=Status.OK, T_cam_target=T_tracked), T_pred).T_cam_target
+    ms: dict = {}
+    out = med._held(cloud, PoseResult(status=Status.OK, T_cam_target=T_tracked), T_pred, ms).T_cam_target
     if hold and within_m > 3.0:
         np.testing.assert_allclose(out[:2, 3], [0.0, 0.0], atol=2e-3)
         assert 2.98 < out[2, 3] < 2.983  # depth: 1 / (1 + 0.1) of the move at least
-        assert se3.rotation_angle_deg(out[:3, :3].T @ R) < 0.05
+        assert se3.rotation_angle_deg(out[:3, :3].T @ R) < 0.05 and ms["hold"] > 0
     else:
         np.testing.assert_array_equal(out, T_tracked)
