@@ -5,7 +5,7 @@ steady-state renderer step (parameter updates + both eyes), the bare ``mi.render
 same two images, their ratio (target <= 1.15), the full per-frame cost with the sensor model and
 the writes, kernel compilations after the first frame, and resident memory at frames 50 and 300.
 
-    .venv/bin/python benchmarks/render.py [--quick]
+    .venv/bin/python benchmarks/render.py [--quick] [--backend cuda_ad_rgb]
     .venv/bin/python benchmarks/render.py --effects   # what each flight-camera effect adds a frame
 """
 
@@ -42,11 +42,11 @@ def compilations(dr) -> int:
     return sum(1 for k in dr.kernel_history() if "hash" in k and not k["cache_hit"])
 
 
-def bench(width: int, height: int, spp: int, frames: int, scenario: str) -> dict:
+def bench(width: int, height: int, spp: int, frames: int, scenario: str, backend: str = "llvm_ad_rgb") -> dict:
     sc = render_job.prepare(
         scenario, {"frames": 300, "rig": {"width_px": width, "height_px": height}, "render": {"spp": spp}}
     )
-    r = MitsubaStereoRenderer(sc)
+    r = MitsubaStereoRenderer(sc, backend)
     mi, dr = r.mi, r.dr
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     t0 = time.perf_counter()
@@ -171,25 +171,40 @@ def effects(width: int, height: int, spp: int, frames: int) -> None:
         print(f"{name:>28} {ms:8.1f} {ms - ref:9.1f} {ms / ref:6.2f}")
 
 
+def cuda_status() -> str:
+    """Whether ``cuda_ad_rgb`` renders here (``gpu_check.cuda_problem``, in a process of its own so that
+    this one keeps its variant)."""
+    import subprocess
+
+    code = "import sys; sys.path.insert(0, sys.argv[1]); from gpu_check import cuda_problem; print(cuda_problem())"
+    out = subprocess.run([sys.executable, "-c", code, str(Path(__file__).parent)], capture_output=True, text=True)
+    why = out.stdout.strip().splitlines()[-1] if out.stdout.strip() else (out.stderr.strip()[-200:] or "no answer")
+    if out.returncode == 0 and not out.stdout.strip():
+        return "cuda_ad_rgb: usable here (benchmarks/render.py --backend cuda_ad_rgb; benchmarks/gpu_check.py)"
+    return f"cuda_ad_rgb: not usable here ({why})"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="fewer frames, no memory run")
     ap.add_argument("--memory-only", action="store_true")
     ap.add_argument("--scenario", default="medium_approach")
     ap.add_argument("--effects", action="store_true", help="the cost of each flight-camera effect (1024x768, 4 spp)")
+    ap.add_argument("--backend", default="llvm_ad_rgb", help="Mitsuba variant of the table (cuda_ad_rgb on a GPU)")
     args = ap.parse_args()
+    print(cuda_status())
     if args.effects:
         effects(1024, 768, 4, 3 if args.quick else 6)
         return
     n = 3 if args.quick else 8
-    print(f"scenario {args.scenario}; steady state = median over {n} frames; times per stereo pair")
+    print(f"scenario {args.scenario}, {args.backend}; steady state = median over {n} frames; times per stereo pair")
     print(
         f"{'resolution':>10} {'spp':>4} {'first ms':>9} {'step ms':>8} {'bare ms':>8} {'ratio':>6} "
         f"{'with I/O ms':>11} {'compiles':>8}"
     )
     for w, h in ((640, 480), (1024, 768)) if not args.memory_only else ():
         for spp in (4, 16):
-            b = bench(w, h, spp, n, args.scenario)
+            b = bench(w, h, spp, n, args.scenario, args.backend)
             print(
                 f"{b['res']:>10} {b['spp']:>4} {b['first_ms']:9.0f} {b['step_ms']:8.0f} {b['bare_ms']:8.0f} "
                 f"{b['ratio']:6.3f} {b['full_ms']:11.0f} {b['compiles']:8d}"
