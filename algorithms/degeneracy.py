@@ -4,8 +4,8 @@ optimization-based state estimation problems", ICRA 2016, here as a soft prior r
 
 A flat face that fills the view pins the depth and two tilts; the slide across it and the turn about
 its normal are the fit's noise, and ICP left to itself walks along them (measured on
-mv_comms_rbar_highsun below 4.5 m: 0.3 m across the face at 2 m, 12 % of the range, rotation within
-1 deg until the face's edges left the view). Along those directions the prediction is the better
+mv_comms_rbar_highsun at f39965e: from 4.5 m the track slid along the face, 0.85 m off at 2.1 m,
+41 % of the range, with the rotation within 2 deg down to 2.7 m). Along those directions the prediction is the better
 estimate; along the others the fit is.
 
 Frames: every array is in the camera frame (OpenCV), metres. A twist ``x = (w * lever_m, v)`` (6,)

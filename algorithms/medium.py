@@ -401,30 +401,38 @@ class MediumRange:
         correction composed into ``moved_by`` beyond ``slide_learnt_within_m``; nearer, the velocity
         learns it). Where no slide is made, the pose goes through ``_held`` (about ``T_pred``, the
         prediction the track started from)."""
-        if not self.cfg.slide_ratio or not hasattr(self.acquirer, "edge_scorer") or not hasattr(self.tracker, "grid"):
+        if not hasattr(self.tracker, "grid"):
+            return res, moved_by
+        if not self.cfg.slide_ratio or not hasattr(self.acquirer, "edge_scorer"):
             return self._held(cloud, res, T_pred, ms), moved_by
         t0 = time.perf_counter()
-        dT = self._slide_move(frame, cloud, res.T_cam_target)
+        normals = surface_normals(self.tracker.grid, cloud.points_cam_m, res.T_cam_target)  # the hold's too
+        dT = self._slide_move(frame, normals[1], res.T_cam_target)
         ms["slide"] = (time.perf_counter() - t0) * 1e3
         if dT is None:
-            return self._held(cloud, res, T_pred, ms), moved_by
+            return self._held(cloud, res, T_pred, ms, normals), moved_by
         T = dT @ res.T_cam_target
         if float(np.linalg.norm(T[:3, 3])) >= self.cfg.slide_learnt_within_m:
             moved_by = dT if moved_by is None else dT @ moved_by
         return dataclasses.replace(res, T_cam_target=T), moved_by
 
-    def _held(self, cloud: SparseCloud, res: PoseResult, T_pred: np.ndarray, ms: dict[str, float]) -> PoseResult:
+    def _held(
+        self,
+        cloud: SparseCloud,
+        res: PoseResult,
+        T_pred: np.ndarray,
+        ms: dict[str, float],
+        normals: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> PoseResult:
         """With ``hold_weak``, below ``hold_weak_within_m``: the tracked pose's move from ``T_pred``
         shrunk along the twists its points pin least (``algorithms.degeneracy.shrunk_pose``): along a
-        flat face's slides and turn the fit is noise and the prediction the estimate."""
+        flat face's slides and turn the fit is noise and the prediction the estimate. ``normals``:
+        ``surface_normals`` at the pose where the caller has them already."""
         T = res.T_cam_target
-        far = float(np.linalg.norm(T[:3, 3])) >= self.cfg.hold_weak_within_m
-        if not self.cfg.hold_weak or far or not hasattr(self.tracker, "grid"):
+        if not self.cfg.hold_weak or float(np.linalg.norm(T[:3, 3])) >= self.cfg.hold_weak_within_m:
             return res
         t0 = time.perf_counter()
-        p = cloud.points_cam_m
-        _, n_target, inside = self.tracker.grid.lookup(se3.transform_points(se3.invert(T), p))
-        p, n = p[inside], n_target[inside] @ T[:3, :3].T
+        p, n = normals if normals is not None else surface_normals(self.tracker.grid, cloud.points_cam_m, T)
         if len(p) < MIN_POINTS:
             return res
         c = p.mean(axis=0)
@@ -490,9 +498,10 @@ class MediumRange:
             ms["edge_refine"] = ms.get("edge_refine", 0.0) + (time.perf_counter() - t0) * 1e3
         return out.T_cam_target if out.kept else T0
 
-    def _slide_move(self, frame, cloud: SparseCloud, T0: np.ndarray) -> np.ndarray | None:
-        """The camera-frame correction (4, 4) ``_slide`` makes, or None."""
-        weak, d = translation_weakness(self.tracker.grid, cloud.points_cam_m, T0)
+    def _slide_move(self, frame, normals_cam: np.ndarray, T0: np.ndarray) -> np.ndarray | None:
+        """The camera-frame correction (4, 4) ``_slide`` makes, or None (``normals_cam``: the model
+        normals at the points' closest model points, ``surface_normals``)."""
+        weak, d = normals_weakness(normals_cam)
         d_img = float(np.hypot(d[0], d[1]))  # image motion (px) per pixel's worth of metres along d
         if weak >= self.cfg.slide_ratio or d_img < 0.3:  # pinned, or a direction mostly in depth
             return None
@@ -755,18 +764,26 @@ class MediumRange:
         )
 
 
+def surface_normals(grid, points_cam_m: np.ndarray, T_cam_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The points (M, 3) inside the grid at the pose and the model normals at their closest model
+    points (M, 3), both in the camera frame."""
+    _, n_target, inside = grid.lookup(se3.transform_points(se3.invert(T_cam_target), points_cam_m))
+    return points_cam_m[inside], n_target[inside] @ T_cam_target[:3, :3].T
+
+
 def translation_weakness(grid, points_cam_m: np.ndarray, T_cam_target: np.ndarray) -> tuple[float, np.ndarray]:
     """How well the points pin the pose's translation under point-to-plane ICP: the smallest over the
     largest eigenvalue of the scatter of the model normals at the points' closest model points
     (sum n n^T, camera frame), and the weakest direction (unit (3,), camera frame). A flat face gives
     about 0 for both directions in its plane; a box corner, 1 / 3 at most."""
-    T_target_cam = se3.invert(T_cam_target)
-    p = se3.transform_points(T_target_cam, points_cam_m)
-    _, n_target, inside = grid.lookup(p)
-    n = n_target[inside] @ T_cam_target[:3, :3].T
-    if len(n) < 3:
+    return normals_weakness(surface_normals(grid, points_cam_m, T_cam_target)[1])
+
+
+def normals_weakness(normals_cam: np.ndarray) -> tuple[float, np.ndarray]:
+    """``translation_weakness`` from the normals (M, 3) themselves."""
+    if len(normals_cam) < 3:
         return 1.0, np.array([0.0, 0.0, 1.0])
-    w, V = np.linalg.eigh(n.T @ n)
+    w, V = np.linalg.eigh(normals_cam.T @ normals_cam)
     return float(w[0] / max(w[-1], 1e-12)), V[:, 0]
 
 

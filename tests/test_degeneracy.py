@@ -7,7 +7,7 @@ import pytest
 
 from algorithms.config import load_variant
 from algorithms.degeneracy import apply_twist, pose_information, shrunk_pose, twist_between
-from algorithms.medium import MediumRange
+from algorithms.medium import MediumRange, surface_normals
 from harness.core import se3
 from harness.core.camera import CameraIntrinsics, StereoRig
 from harness.core.estimates import PoseResult, SparseCloud, Status
@@ -126,7 +126,10 @@ def test_a_track_on_one_face_keeps_the_prediction_across_it(comms, hold, within_
     T_tracked[:3, 3] += [0.05, -0.05, -0.02]
     med = _medium(comms, hold, within_m)
     ms: dict = {}
-    out = med._held(cloud, PoseResult(status=Status.OK, T_cam_target=T_tracked), T_pred, ms).T_cam_target
+    res = PoseResult(status=Status.OK, T_cam_target=T_tracked)
+    out = med._held(cloud, res, T_pred, ms).T_cam_target
+    shared = surface_normals(med.tracker.grid, pts, T_tracked)  # the slide's lookup, handed on
+    np.testing.assert_array_equal(med._held(cloud, res, T_pred, {}, shared).T_cam_target, out)
     if hold and within_m > 3.0:
         np.testing.assert_allclose(out[:2, 3], [0.0, 0.0], atol=2e-3)
         assert 2.98 < out[2, 3] < 2.983  # depth: 1 / (1 + 0.1) of the move at least
