@@ -148,7 +148,29 @@ class ClosestPointGrid:
     def exact_fast(self, p_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``exact`` at a fraction of the cost: a point in a cell with a single candidate face is
         projected onto that face; points in cells near several faces, or that fall outside the face,
-        take the full candidate search."""
+        take the full candidate search. A compiled loop (``closest_kernels``); ``exact_fast_numpy``
+        is the same in array calls."""
+        from algorithms.closest_kernels import exact_fast_kernel
+
+        cell, inside = self.cells(p_m)
+        fp = _face_planes(self)
+        q, n, f = exact_fast_kernel(
+            np.ascontiguousarray(p_m, dtype=float),
+            cell,
+            self._face_of_cell,
+            self._one_face_cell,
+            self._seed_of_cell,
+            self.faces_of_seed,
+            fp.normal,
+            fp.v0,
+            fp.edge_n,
+            fp.edge_off,
+            fp.triangles,
+        )
+        return q, n, inside, f
+
+    def exact_fast_numpy(self, p_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``exact_fast`` in numpy array calls (its reference)."""
         cell, inside = self.cells(p_m)
         f = np.take(self._face_of_cell, cell)
         q, n, outside = self._project(p_m, f)
@@ -172,8 +194,17 @@ class ClosestPointGrid:
         """Exact closest points (N, 3) on the given faces (N,) and those faces' normals.
 
         Projection onto the face's plane where it falls inside the triangle, the full
-        point-triangle test elsewhere.
+        point-triangle test elsewhere. A compiled loop; ``on_faces_numpy`` is its reference.
         """
+        from algorithms.closest_kernels import on_faces_kernel
+
+        fp = _face_planes(self)
+        return on_faces_kernel(
+            np.ascontiguousarray(p_m, dtype=float), faces, fp.normal, fp.v0, fp.edge_n, fp.edge_off, fp.triangles
+        )
+
+    def on_faces_numpy(self, p_m: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``on_faces`` in numpy array calls (its reference)."""
         q, n, outside = self._project(p_m, faces)
         out = np.flatnonzero(outside)
         if len(out):
@@ -187,6 +218,7 @@ class _FacePlanes:
     normal: np.ndarray  # (F, 3)
     edge_n: np.ndarray  # (F, 3, 3) in-plane inward normals of the three edges
     edge_off: np.ndarray  # (F, 3) offsets so that inside means edge_n . (p - v0) >= edge_off
+    triangles: np.ndarray  # (F, 3, 3) C-contiguous, for the compiled kernels
 
 
 def _face_planes(g: ClosestPointGrid) -> _FacePlanes:
@@ -204,7 +236,7 @@ def _face_planes(g: ClosestPointGrid) -> _FacePlanes:
             en[:, j] = np.cross(n, b - a)
             off[:, j] = np.einsum("fi,fi->f", en[:, j], a - t[:, 0])
         off[twice_area < 1e-12] = np.inf  # degenerate faces always take the full test
-        planes = _FacePlanes(t[:, 0].copy(), n, en, off)
+        planes = _FacePlanes(t[:, 0].copy(), n, en, off, np.ascontiguousarray(t, dtype=float))
         object.__setattr__(g, "_planes", planes)
     return planes
 

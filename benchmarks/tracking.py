@@ -1,5 +1,6 @@
 """Pose tracking speed and accuracy on identical clouds, one thread each, printed as ratios:
-our grid ICP (point-to-plane default, and the seed's point-to-point) against small_gicp's PLANE_ICP
+our grid ICP (point-to-plane default, the same with the numpy closest points in place of the
+compiled kernels, and the seed's point-to-point) against small_gicp's PLANE_ICP
 and Open3D's point-to-plane ICP (both optional: skipped with a note when not installed).
 
 Each case: points sampled from the radarsat mockup (2 mm noise) at a random pose ~12 m ahead and a
@@ -44,6 +45,23 @@ def cases(model, n_points, n_cases, seed=0):
         p = se3.transform_points(T, model.surface_points_m[idx]) + rng.normal(0, 0.002, (n_points, 3))
         out.append((p, T, perturbed(T, rng)))
     return out
+
+
+class NumpyClosest:
+    """The grid with its numpy closest points (``exact_fast_numpy``, ``on_faces_numpy``) in place of
+    the compiled kernels: what the kernels buy, in the same run."""
+
+    def __init__(self, grid):
+        self.grid = grid
+
+    def __getattr__(self, name):
+        return getattr(self.grid, name)
+
+    def exact_fast(self, p):
+        return self.grid.exact_fast_numpy(p)
+
+    def on_faces(self, p, faces):
+        return self.grid.on_faces_numpy(p, faces)
 
 
 def ours(model, grid, error):
@@ -129,6 +147,7 @@ def main() -> None:
     methods = {
         "grid_icp (point_to_plane)": ours(model, grid, "point_to_plane"),
         "grid_icp (seed point_to_point)": ours(model, grid, "point_to_point"),
+        "grid_icp (p2plane, numpy closest)": ours(model, NumpyClosest(grid), "point_to_plane"),
     }
     for name, mod, make in (
         ("small_gicp PLANE_ICP", "small_gicp", small_gicp_method),

@@ -1,9 +1,11 @@
 """The closest-point grid against brute force (the slow, obviously correct reference)."""
 
 import numpy as np
+import pytest
 
 from algorithms.model_index import build_grid, load_or_build_grid
 from harness.core.geometry import closest_points_on_triangles, distance_to_mesh
+from renderers.assets import build_target_model
 
 
 def test_exact_pass_matches_brute_force_on_the_surface(radarsat, radarsat_grid, rng):
@@ -72,3 +74,28 @@ def test_padded_cells_read_what_the_unpadded_grid_holds(radarsat_grid, rng):
     assert np.array_equal(g._sample_of_cell[cell], sample[ref])
     assert np.array_equal(g._seed_of_cell[cell], g.seed_of_cell[ref])
     assert np.array_equal(g._face_of_cell[cell], g.face_of_sample[sample[ref]])
+
+
+@pytest.mark.parametrize("name", ["radarsat", "comms", "cubesat"])
+def test_compiled_closest_points_are_the_numpy_ones(name, rng):
+    """``exact_fast`` and ``on_faces`` (compiled loops) against their numpy forms on seeded points:
+    on the surface, 2 cm off it, far outside the grid, and NaN."""
+    model = build_target_model(name)
+    g = load_or_build_grid(model, model.bounding_radius_m / 100.0, 0.5)
+    p = model.surface_points_m[rng.choice(len(model.surface_points_m), 5000)]
+    p = p + rng.normal(0, 0.02, p.shape) * (rng.random((len(p), 1)) < 0.8)
+    p[:50] = rng.uniform(-4, 4, (50, 3)) * model.bounding_radius_m
+    p[50, 2] = np.nan
+    q, n, inside, f = g.exact_fast(p)
+    q_ref, n_ref, inside_ref, f_ref = g.exact_fast_numpy(p)
+    ok = ~np.isnan(p).any(axis=1)
+    assert np.array_equal(inside, inside_ref)
+    assert np.array_equal(f[ok], f_ref[ok])
+    np.testing.assert_allclose(q[ok], q_ref[ok], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(n[ok], n_ref[ok])
+    assert np.isnan(q[~ok]).all() and np.isnan(q_ref[~ok]).all()
+    faces = rng.integers(0, len(model.faces), len(p))  # any face, mostly far from the point
+    q, n = g.on_faces(p[ok], faces[ok])
+    q_ref, n_ref = g.on_faces_numpy(p[ok], faces[ok])
+    np.testing.assert_allclose(q, q_ref, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(n, n_ref)
