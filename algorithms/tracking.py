@@ -38,6 +38,16 @@ class GridICPConfig(ComponentConfig):
     gate_k: float = Field(3.0, gt=0, description="gate = median + k * 1.4826 * MAD of the residuals")
     min_gate_m: float = Field(0.005, ge=0)
     max_gate_m: float = Field(0.5, gt=0)
+    max_gate_frac: float = Field(
+        0.0,
+        ge=0,
+        description="the gate is also capped at this fraction of the cloud's median depth (at least min_gate_m; "
+        "0: off): close in, a third of the edge stereo's points can lie centimetres off the surface, and an "
+        "adaptive gate over them lets the fit slide",
+    )
+    max_gate_within_m: float = Field(
+        0.0, ge=0, description="max_gate_frac applies only to clouds whose median depth is below this (0: any depth)"
+    )
     tol_m: float = Field(1e-5, gt=0, description="convergence: step below this (exact pass)")
     tol_deg: float = Field(1e-3, gt=0)
     grid_tol_factor: float = Field(10.0, ge=1, description="the grid phase stops at this times the tolerance")
@@ -77,25 +87,29 @@ class GridICP:
             return few
         if len(p_cam) > self.cfg.max_points:
             p_cam = p_cam[np.linspace(0, len(p_cam) - 1, self.cfg.max_points).astype(int)]
-        grid_tol, n_exact = self._phases(p_cam, None)
+        grid_tol, n_exact, hi = self._phases(p_cam, None)
         with t("icp"):
             T_target_cam, it = self._iterate(
-                p_cam, se3.invert(T_cam_target_init), self.grid.lookup, self.cfg.max_iterations, grid_tol
+                p_cam, se3.invert(T_cam_target_init), self.grid.lookup, self.cfg.max_iterations, grid_tol, hi
             )
         with t("exact"):
             closest = self._exact_closest()
             if n_exact:
-                T_target_cam, it2 = self._iterate(p_cam, T_target_cam, closest, n_exact, 1.0)
+                T_target_cam, it2 = self._iterate(p_cam, T_target_cam, closest, n_exact, 1.0, hi)
                 it += it2
             return self._result(p_cam, T_target_cam, it, t, closest)
 
-    def _phases(self, p_cam: np.ndarray, grid_tol_factor: float | None) -> tuple[float, int]:
-        """(the grid phase's stop factor, the exact phase's passes) for this cloud: the near
-        settings below ``near_m`` of median depth; a caller's ``grid_tol_factor`` wins."""
+    def _phases(self, p_cam: np.ndarray, grid_tol_factor: float | None) -> tuple[float, int, float]:
+        """(the grid phase's stop factor, the exact phase's passes, the gate's cap in m) for this
+        cloud: the near settings below ``near_m`` of median depth; a caller's ``grid_tol_factor`` wins."""
         cfg = self.cfg
-        near = cfg.near_m > 0 and float(np.median(p_cam[:, 2])) < cfg.near_m
+        depth = float(np.median(p_cam[:, 2])) if cfg.near_m > 0 or cfg.max_gate_frac > 0 else 0.0
+        near = cfg.near_m > 0 and depth < cfg.near_m
         tol = grid_tol_factor or (cfg.near_grid_tol_factor if near else cfg.grid_tol_factor)
-        return tol, (cfg.near_exact_iterations if near else cfg.exact_iterations)
+        hi = cfg.max_gate_m
+        if cfg.max_gate_frac > 0 and (cfg.max_gate_within_m == 0 or depth < cfg.max_gate_within_m):
+            hi = min(hi, max(cfg.min_gate_m, cfg.max_gate_frac * depth))
+        return tol, (cfg.near_exact_iterations if near else cfg.exact_iterations), hi
 
     def track_many(
         self, cloud: SparseCloud | np.ndarray, inits: list[np.ndarray], grid_tol_factor: float | None = None
@@ -115,14 +129,14 @@ class GridICP:
         if len(p_cam) > self.cfg.max_points:
             p_cam = p_cam[np.linspace(0, len(p_cam) - 1, self.cfg.max_points).astype(int)]
         T = np.stack([se3.invert(T0) for T0 in inits])  # (K, 4, 4) target <- camera
-        tol, n_exact = self._phases(p_cam, grid_tol_factor)
+        tol, n_exact, hi = self._phases(p_cam, grid_tol_factor)
         with t("icp"):
             lookup = lambda p, rows: self.grid.lookup(p)  # noqa: E731
-            its = self._iterate_many(p_cam, T, lookup, self.cfg.max_iterations, tol)
+            its = self._iterate_many(p_cam, T, lookup, self.cfg.max_iterations, tol, hi)
         with t("exact"):
             closest = self._exact_closest_many(len(inits), len(p_cam))
             if n_exact:
-                its += self._iterate_many(p_cam, T, closest, n_exact, 1.0)
+                its += self._iterate_many(p_cam, T, closest, n_exact, 1.0, hi)
             p = _moved(T, p_cam)
             q, _, inside = closest(p.reshape(-1, 3), np.arange(len(T)))
             q, inside = q.reshape(p.shape), inside.reshape(p.shape[:2])
@@ -158,7 +172,7 @@ class GridICP:
 
         return closest
 
-    def _iterate(self, p_cam, T_target_cam, closest, n_iter, tol_factor):
+    def _iterate(self, p_cam, T_target_cam, closest, n_iter, tol_factor, hi: float):
         cfg = self.cfg
         it = 0
         while it < n_iter:
@@ -166,7 +180,7 @@ class GridICP:
             p = p_cam @ T_target_cam[:3, :3].T + T_target_cam[:3, 3]
             q, n, inside = closest(p)  # 1. closest model points
             r = norm3(q - p)
-            keep = inside & (r < _gate(r[inside], cfg))  # 2. adaptive outlier gate
+            keep = inside & (r < _gate(r[inside], cfg, hi))  # 2. adaptive outlier gate
             if np.count_nonzero(keep) < MIN_POINTS:
                 break
             k = np.flatnonzero(keep)  # take: 0.65x the time of three boolean selections
@@ -197,7 +211,7 @@ class GridICP:
 
         return closest
 
-    def _iterate_many(self, p_cam, T_target_cam, closest, n_iter, tol_factor) -> np.ndarray:
+    def _iterate_many(self, p_cam, T_target_cam, closest, n_iter, tol_factor, hi: float) -> np.ndarray:
         """``_iterate`` for K poses (K, 4, 4), updated in place; returns the iterations (K,) each took."""
         cfg = self.cfg
         active = np.ones(len(T_target_cam), bool)
@@ -211,7 +225,7 @@ class GridICP:
             q, n, inside = closest(p.reshape(-1, 3), rows)  # 1. closest model points
             q, n, inside = q.reshape(p.shape), n.reshape(p.shape), inside.reshape(p.shape[:2])
             r = norm3(q - p)
-            keep = inside & (r < _gate_rows(r, inside, cfg)[:, None])  # 2. adaptive outlier gate
+            keep = inside & (r < _gate_rows(r, inside, cfg, hi)[:, None])  # 2. adaptive outlier gate
             enough = np.count_nonzero(keep, axis=1) >= MIN_POINTS
             if cfg.error == "point_to_plane":  # 3. registration
                 dT = point_to_plane_steps(p, q, n, keep, cfg.point_weight)
@@ -230,8 +244,11 @@ class GridICP:
         return self._pose_result(q, p, inside, T_target_cam, iterations, t)
 
     def _pose_result(self, q, p, inside, T_target_cam, iterations, t: StageTimer) -> PoseResult:
+        """The verdict on the fitted pose, under the uncapped adaptive gate: ``max_gate_frac``
+        shapes the fit, not the inlier fraction (capped, a close track's few points fell below
+        ``min_inlier_fraction`` and it was lost)."""
         r = norm3(q - p)
-        keep = inside & (r < _gate(r[inside], self.cfg))
+        keep = inside & (r < _gate(r[inside], self.cfg, self.cfg.max_gate_m))
         frac = float(np.mean(keep))
         rms = float(np.sqrt(np.mean(r[keep] ** 2))) if keep.any() else float("inf")
         T = se3.invert(T_target_cam)
@@ -256,23 +273,24 @@ def _moved(T_target_cam: np.ndarray, p_cam: np.ndarray) -> np.ndarray:
     return p_cam @ np.transpose(T_target_cam[:, :3, :3], (0, 2, 1)) + T_target_cam[:, None, :3, 3]
 
 
-def _gate_rows(r: np.ndarray, inside: np.ndarray, cfg: GridICPConfig) -> np.ndarray:
+def _gate_rows(r: np.ndarray, inside: np.ndarray, cfg: GridICPConfig, hi: float) -> np.ndarray:
     """``_gate`` of each row of residuals (K, N) over its inside points: (K,)."""
     m = np.count_nonzero(inside, axis=1)
     rows = np.arange(len(r))
     mid = np.minimum(m // 2, r.shape[1] - 1)
     med = np.sort(np.where(inside, r, np.inf), axis=1)[rows, mid]
     mad = np.sort(np.where(inside, np.abs(r - med[:, None]), np.inf), axis=1)[rows, mid]
-    gate = np.minimum(np.maximum(med + cfg.gate_k * 1.4826 * mad, cfg.min_gate_m), cfg.max_gate_m)  # clip, cheaper
-    return np.where(m > 0, gate, cfg.max_gate_m)
+    gate = np.minimum(np.maximum(med + cfg.gate_k * 1.4826 * mad, cfg.min_gate_m), hi)  # clip, cheaper
+    return np.where(m > 0, gate, hi)
 
 
-def _gate(r: np.ndarray, cfg: GridICPConfig) -> float:
+def _gate(r: np.ndarray, cfg: GridICPConfig, hi: float) -> float:
+    """median + k * 1.4826 * MAD of the residuals, clipped to [min_gate_m, hi] (``hi`` where none)."""
     if len(r) == 0:
-        return cfg.max_gate_m
+        return hi
     med = _median(r)
     mad = _median(np.abs(r - med))
-    return float(np.clip(med + cfg.gate_k * 1.4826 * mad, cfg.min_gate_m, cfg.max_gate_m))
+    return float(np.clip(med + cfg.gate_k * 1.4826 * mad, cfg.min_gate_m, hi))
 
 
 def _median(x: np.ndarray) -> float:

@@ -71,6 +71,7 @@ def attempts(name: str, entry: dict, variant: str | None, cache: Path, every: in
         acq = medium.acquirer.acquire(mot.points_cam_m, frame.left, frame.bit_depth)
         dt = time.perf_counter() - t0
         row = {"scene": name, "frame": i, "range_m": truth.range_m, "attempt_s": dt, "accepted": acq.ok}
+        row |= {"reason": acq.reason, "confidence": acq.confidence, "n_points": len(mot.points_cam_m)}
         if acq.ok:  # polished as the pipeline does: ICP on this frame, then the edge refinement (edge_refine)
             res = medium.tracker.track(cloud, acq.T_cam_target)
             T = medium.refine_pose(frame, cloud, res.T_cam_target) if res.ok else acq.T_cam_target

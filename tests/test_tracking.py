@@ -249,8 +249,69 @@ def test_the_near_phases_apply_below_near_m_of_median_depth():
     icp = GridICP.__new__(GridICP)
     icp.cfg = cfg
     near, far = np.array([[0.0, 0.0, 4.0]] * 3 + [[0.0, 0.0, 9.0]]), np.array([[0.0, 0.0, 6.0]] * 4)
-    assert icp._phases(near, None) == (50.0, 12)
-    assert icp._phases(far, None) == (cfg.grid_tol_factor, 3)
-    assert icp._phases(near, 100.0) == (100.0, 12)
+    hi = cfg.max_gate_m
+    assert icp._phases(near, None) == (50.0, 12, hi)
+    assert icp._phases(far, None) == (cfg.grid_tol_factor, 3, hi)
+    assert icp._phases(near, 100.0) == (100.0, 12, hi)
     icp.cfg = cfg.model_copy(update={"near_m": 0.0})
-    assert icp._phases(near, None) == (cfg.grid_tol_factor, 3)
+    assert icp._phases(near, None) == (cfg.grid_tol_factor, 3, hi)
+
+
+def test_the_gate_cap_is_a_fraction_of_the_median_depth():
+    """``max_gate_frac``: the gate's cap is that fraction of the cloud's median depth, never below
+    ``min_gate_m`` nor above ``max_gate_m``; with ``max_gate_within_m``, only nearer than that."""
+    from algorithms.tracking import GridICP, GridICPConfig
+
+    icp = GridICP.__new__(GridICP)
+    icp.cfg = GridICPConfig(max_gate_frac=0.005, min_gate_m=0.005, max_gate_m=0.5)
+    at = lambda z: np.array([[0.0, 0.0, z]] * 3 + [[0.0, 0.0, 100.0]])  # noqa: E731
+    assert icp._phases(at(4.0), None)[2] == pytest.approx(0.02)
+    assert icp._phases(at(0.5), None)[2] == pytest.approx(0.005)  # the floor
+    assert icp._phases(at(90.0), None)[2] == pytest.approx(0.45)
+    icp.cfg = icp.cfg.model_copy(update={"max_gate_m": 0.1})
+    assert icp._phases(at(90.0), None)[2] == pytest.approx(0.1)
+    icp.cfg = icp.cfg.model_copy(update={"max_gate_within_m": 10.0})  # beyond it, no cap but max_gate_m
+    assert icp._phases(at(4.0), None)[2] == pytest.approx(0.02)
+    assert icp._phases(at(12.0), None)[2] == pytest.approx(0.1)
+
+
+def test_a_capped_gate_keeps_a_ghost_patch_out_of_the_fit(radarsat, radarsat_grid):
+    """The close-range foil stereo's failure, synthetic: a third of the points (one patch of the
+    side facing the camera) 2-6 cm deep along their rays, a disparity error over a patch of foil.
+    The adaptive gate over them lets the fit slide towards the patch (measured on
+    mv_radarsat_rbar_sun70 at 3.8 m: ICP from the truth ended 2.8 cm / 1.3 deg off, 0.4 cm without
+    the bad points); capped at 0.5 % of the depth the fit stays near the truth. Twelve seeded views."""
+    from algorithms.tracking import GridICP, GridICPConfig
+
+    base = GridICPConfig(error="point_to_plane", point_weight=0.1, max_iterations=100)
+    icps = {f: GridICP(base.model_copy(update={"max_gate_frac": f}), radarsat, grid=radarsat_grid) for f in (0, 0.005)}
+    errs = {f: [] for f in icps}
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        T = se3.make_T(se3.random_rotation(rng), np.array([0.1, -0.2, 3.0]))
+        p = se3.transform_points(T, radarsat.surface_points_m[rng.choice(len(radarsat.surface_points_m), 3000)])
+        p = p[np.argsort(p[:, 2])[:600]] + rng.normal(0, 0.002, (600, 3))  # the nearer side
+        patch = np.argsort(np.linalg.norm(p - p[rng.integers(len(p))], axis=1))[:200]
+        ray = p[patch] / np.linalg.norm(p[patch], axis=1, keepdims=True)
+        p[patch] += 0.04 * ray * rng.uniform(0.5, 1.5, (len(patch), 1))
+        for f, icp in icps.items():
+            errs[f].append(np.linalg.norm(icp.track(p, T).T_cam_target[:3, 3] - T[:3, 3]))
+    assert np.median(errs[0.005]) < 0.005
+    assert np.median(errs[0]) > 0.01
+
+
+def test_the_capped_gate_shapes_the_fit_not_the_verdict(radarsat, radarsat_grid, rng):
+    """Points with 1.5 cm noise at 3 m: the cap (0.5 % of the depth) keeps most of them out of
+    the fit, but the inlier fraction that accepts or rejects the pose is the adaptive gate's, as
+    without the cap (capped, close tracks on a few noisy points were rejected and lost)."""
+    from algorithms.tracking import GridICP, GridICPConfig
+
+    T = se3.make_T(se3.random_rotation(rng), np.array([0.0, 0.1, 3.0]))
+    idx = rng.choice(len(radarsat.surface_points_m), 800, replace=False)
+    p = se3.transform_points(T, radarsat.surface_points_m[idx]) + rng.normal(0, 0.015, (800, 3))
+    base = GridICPConfig(error="point_to_plane", point_weight=0.1, min_inlier_fraction=0.6)
+    capped = GridICP(base.model_copy(update={"max_gate_frac": 0.005}), radarsat, grid=radarsat_grid).track(p, T)
+    plain = GridICP(base, radarsat, grid=radarsat_grid).track(p, T)
+    assert capped.ok and plain.ok
+    assert capped.inlier_fraction > 0.8
+    assert capped.inlier_fraction == pytest.approx(plain.inlier_fraction, abs=0.05)
