@@ -155,6 +155,14 @@ class MediumRangeSettings(BaseModel):
         "and turn) keep the prediction's value; not where the slide moved the pose (0: never)",
     )
     hold_weak_within_m: float = Field(10.0, gt=0, description="that prior only at ranges below this")
+    capped_alternative: float = Field(
+        0.0,
+        ge=0,
+        description="tracking: below capped_within_m, ICP from the prediction also runs with its outlier gate "
+        "capped at this fraction of the points' depth, and the pose whose visible creases meet the left "
+        "image's edges better is kept (the edges do not see the stereo's off-surface points; 0: never)",
+    )
+    capped_within_m: float = Field(10.0, gt=0, description="that alternative only at ranges below this")
     slide_learnt_within_m: float = Field(
         0.0,
         ge=0,

@@ -31,6 +31,7 @@ from algorithms.lookahead import StereoLookahead
 from algorithms.motion import RigidMotion, RigidMotionConfig, StereoOdometry
 from algorithms.predictors import alpha_filter
 from algorithms.registration import MIN_POINTS
+from algorithms.tracking import GridICP
 from algorithms.verification import LitMask, SilhouetteScorer, near_visible_surface
 from harness.core import se3
 from harness.core.camera import StereoRig
@@ -71,6 +72,10 @@ class MediumRange:
         self.stereo = StereoLookahead(stereo) if getattr(stereo, "shallow_copy_state", False) else stereo
         self.motion = build(MOTION, variant.motion.name, variant.motion.config, rig=rig)
         self.tracker = build(TRACKING, variant.tracking.name, variant.tracking.config, model=model, cache_dir=cache_dir)
+        self.capped = None  # the tracker with its gate capped (capped_alternative)
+        if self.cfg.capped_alternative and isinstance(self.tracker, GridICP):
+            capped_cfg = self.tracker.cfg.model_copy(update={"max_gate_frac": self.cfg.capped_alternative})
+            self.capped = GridICP(capped_cfg, model, grid=self.tracker.grid)
         self.acquirer = build(
             ACQUISITION,
             variant.acquisition.name,
@@ -290,13 +295,13 @@ class MediumRange:
     def _track(self, frame: StereoFrame, cloud: SparseCloud, ms: dict[str, float]) -> PoseEstimate:
         # predicted pose from the velocity tracker (or the stereo odometry), refined by ICP against the model
         T_pred = self._odometry_prediction(frame, cloud, ms)
-        res, moved_by = self._track_from(cloud, T_pred, ms)
+        res, moved_by = self._track_from(cloud, T_pred, ms, frame=frame)
         seen = cloud
         if not (res.ok and self._within_jump(T_pred, res.T_cam_target)):
             # failed or jumped: again on the points near a surface the predicted pose shows
             seen = self._visible(cloud, T_pred, ms)
             if seen is not cloud:
-                res, moved_by = self._track_from(seen, T_pred, ms)
+                res, moved_by = self._track_from(seen, T_pred, ms, frame=frame)
         started = moved_by is not None  # an extra start beat the prediction's ICP
         why = res.reason
         if res.ok:
@@ -648,7 +653,7 @@ class MediumRange:
         return view_fraction(self.view_scorer, T) >= self.cfg.flip_view_fraction
 
     def _track_from(
-        self, cloud: SparseCloud, T_pred: np.ndarray, ms: dict[str, float]
+        self, cloud: SparseCloud, T_pred: np.ndarray, ms: dict[str, float], frame: StereoFrame | None = None
     ) -> tuple[PoseResult, np.ndarray | None]:
         """ICP from the prediction and, with ``lateral_starts`` / ``rotation_starts``, from starts
         offset across the line of sight or turned about the points' centroid. The starts run, and are
@@ -671,6 +676,7 @@ class MediumRange:
         5 %: at 640x480 the fit cannot tell 2 cm apart, and a 2 % margin made 5-2 m worse there."""
         res = self.tracker.track(cloud, T_pred)
         _add(ms, "tracking", res.stage_ms)
+        res = self._capped_alternative(frame, cloud, T_pred, res, ms)
         due = self.tracked % self.cfg.starts_every == 0 and not self.hyps  # rivals: each tracked from its own
         starts = self._starts(cloud, T_pred) if due else []
         if not starts or not res.ok:
@@ -688,6 +694,29 @@ class MediumRange:
         if not better:
             return res, None
         return polished, polished.T_cam_target @ se3.invert(res.T_cam_target)
+
+    def _capped_alternative(self, frame, cloud: SparseCloud, T_pred: np.ndarray, res: PoseResult, ms) -> PoseResult:
+        """With ``capped_alternative``, below ``capped_within_m`` and while not deciding: ICP from the
+        prediction with the gate capped too, and of the two poses the one whose visible creases lie
+        nearer the left image's edges (``EdgeScorer.score``). Close in, a third of the edge stereo's
+        points on foil can lie centimetres off the surface; the adaptive gate over them lets ICP
+        slide (mv_radarsat_rbar_sun70 at 3.8 m: 2.8 cm / 1.3 deg off from the truth), a capped gate
+        does not but cannot come back from a slide larger than itself (``variants/gate_cap.yaml``);
+        the image decides between them."""
+        if self.capped is None or self.hyps or not res.ok or frame is None:
+            return res
+        if float(np.linalg.norm(T_pred[:3, 3])) >= self.cfg.capped_within_m:
+            return res
+        alt = self.capped.track(cloud, T_pred)
+        _add(ms, "capped", alt.stage_ms)
+        if not alt.ok or _pose_moved(alt.T_cam_target, res.T_cam_target) < 1e-4:
+            return res
+        t0 = time.perf_counter()
+        scorer = self.acquirer.edge_scorer
+        dist = scorer.distance_map(frame.left, frame.bit_depth)
+        better = scorer.score(alt.T_cam_target, dist) > scorer.score(res.T_cam_target, dist)
+        ms["capped.edges"] = ms.get("capped.edges", 0.0) + (time.perf_counter() - t0) * 1e3
+        return alt if better else res
 
     def _best_start(self, cloud: SparseCloud, res: PoseResult, starts, ms: dict[str, float]) -> np.ndarray | None:
         """The extra starts tracked on ``start_points`` of the points; the pose of the one whose fit
@@ -815,6 +844,12 @@ def _same(a: Hypothesis, b: Hypothesis) -> bool:
     """Two hypotheses that have converged to one pose (5 deg, 5 % of the range)."""
     dt_m, dr = _jump(a.T_cam_target, b.T_cam_target)
     return dr < 5.0 and dt_m < 0.05 * float(np.linalg.norm(a.T_cam_target[:3, 3]))
+
+
+def _pose_moved(T1: np.ndarray, T2: np.ndarray) -> float:
+    """Metres plus radians between two poses (a tie test)."""
+    dR = T1[:3, :3].T @ T2[:3, :3]
+    return float(np.linalg.norm(T1[:3, 3] - T2[:3, 3]) + np.radians(se3.rotation_angle_deg(dR)))
 
 
 def _jump(T_pred: np.ndarray, T: np.ndarray) -> tuple[float, float]:

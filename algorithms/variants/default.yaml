@@ -72,6 +72,14 @@ predictor: {name: constant_velocity}
 # 0.48 -> 0.84, radarsat_interface_highsun 0.71 -> 0.74, radarsat_vbar_backlit 0.39 -> 0.35, 10-5 m
 # radarsat_vbar_backlit 0.33 -> 0.67 (availability 0.92 -> 0.96), radarsat_interface_highsun
 # 0.67 -> 0.75, comms_interface_lowsun availability 1.00 -> 0.97, no flipped frame; make demo's and
-# medium_approach's bands within 0.01 % of range of before (issue 9's note)
-medium: {hold_weak: 0.05, hold_weak_within_m: 10, slide_learnt_within_m: 10, flip_watch_holds: true, visibility_gate: 0.02, track_alpha: 0.7, track_alpha_from_m: 10, flip_watch_lead: 0.02, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
+# medium_approach's bands within 0.01 % of range of before (issue 9's note); below 10 m ICP from the
+# prediction also runs with its outlier gate capped at 0.5 % of the points' depth, and the image's edges
+# pick between the two poses (capped_alternative: close in, a third of the foil's stereo points lie
+# centimetres off the surface and the adaptive gate over them let ICP from the truth end 2.8 cm / 1.3 deg
+# off on mv_radarsat_rbar_sun70 at 3.8 m): on the 8 mv_* views 5-2 m comms_rbar_highsun 0.58 -> 0.68,
+# comms_vbar_backlit 0.84 -> 0.90, comms_interface_lowsun 0.74 -> 0.97, radarsat_rbar_sun70 0.29 -> 0.48,
+# radarsat_vbar_backlit 0.35 -> 0.48, radarsat_interface_highsun 0.74 -> 0.84, 10-5 m cubesat_vbar
+# 0.72 -> 0.78, but radarsat_vbar_backlit 0.67 -> 0.58 and radarsat_interface_highsun 0.75 -> 0.62; make
+# demo 10-5 m 0.165 -> 0.076 % of range (issue 9's note)
+medium: {capped_alternative: 0.005, capped_within_m: 10, hold_weak: 0.05, hold_weak_within_m: 10, slide_learnt_within_m: 10, flip_watch_holds: true, visibility_gate: 0.02, track_alpha: 0.7, track_alpha_from_m: 10, flip_watch_lead: 0.02, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
 targets: {name: dots, config: {hint_windows: true, hint_gate_deg: 20}}
