@@ -5,7 +5,6 @@ from a prediction 10 cm off, which a capped gate cannot reach back from, the pla
 
 from types import SimpleNamespace
 
-import cv2
 import numpy as np
 import pytest
 
@@ -16,21 +15,10 @@ from algorithms.tracking import GridICP, GridICPConfig
 from harness.core import se3
 from harness.core.camera import CameraIntrinsics
 from harness.core.types import StereoFrame
+from tests.crease_maps import crease_distance_map
 
 INTR = CameraIntrinsics.from_hfov(1024, 768, 40.0)
 BASE = GridICPConfig(error="point_to_plane", point_weight=0.1, max_iterations=100)
-
-
-def _edges_at(scorer: EdgeScorer, T: np.ndarray) -> np.ndarray:
-    """The distance map of an edge map holding the visible crease samples' pixels at ``T``."""
-    p = se3.transform_points(T, scorer.points)
-    eye = se3.invert(T)[:3, 3]
-    facing = np.any(np.einsum("nkj,nj->nk", scorer.normals, eye - scorer.points) > 0, axis=1)
-    u, v = np.round(INTR.project(p[facing & (p[:, 2] > 0.05)])).astype(int).T
-    ok = (u >= 0) & (v >= 0) & (u < INTR.width_px) & (v < INTR.height_px)
-    edges = np.zeros((INTR.height_px, INTR.width_px), np.uint8)
-    edges[v[ok], u[ok]] = 255
-    return cv2.distanceTransform(255 - edges, cv2.DIST_L2, 3)
 
 
 def _medium(model, grid, scorer, dist) -> SimpleNamespace:
@@ -66,7 +54,7 @@ def test_the_image_keeps_the_pose_nearer_the_truth(radarsat, radarsat_grid, case
             p[patch] += 0.07 * ray * rng.uniform(0.5, 1.5, (len(patch), 1))
         else:
             T_pred[:3, 3] += np.array([0.08, -0.05, 0.03])
-        medium = _medium(radarsat, radarsat_grid, scorer, _edges_at(scorer, T))
+        medium = _medium(radarsat, radarsat_grid, scorer, crease_distance_map(scorer, INTR, T))
         res = plain.track(p, T_pred)
         kept = MediumRange._capped_alternative(medium, FRAME, p, T_pred, res, {})
         alt = medium.capped.track(p, T_pred)
@@ -83,7 +71,7 @@ def test_beyond_its_range_or_while_deciding_the_plain_pose_stands(radarsat, rada
     scorer = EdgeScorer(radarsat, INTR)
     T, p = _view(radarsat, rng, 12.0)
     res = GridICP(BASE, radarsat, grid=radarsat_grid).track(p, T)
-    medium = _medium(radarsat, radarsat_grid, scorer, _edges_at(scorer, T))
+    medium = _medium(radarsat, radarsat_grid, scorer, crease_distance_map(scorer, INTR, T))
     assert MediumRange._capped_alternative(medium, FRAME, p, T, res, {}) is res  # 12 m: beyond capped_within_m
     T, p = _view(radarsat, rng, 5.0)
     res = GridICP(BASE, radarsat, grid=radarsat_grid).track(p, T)

@@ -2,13 +2,13 @@
 that leave a turn nearly free and an image drawn from the creases at the truth, it brings a pose
 turned off in that direction back; at the truth it stays; the Jacobians match finite differences."""
 
-import cv2
 import numpy as np
 
 from algorithms.edge_refine import edge_terms, point_terms, refine_with_edges
 from algorithms.edge_verification import EdgeScorer
 from harness.core import se3
 from harness.core.camera import CameraIntrinsics
+from tests.crease_maps import crease_distance_map
 
 INTR = CameraIntrinsics.from_hfov(640, 480, 40.0)
 
@@ -29,19 +29,11 @@ def _cloud(model, T: np.ndarray, rng, depth_noise_m: float, front_m: float | Non
 
 
 def _setup(radarsat):
-    """The scorer, the truth, and the distance map (with its gradient) of an edge map holding the
-    visible crease samples' pixels at the truth: the edges a rendered image's Canny map gives for
-    steps at the creases (a thin bright line has an edge on each side, a minimum off its centre)."""
+    """The scorer, the truth, and the distance map (with its gradient) of the visible crease
+    samples' pixels at the truth (``tests.crease_maps``)."""
     scorer = EdgeScorer(radarsat, INTR)
     T = _truth()
-    p = se3.transform_points(T, scorer.points)
-    eye = se3.invert(T)[:3, 3]
-    facing = np.any(np.einsum("nkj,nj->nk", scorer.normals, eye - scorer.points) > 0, axis=1)
-    u, v = np.round(INTR.project(p[facing & (p[:, 2] > 0.05)])).astype(int).T
-    ok = (u >= 0) & (v >= 0) & (u < INTR.width_px) & (v < INTR.height_px)
-    edges = np.zeros((INTR.height_px, INTR.width_px), np.uint8)
-    edges[v[ok], u[ok]] = 255
-    dist = cv2.distanceTransform(255 - edges, cv2.DIST_L2, 3)
+    dist = crease_distance_map(scorer, INTR, T)
     return scorer, T, dist, scorer.distance_gradient(dist)
 
 
