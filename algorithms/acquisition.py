@@ -409,7 +409,7 @@ class VoxelAcquisition:
     def _new(T: np.ndarray, results: list[PoseResult]) -> bool:
         """Whether ``T`` is farther than ``RIVAL_DISTANCE`` from every refined pose (a half turn that
         lands on a hypothesis already refined would converge where that one did)."""
-        return all(r.T_cam_target is None or _pose_distance(T, r.T_cam_target) > RIVAL_DISTANCE for r in results)
+        return all(r.T_cam_target is None or se3.pose_distance(T, r.T_cam_target) > RIVAL_DISTANCE for r in results)
 
     def _verify(self, p: np.ndarray, results: list[PoseResult], image: np.ndarray, bit_depth: int) -> list[float]:
         """Per hypothesis: ``score_poses`` (-1 for a hypothesis without a pose)."""
@@ -498,7 +498,7 @@ def _confidence(results: list[PoseResult], scores: list[float], k: int, relative
     rivals = [
         scores[i]
         for i, r in enumerate(results)
-        if i != k and r.T_cam_target is not None and _pose_distance(r.T_cam_target, best.T_cam_target) > 0.1
+        if i != k and r.T_cam_target is not None and se3.pose_distance(r.T_cam_target, best.T_cam_target) > 0.1
     ]
     if not rivals:
         margin = 1.0
@@ -528,7 +528,7 @@ def _distinct(ranked: list[int], poses: list[np.ndarray], taken: list[np.ndarray
     pose in ``taken`` and from every better one kept."""
     out = []
     for i in ranked:
-        if all(_pose_distance(poses[i], T) > RIVAL_DISTANCE for T in taken):
+        if all(se3.pose_distance(poses[i], T) > RIVAL_DISTANCE for T in taken):
             out.append(i)
             taken = [*taken, poses[i]]
     return out
@@ -554,12 +554,6 @@ def _rivals(results: list[PoseResult], scores: list[float], k: int, ratio: float
             break
         if i == k or T is None:
             continue
-        if all(_pose_distance(T, results[j].T_cam_target) > RIVAL_DISTANCE for j in [k, *out]):
+        if all(se3.pose_distance(T, results[j].T_cam_target) > RIVAL_DISTANCE for j in [k, *out]):
             out.append(i)
     return out
-
-
-def _pose_distance(T1: np.ndarray, T2: np.ndarray) -> float:
-    """A rough distance: metres of translation plus radians of rotation."""
-    dR = T1[:3, :3].T @ T2[:3, :3]
-    return float(np.linalg.norm(T1[:3, 3] - T2[:3, 3]) + np.radians(se3.rotation_angle_deg(dR)))

@@ -2,9 +2,10 @@
 
 ``ClosestPointGrid.exact_fast`` and ``.on_faces`` call these; their numpy forms
 (``exact_fast_numpy``, ``on_faces_numpy``, built on ``exact`` and ``harness.core.geometry``) are
-the references the tests hold them to. At 1000 points numpy's cost is its per-call overhead (some
-fifty array calls per lookup, most on a few hundred points), which a compiled loop does not pay:
-``benchmarks/tracking.py`` measures what this buys.
+the references the tests hold them to. At 1000 points numpy's cost is its per-call overhead, most
+calls on the few hundred points in cells near several faces (measured on a radarsat track: 293 of
+1000 points; ``exact_fast_numpy`` 0.85 ms of a 3.5 ms track, ``on_faces_numpy`` 0.23 ms a pass;
+compiled 0.09 and 0.01 ms): ``benchmarks/tracking.py`` measures what this buys, both in one run.
 
 The logic is the numpy path's, point by point: a cell with one candidate face projects onto that
 face; a projection that falls outside it, or a cell near several faces, takes the candidate search

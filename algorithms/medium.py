@@ -73,7 +73,9 @@ class MediumRange:
         self.motion = build(MOTION, variant.motion.name, variant.motion.config, rig=rig)
         self.tracker = build(TRACKING, variant.tracking.name, variant.tracking.config, model=model, cache_dir=cache_dir)
         self.capped = None  # the tracker with its gate capped (capped_alternative)
-        if self.cfg.capped_alternative and isinstance(self.tracker, GridICP):
+        if self.cfg.capped_alternative:
+            if not isinstance(self.tracker, GridICP):
+                raise ValueError(f"medium.capped_alternative needs the grid_icp tracker, not {variant.tracking.name!r}")
             capped_cfg = self.tracker.cfg.model_copy(update={"max_gate_frac": self.cfg.capped_alternative})
             self.capped = GridICP(capped_cfg, model, grid=self.tracker.grid)
         self.acquirer = build(
@@ -673,7 +675,9 @@ class MediumRange:
         0.383 % of range, 5-2 m 1.642 -> 0.217 %. Returns (result, the correction a start made or None).
         A start's win moves the predictor's last pose with it (no velocity is learnt from the move:
         learnt, it sent a 640x480 CI run 11 cm off at 3 m), and must beat the prediction's fit by
-        5 %: at 640x480 the fit cannot tell 2 cm apart, and a 2 % margin made 5-2 m worse there."""
+        5 %: at 640x480 the fit cannot tell 2 cm apart, and a 2 % margin made 5-2 m worse there.
+        With ``capped_alternative`` the prediction's ICP is also run capped, the image choosing
+        (``_capped_alternative``) before any start is compared with it."""
         res = self.tracker.track(cloud, T_pred)
         _add(ms, "tracking", res.stage_ms)
         res = self._capped_alternative(frame, cloud, T_pred, res, ms)
@@ -703,13 +707,13 @@ class MediumRange:
         slide (mv_radarsat_rbar_sun70 at 3.8 m: 2.8 cm / 1.3 deg off from the truth), a capped gate
         does not but cannot come back from a slide larger than itself (``variants/gate_cap.yaml``);
         the image decides between them."""
-        if self.capped is None or self.hyps or not res.ok or frame is None:
+        if self.capped is None or self.hyps or not res.ok or frame is None:  # no image, no choice
             return res
         if float(np.linalg.norm(T_pred[:3, 3])) >= self.cfg.capped_within_m:
             return res
         alt = self.capped.track(cloud, T_pred)
         _add(ms, "capped", alt.stage_ms)
-        if not alt.ok or _pose_moved(alt.T_cam_target, res.T_cam_target) < 1e-4:
+        if not alt.ok or se3.pose_distance(alt.T_cam_target, res.T_cam_target) < 1e-4:
             return res
         t0 = time.perf_counter()
         scorer = self.acquirer.edge_scorer
@@ -844,12 +848,6 @@ def _same(a: Hypothesis, b: Hypothesis) -> bool:
     """Two hypotheses that have converged to one pose (5 deg, 5 % of the range)."""
     dt_m, dr = _jump(a.T_cam_target, b.T_cam_target)
     return dr < 5.0 and dt_m < 0.05 * float(np.linalg.norm(a.T_cam_target[:3, 3]))
-
-
-def _pose_moved(T1: np.ndarray, T2: np.ndarray) -> float:
-    """Metres plus radians between two poses (a tie test)."""
-    dR = T1[:3, :3].T @ T2[:3, :3]
-    return float(np.linalg.norm(T1[:3, 3] - T2[:3, 3]) + np.radians(se3.rotation_angle_deg(dR)))
 
 
 def _jump(T_pred: np.ndarray, T: np.ndarray) -> tuple[float, float]:

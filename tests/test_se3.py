@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from harness.core import se3
 
@@ -51,3 +52,13 @@ def test_look_at_points_z_at_target_and_up_is_minus_y():
     np.testing.assert_allclose(T[:3, 2], [0, -1, 0], atol=1e-12)
     np.testing.assert_allclose(T[:3, 1], [0, 0, -1], atol=1e-12)  # image y (down) = world -z
     assert np.linalg.det(T[:3, :3]) > 0.999
+
+
+def test_pose_distance_is_metres_plus_radians(rng):
+    T = se3.make_T(se3.random_rotation(rng), rng.normal(size=3))
+    shift = se3.make_T(np.eye(3), [0.3, 0.0, 0.4])
+    turn = se3.make_T(se3.so3_exp(np.array([0.0, np.pi / 2, 0.0])), np.zeros(3))
+    assert se3.pose_distance(T, T) == pytest.approx(0.0, abs=1e-7)
+    assert se3.pose_distance(shift @ T, T) == pytest.approx(0.5)
+    assert se3.pose_distance(T @ turn, T) == pytest.approx(np.pi / 2)  # the same origin, turned
+    assert se3.pose_distance(T, shift @ T @ turn) == pytest.approx(se3.pose_distance(shift @ T @ turn, T))

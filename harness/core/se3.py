@@ -70,6 +70,11 @@ def rotation_angle_deg(R: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
 
+def pose_distance(T1: np.ndarray, T2: np.ndarray) -> float:
+    """A rough distance between two poses (4, 4): metres of translation plus radians of rotation."""
+    return float(np.linalg.norm(T1[:3, 3] - T2[:3, 3]) + np.radians(rotation_angle_deg(T1[:3, :3].T @ T2[:3, :3])))
+
+
 def quat_to_rotmat(q_wxyz: np.ndarray) -> np.ndarray:
     """Rotation matrix of a quaternion (w, x, y, z); the quaternion is normalised first."""
     q = np.asarray(q_wxyz, dtype=float)
