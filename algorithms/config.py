@@ -216,6 +216,12 @@ class MediumRangeSettings(BaseModel):
         "silhouette IoU (acquisition's own ranking), or that times the crease score (the model's visible "
         "creases against the image's edges, algorithms/edge_verification.py)",
     )
+    rival_refine: bool = Field(
+        False,
+        description="every hypothesis' pose refined on its points and the image's edges (edge_refine) before it is "
+        "scored each frame: the crease score falls steeply with small pose errors, so an unrefined right pose can "
+        "score below a refinable half turn",
+    )
 
 
 class VariantSpec(BaseModel):

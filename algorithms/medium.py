@@ -233,6 +233,9 @@ class MediumRange:
     def _decide(self, frame, cloud, ms, conf: float, source: str, res: PoseResult | None) -> PoseEstimate:
         """Score every hypothesis on this frame; output the leader once it leads every rival by
         ``rival_margin`` (or the frames run out), else no pose yet."""
+        if self.cfg.rival_refine:  # each hypothesis at its best fit to the image before it is compared
+            for h in self.hyps:
+                h.T_cam_target = self._rival_fit(frame, cloud, h.T_cam_target, ms)
         t0 = time.perf_counter()
         poses = [h.T_cam_target for h in self.hyps]
         if self.cfg.rival_score == "inliers_x_edges":
@@ -258,6 +261,18 @@ class MediumRange:
                 return self._estimate(frame, Status.REJECTED, ms, reason=why, conf=conf, extras=extras)
         T = self.refine_pose(frame, cloud, T, ms)
         return self._estimate(frame, Status.OK, ms, T, conf, source=source, res=res, extras=extras)
+
+    def _rival_fit(self, frame, cloud: SparseCloud, T: np.ndarray, ms: dict[str, float]) -> np.ndarray:
+        """``rival_refine``: a hypothesis' pose slid along the translation its points leave free
+        (``slide_ratio``, as a tracked pose is) and refined on its points and the image's edges
+        (``refine_pose``). Measured on mv_comms_interface_lowsun from 13 m: the right hypothesis,
+        tracked 4.2 cm off along the image's vertical, scored 0.52 against its half turns' 0.48-0.53;
+        slid and refined it led on each of 4 frames (0.57-0.64 against at most 0.56-0.62; refined
+        without the slide it stayed 4 cm off and trailed), issue 9's note."""
+        if self.cfg.slide_ratio and hasattr(self.acquirer, "edge_scorer") and hasattr(self.tracker, "grid"):
+            dT = self._slide_move(frame, surface_normals(self.tracker.grid, cloud.points_cam_m, T)[1], T)
+            T = T if dT is None else dT @ T
+        return self.refine_pose(frame, cloud, T, ms)
 
     def _leader(self) -> tuple[int, float]:
         """(index of the leading hypothesis, its lead). ``mean``: the highest mean score over the

@@ -12,7 +12,12 @@ stop at the first accepted one. A rejected attempt counts as a failure. The fill
 the image inside the convex hull of the model's projected vertices (the truth pose), medium range
 is 20 m to 2 m.
 
+``--pipeline`` judges instead the acquisition as the pipeline runs it: from each start frame a
+fresh medium range stepped on to its first pose (``pipeline_attempts``; time is then the whole
+start, every frame's stereo included).
+
     .venv/bin/python benchmarks/acquisition_frames.py [--suite medium_views] [--variant default] [--every 1]
+        [--pipeline]
 """
 
 from __future__ import annotations
@@ -27,12 +32,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from harness import render_job
+from harness.core.estimates import Status
 from harness.core.seqlayout import SequenceReader
 from harness.experiment import build_pipeline, load_variant_or_fail
 from harness.results_cli import load_suite
 from metrics.pose import rotation_error_deg, translation_error_m
 
 MIN_FILL, MEDIUM_M = 0.05, (2.0, 20.0)
+HORIZON = 16  # frames a --pipeline start may take to its first pose
 
 
 def fill_fraction(model_vertices_m: np.ndarray, T_cam_target: np.ndarray, intr) -> float:
@@ -82,6 +89,44 @@ def attempts(name: str, entry: dict, variant: str | None, cache: Path, every: in
     return rows
 
 
+def pipeline_attempts(name: str, entry: dict, variant: str | None, cache: Path, every: int) -> list[dict]:
+    """``--pipeline``: from every ``every``-th eligible frame, the pipeline's medium range started
+    afresh (``MediumRange.reset``, a cold stereo window) and stepped on until its first pose, which
+    is judged: the acquisition as the pipeline runs it (motion accumulated, the attempt, rival
+    hypotheses decided over the next frames, the flip watch), with the frames and seconds it took.
+    A start that gives no pose within ``HORIZON`` frames or before 2 m counts as a failure."""
+    sc = render_job.prepare(entry["scenario"], entry.get("overrides") or {})
+    seq = SequenceReader(render_job.render(sc, cache, progress=False).path)
+    v = load_variant_or_fail(variant or entry.get("variant", "default"))
+    medium = build_pipeline(v, sc.model, seq.rig, cache).medium
+    rows, started = [], False
+    for i in range(len(seq)):
+        truth = seq.truth(i)
+        started = started or fill_fraction(sc.model.vertices_m, truth.T_left_target, seq.rig.left) >= MIN_FILL
+        if not (started and MEDIUM_M[0] <= truth.range_m <= MEDIUM_M[1] and i % every == 0):
+            continue
+        medium.reset()
+        medium.prev_t_s = None
+        row = {"scene": name, "frame": i, "range_m": truth.range_m, "accepted": False, "success": False}
+        t0 = time.perf_counter()
+        for j in range(i, min(len(seq), i + HORIZON)):
+            truth_j = seq.truth(j)
+            if truth_j.range_m < MEDIUM_M[0]:
+                break
+            est = medium.step(seq.frame(j))
+            if est.status == Status.OK and est.T_cam_target is not None:
+                T, Tt = est.T_cam_target, truth_j.T_left_target
+                row |= {"accepted": True, "pose_frame": j, "frames": j - i + 1}
+                row["r_err_deg"] = float(rotation_error_deg(T[None], Tt[None])[0])
+                row["t_err_pct"] = float(100 * translation_error_m(T[None], Tt[None])[0] / truth_j.range_m)
+                row["success"] = bool(row["r_err_deg"] <= 3.0 and row["t_err_pct"] <= 1.0)
+                break
+            row["reason"] = est.reason
+        row["attempt_s"] = time.perf_counter() - t0
+        rows.append(row)
+    return rows
+
+
 def main() -> None:
     import pandas as pd
 
@@ -91,6 +136,7 @@ def main() -> None:
     ap.add_argument("--cache", type=Path, default=None)
     ap.add_argument("--every", type=int, default=1, help="an attempt on every k-th eligible frame")
     ap.add_argument("--only", nargs="*", help="these entries only")
+    ap.add_argument("--pipeline", action="store_true", help="the pipeline's acquisition from each start frame")
     ap.add_argument("--out", type=Path, default=None, help="write every attempt's row to this CSV")
     args = ap.parse_args()
     cache = args.cache or render_job.default_cache_root()
@@ -98,7 +144,7 @@ def main() -> None:
     for name, entry in load_suite(args.suite)["entries"].items():
         if args.only and name not in args.only:
             continue
-        got = attempts(name, entry, args.variant, cache, args.every)
+        got = (pipeline_attempts if args.pipeline else attempts)(name, entry, args.variant, cache, args.every)
         rows += got
         d = pd.DataFrame(got)
         flipped = int((d["r_err_deg"] > 90).sum()) if "r_err_deg" in d else 0
@@ -115,8 +161,20 @@ def main() -> None:
     if args.out:
         d.to_csv(args.out, index=False)
     ok, acc, t = 100 * d["success"].mean(), 100 * d["accepted"].mean(), d["attempt_s"]
-    print(f"all: {len(d)} attempts, success {ok:.1f} %, accepted {acc:.1f} %, ", end="")
+    what = "starts" if args.pipeline else "attempts"
+    print(f"all: {len(d)} {what}, success {ok:.1f} %, accepted {acc:.1f} %, ", end="")
     print(f"time median {t.median():.3f} s, p95 {t.quantile(0.95):.3f} s")
+    if args.pipeline and "frames" in d:
+        print(
+            f"frames from the start to the first pose: median {d['frames'].median():.0f}, max {d['frames'].max():.0f}"
+        )
+    bands = pd.cut(d["range_m"], [2.0, 5.0, 10.0, 20.0], labels=["2-5 m", "5-10 m", "10-20 m"])
+    for band, g in d.groupby(bands, observed=True):
+        flipped = int((g["r_err_deg"] > 90).sum()) if "r_err_deg" in g else 0
+        print(
+            f"  {band:8s} {len(g):4d} {what}: success {100 * g['success'].mean():5.1f} %, "
+            f"accepted {100 * g['accepted'].mean():5.1f} %, flipped {flipped}"
+        )
 
 
 if __name__ == "__main__":

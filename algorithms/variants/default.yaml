@@ -81,5 +81,13 @@ predictor: {name: constant_velocity}
 # radarsat_vbar_backlit 0.35 -> 0.48, radarsat_interface_highsun 0.74 -> 0.84, 10-5 m cubesat_vbar
 # 0.72 -> 0.78, but radarsat_vbar_backlit 0.67 -> 0.58 and radarsat_interface_highsun 0.75 -> 0.62; make
 # demo 10-5 m 0.165 -> 0.076 % of range (issue 9's note)
-medium: {capped_alternative: 0.005, capped_within_m: 10, hold_weak: 0.05, hold_weak_within_m: 10, slide_learnt_within_m: 10, flip_watch_holds: true, visibility_gate: 0.02, track_alpha: 0.7, track_alpha_from_m: 10, flip_watch_lead: 0.02, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
+# rival hypotheses slid and edge-refined before each frame scores them (rival_refine: the right pose a few cm
+# off along a face scored below its refinable half turns), and a half turn taking over a track only 0.07 ahead
+# (flip_margin): a fresh medium range from every 3rd frame of the 8 mv_* views (benchmarks/acquisition_frames.py
+# --pipeline --every 3), its first pose within 3 deg and 1 % of range on 51 -> 62 of 176 starts, flipped first
+# poses 18 -> 7, the comms views at 10-20 m 15 -> 24 of 24; the mv_* views' runs comms_rbar_highsun 20-10 m
+# 0.71 -> 0.75, comms_vbar_backlit 0.75 -> 0.79, cubesat_rbar_backlit 5-2 m 0.60 -> 0.54, no flipped frame (at
+# flip_margin 0.05: 6 on cubesat_rbar_backlit, a track slipped 5 deg at 3.1 m taken by its near-symmetric half
+# turn 0.061 ahead); make demo's estimates the same bytes (issue 9's note)
+medium: {rival_refine: true, flip_margin: 0.07, capped_alternative: 0.005, capped_within_m: 10, hold_weak: 0.05, hold_weak_within_m: 10, slide_learnt_within_m: 10, flip_watch_holds: true, visibility_gate: 0.02, track_alpha: 0.7, track_alpha_from_m: 10, flip_watch_lead: 0.02, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
 targets: {name: dots, config: {hint_windows: true, hint_gate_deg: 20}}
