@@ -627,14 +627,18 @@ class MediumRange:
     def _turned_back(
         self, frame, cloud, T: np.ndarray, T_win: np.ndarray, quick: bool, ms: dict[str, float]
     ) -> tuple[np.ndarray, float] | None:
-        """The winning half turn's own half turn nearest the tracked pose ``T`` in rotation (within
-        90 deg), tracked and polished as the half turns were, with its score; None where no turn
-        comes back or its ICP fails."""
+        """The winning half turn's own half turn nearest the tracked pose ``T`` (``se3.pose_distance``,
+        among those within 90 deg of it in rotation), tracked and polished as the half turns were,
+        with its score; None where no turn comes back or its ICP fails. Nearest in rotation alone
+        picked, on a fresh-seed CI full_approach run at 6.7 m, a turn 8.7 deg but 1.2 m from the pose
+        that polished to 56 cm off (0.34) and let a half turn (0.46) take the track; the turn 13 deg
+        and 16 cm from it polished to 2.5 cm off (0.63)."""
         turns = self.acquirer.half_turns(T_win, cloud.points_cam_m, through_points=True)
-        angles = [se3.rotation_angle_deg(X[:3, :3].T @ T[:3, :3]) for X in turns]
-        if not turns or min(angles) > 90.0:
+        turns = [X for X in turns if se3.rotation_angle_deg(X[:3, :3].T @ T[:3, :3]) <= 90.0]
+        if not turns:
             return None
-        results = self._flip_track(cloud, [turns[int(np.argmin(angles))]], ms)
+        nearest = min(turns, key=lambda X: se3.pose_distance(X, T))
+        results = self._flip_track(cloud, [nearest], ms)
         if not results[0].ok:
             return None
         T_back = self._flip_polish(frame, cloud, results[0].T_cam_target, quick, ms)
