@@ -161,3 +161,17 @@ def test_half_turns_are_rotations_about_the_stated_axes(acquirer, rng):
     np.testing.assert_allclose(H @ H, np.eye(4), atol=1e-12)
     c = pts.mean(axis=0)
     np.testing.assert_allclose(se3.transform_points(turns[0] @ se3.invert(T), c[None])[0], c, atol=1e-9)
+
+
+def test_the_default_variant_refuses_noise_only(radarsat, model_cache, monkeypatch, rng):
+    """The default variant's acquisition (its inlier floor 0.4, verification on a blank image) gives
+    no pose for random blobs where the target would be: their best fits hold about a fifth of the points."""
+    from algorithms.config import load_variant
+
+    monkeypatch.setenv("PROXBENCH_CACHE", str(model_cache))
+    cfg = VoxelAcquisitionConfig(**load_variant("default").acquisition.config)
+    acq = VoxelAcquisition(cfg, radarsat, intrinsics=CameraIntrinsics.from_hfov(1024, 768, 40.0))
+    blank = np.full((768, 1024), 20, np.uint16)
+    for _ in range(3):
+        r = acq.acquire(rng.normal(size=(2000, 3)) * 2.0 + [0, 0, 12.0], blank, 12)
+        assert r.status is not Status.OK and r.inlier_fraction < cfg.min_inlier_fraction

@@ -14,9 +14,14 @@ acquisition:
   # (occlusion_gate_factor 2), which also scores the rivals and the flip check: with the flip check at 80 %
   # of the silhouette in view (flip_view_fraction) and its best two half turns edge-refined (flip_refine),
   # flipped frames over the 8 mv_* views 94 -> 25, mv_comms_rbar_highsun 78 -> 15 on one day's renders, 17 -> 6
-  # on another's (issue 9's note)
+  # on another's (issue 9's note); an ICP inlier floor of 0.4 (min_inlier_fraction; the seed's 0.6): on
+  # mv_radarsat_vbar_backlit at 14-11 m the backlit foil's accumulated points fit the truth at 0.55-0.59 and
+  # fresh starts were refused with the pose 1.2 deg off; a fresh medium range from every 3rd frame of the 8
+  # mv_* views (benchmarks/acquisition_frames.py --pipeline --every 3): 62 -> 64 of 176 starts within 3 deg
+  # and 1 % of range, 10-20 m 41 -> 43 of 47, no more flipped; the 8 views' runs unchanged; a noise blob
+  # fits at 0.19-0.21 (tests/test_acquisition.py)
   config:
-    {data_axes: 3, verify: silhouette_edges, depth_starts: 3, depth_step_frac: 0.1, min_range_radii: 1.5,
+    {data_axes: 3, verify: silhouette_edges, min_inlier_fraction: 0.4, depth_starts: 3, depth_step_frac: 0.1, min_range_radii: 1.5,
      max_rivals: 5, max_points: 2000, occlusion_gate_factor: 2,
      icp_points: 1000, icp_iterations: 30, icp_exact_iterations: 0, voxels_per_radius: 10, coarse_points: 500, coarse_iterations: 15, coarse_keep: 6,
      fft_workers: 2}
