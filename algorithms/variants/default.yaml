@@ -94,5 +94,9 @@ predictor: {name: constant_velocity}
 # 0.71 -> 0.75, comms_vbar_backlit 0.75 -> 0.79, cubesat_rbar_backlit 5-2 m 0.60 -> 0.54, no flipped frame (at
 # flip_margin 0.05: 6 on cubesat_rbar_backlit, a track slipped 5 deg at 3.1 m taken by its near-symmetric half
 # turn 0.061 ahead); make demo's estimates the same bytes (issue 9's note)
-medium: {rival_refine: true, flip_margin: 0.07, capped_alternative: 0.005, capped_within_m: 10, hold_weak: 0.05, hold_weak_within_m: 10, slide_learnt_within_m: 10, flip_watch_holds: true, visibility_gate: 0.02, track_alpha: 0.7, track_alpha_from_m: 10, flip_watch_lead: 0.02, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
+# with the hypotheses refined, a lead of 0.02 decides at once (rival_margin; 0.05 before): the mv_* views'
+# runs comms_rbar_highsun 20-10 m 0.75 -> 0.83, comms_vbar_backlit 0.79 -> 0.83, cubesat_rbar_backlit 5-2 m
+# 0.54 -> 0.60, no flipped frame; fresh starts (--pipeline --every 3) 64 -> 65 of 176, flipped 7 -> 6 (at
+# 0.03 the views' runs were unchanged) (issue 9's note)
+medium: {rival_refine: true, rival_margin: 0.02, flip_margin: 0.07, capped_alternative: 0.005, capped_within_m: 10, hold_weak: 0.05, hold_weak_within_m: 10, slide_learnt_within_m: 10, flip_watch_holds: true, visibility_gate: 0.02, track_alpha: 0.7, track_alpha_from_m: 10, flip_watch_lead: 0.02, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
 targets: {name: dots, config: {hint_windows: true, hint_gate_deg: 20}}
