@@ -218,9 +218,9 @@ class MediumRangeSettings(BaseModel):
     )
     rival_refine: bool = Field(
         False,
-        description="every hypothesis' pose refined on its points and the image's edges (edge_refine) before it is "
-        "scored each frame: the crease score falls steeply with small pose errors, so an unrefined right pose can "
-        "score below a refinable half turn",
+        description="every hypothesis' pose slid along the translation its points leave free (slide_ratio) and "
+        "refined on its points and the image's edges (edge_refine) before it is scored each frame: the crease score "
+        "falls steeply with small pose errors, so an unrefined right pose can score below a refinable half turn",
     )
 
 

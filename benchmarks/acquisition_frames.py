@@ -57,11 +57,23 @@ def fill_fraction(model_vertices_m: np.ndarray, T_cam_target: np.ndarray, intr) 
     return float(img.mean())
 
 
-def attempts(name: str, entry: dict, variant: str | None, cache: Path, every: int) -> list[dict]:
+def _scene(entry: dict, variant: str | None, cache: Path):
+    """(the prepared scenario, its rendered sequence, a medium range built for it)."""
     sc = render_job.prepare(entry["scenario"], entry.get("overrides") or {})
     seq = SequenceReader(render_job.render(sc, cache, progress=False).path)
     v = load_variant_or_fail(variant or entry.get("variant", "default"))
-    medium = build_pipeline(v, sc.model, seq.rig, cache).medium
+    return sc, seq, build_pipeline(v, sc.model, seq.rig, cache).medium
+
+
+def _judged(T: np.ndarray, T_true: np.ndarray, range_m: float) -> dict:
+    """The pose's errors and its success (within 3 deg and 1 % of range, issue 9)."""
+    r = float(rotation_error_deg(T[None], T_true[None])[0])
+    t = float(100 * translation_error_m(T[None], T_true[None])[0] / range_m)
+    return {"r_err_deg": r, "t_err_pct": t, "success": bool(r <= 3.0 and t <= 1.0)}
+
+
+def attempts(name: str, entry: dict, variant: str | None, cache: Path, every: int) -> list[dict]:
+    sc, seq, medium = _scene(entry, variant, cache)
     verts, rows, started = sc.model.vertices_m, [], False
     for i in range(len(seq)):
         truth = seq.truth(i)
@@ -82,9 +94,7 @@ def attempts(name: str, entry: dict, variant: str | None, cache: Path, every: in
         if acq.ok:  # polished as the pipeline does: ICP on this frame, then the edge refinement (edge_refine)
             res = medium.tracker.track(cloud, acq.T_cam_target)
             T = medium.refine_pose(frame, cloud, res.T_cam_target) if res.ok else acq.T_cam_target
-            row["r_err_deg"] = float(rotation_error_deg(T[None], truth.T_left_target[None])[0])
-            row["t_err_pct"] = float(100 * translation_error_m(T[None], truth.T_left_target[None])[0] / truth.range_m)
-        row["success"] = bool(acq.ok and row["r_err_deg"] <= 3.0 and row["t_err_pct"] <= 1.0)
+        row |= _judged(T, truth.T_left_target, truth.range_m) if acq.ok else {"success": False}
         rows.append(row)
     return rows
 
@@ -95,10 +105,7 @@ def pipeline_attempts(name: str, entry: dict, variant: str | None, cache: Path, 
     is judged: the acquisition as the pipeline runs it (motion accumulated, the attempt, rival
     hypotheses decided over the next frames, the flip watch), with the frames and seconds it took.
     A start that gives no pose within ``HORIZON`` frames or before 2 m counts as a failure."""
-    sc = render_job.prepare(entry["scenario"], entry.get("overrides") or {})
-    seq = SequenceReader(render_job.render(sc, cache, progress=False).path)
-    v = load_variant_or_fail(variant or entry.get("variant", "default"))
-    medium = build_pipeline(v, sc.model, seq.rig, cache).medium
+    sc, seq, medium = _scene(entry, variant, cache)
     rows, started = [], False
     for i in range(len(seq)):
         truth = seq.truth(i)
@@ -106,7 +113,7 @@ def pipeline_attempts(name: str, entry: dict, variant: str | None, cache: Path, 
         if not (started and MEDIUM_M[0] <= truth.range_m <= MEDIUM_M[1] and i % every == 0):
             continue
         medium.reset()
-        medium.prev_t_s = None
+        medium.prev_t_s = None  # no previous frame: the first pose's predictor starts without a velocity
         row = {"scene": name, "frame": i, "range_m": truth.range_m, "accepted": False, "success": False}
         t0 = time.perf_counter()
         for j in range(i, min(len(seq), i + HORIZON)):
@@ -115,11 +122,8 @@ def pipeline_attempts(name: str, entry: dict, variant: str | None, cache: Path, 
                 break
             est = medium.step(seq.frame(j))
             if est.status == Status.OK and est.T_cam_target is not None:
-                T, Tt = est.T_cam_target, truth_j.T_left_target
                 row |= {"accepted": True, "pose_frame": j, "frames": j - i + 1}
-                row["r_err_deg"] = float(rotation_error_deg(T[None], Tt[None])[0])
-                row["t_err_pct"] = float(100 * translation_error_m(T[None], Tt[None])[0] / truth_j.range_m)
-                row["success"] = bool(row["r_err_deg"] <= 3.0 and row["t_err_pct"] <= 1.0)
+                row |= _judged(est.T_cam_target, truth_j.T_left_target, truth_j.range_m)
                 break
             row["reason"] = est.reason
         row["attempt_s"] = time.perf_counter() - t0
