@@ -120,6 +120,25 @@ class VoxelAcquisitionConfig(ComponentConfig):
         description="data principal axes tried as the model's major axis "
         "(1: the seed's PCA; 3: also views where the model's long axis is foreshortened)",
     )
+    plane_faces: int = Field(
+        0,
+        ge=0,
+        description="close, partial views: the data's dominant plane laid on each of the model's this many "
+        "largest flat-face orientations, the roll about it searched by the templates too (algorithms.plane_starts; "
+        "0: none)",
+    )
+    plane_min_fraction: float = Field(
+        0.5, ge=0, le=1, description="plane_faces: the dominant plane holds at least this fraction of the points"
+    )
+    plane_tol_frac: float = Field(0.01, gt=0, description="plane_faces: the plane's inlier distance, x range")
+    plane_pixels_per_radius: float = Field(40.0, ge=4, description="plane_faces: 2D template pixel = radius / this")
+    plane_per_face: int = Field(4, ge=1, description="plane_faces: rolls kept per face orientation")
+    plane_keep: int = Field(8, ge=1, description="plane_faces: starts kept (shared-gate inliers) for the ICP")
+    plane_within_radii: float = Field(
+        0.0,
+        ge=0,
+        description="plane_faces: only where the points' median range is under this many bounding radii (0: any range)",
+    )
 
 
 @dataclass(frozen=True)
@@ -206,6 +225,27 @@ def load_or_build_templates(model: TargetModel, cfg: VoxelAcquisitionConfig, cac
     return cached_npz(cache_dir / f"{key}.npz", load, lambda: build_templates(model, cfg), arrays)
 
 
+def load_or_build_face_templates(model: TargetModel, cfg: VoxelAcquisitionConfig, cache_dir: Path | None = None):
+    """``plane_starts.build_face_templates`` for ``plane_faces``, cached beside the roll templates."""
+    from algorithms.plane_starts import FaceTemplates, build_face_templates
+
+    cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    key = (
+        f"face-templates-v{TEMPLATE_VERSION}-{mesh_hash(model)}-{cfg.n_rotations}-{cfg.plane_faces}"
+        f"-{cfg.plane_pixels_per_radius:.6g}"
+    )
+    fields = [f.name for f in dataclasses.fields(FaceTemplates)]
+
+    def load(z) -> FaceTemplates:
+        v = {k: z[k] for k in fields}
+        return FaceTemplates(**{**v, "pixel_m": float(v["pixel_m"]), "size": int(v["size"])})
+
+    def build() -> FaceTemplates:
+        return build_face_templates(model, cfg.plane_faces, cfg.n_rotations, cfg.plane_pixels_per_radius)
+
+    return cached_npz(cache_dir / f"{key}.npz", load, build, lambda t: {k: getattr(t, k) for k in fields})
+
+
 @ACQUISITION.register("pca_voxel")
 class VoxelAcquisition:
     """PCA major axis + FFT correlation of binary voxel templates, refined and checked by ICP."""
@@ -230,6 +270,7 @@ class VoxelAcquisition:
         self.intr = intrinsics
         self._edge_scorer = None
         self.templates = load_or_build_templates(model, config, cache_dir)
+        self.face_templates = load_or_build_face_templates(model, config, cache_dir) if config.plane_faces else None
         voxel = self.templates.voxel_m
         icp_cfg = GridICPConfig(
             error="point_to_plane",
@@ -297,6 +338,7 @@ class VoxelAcquisition:
             for k in range(self.cfg.data_axes):  # the k-th principal axis of the data as the model's major
                 perm = [k, (k + 1) % 3, (k + 2) % 3]  # a cyclic permutation: still a rotation
                 hyps += self._hypotheses(p, c_data, R_data[perm], k)
+            hyps += self._plane_hypotheses(p)
         with t("refine"):  # ICP from each peak; the most inliers wins
             results = self._refine(p, [T for T, _, _ in hyps], self.cfg.coarse_keep, [g for _, _, g in hyps])
         verified = self.scorer is not None and image is not None
@@ -337,6 +379,32 @@ class VoxelAcquisition:
             stage_ms=t.ms,
             alternatives=tuple(results[i].T_cam_target for i in rivals),
         )
+
+    def _plane_hypotheses(self, p: np.ndarray) -> list[tuple[np.ndarray, float, tuple[int, int]]]:
+        """``plane_faces``: the data's dominant plane (its normal towards the camera) laid on each
+        of the model's largest face orientations, the roll about it and the translation from the
+        templates; none where the plane holds under ``plane_min_fraction`` of the points or (with
+        ``plane_within_radii``) the points lie farther than that many bounding radii."""
+        from algorithms.plane_starts import dominant_plane, face_hypotheses
+
+        if self.face_templates is None or not len(self.face_templates.frames):
+            return []
+        range_m = float(np.median(p[:, 2]))
+        if self.cfg.plane_within_radii and range_m >= self.cfg.plane_within_radii * self.model.bounding_radius_m:
+            return []
+        rng = np.random.default_rng(self.cfg.seed)
+        normal, fraction, centre = dominant_plane(p, self.cfg.plane_tol_frac * range_m, rng)
+        if fraction < self.cfg.plane_min_fraction:
+            return []
+        tol_m = self.cfg.plane_tol_frac * range_m
+        hyps = face_hypotheses(
+            p, normal, centre, tol_m, self.face_templates, self.cfg.plane_per_face, self.cfg.fft_workers
+        )
+        if len(hyps) > self.cfg.plane_keep:  # the best by shared-gate inliers at the start, before any ICP
+            sub = p[np.linspace(0, len(p) - 1, min(len(p), 300)).astype(int)]
+            scores = self.score_poses(sub, [T for T, _, _ in hyps], None, silhouette=False)
+            hyps = [hyps[i] for i in np.argsort(scores, kind="stable")[::-1][: self.cfg.plane_keep]]
+        return [(T, c, (3 + f, 0)) for T, c, f in hyps]
 
     def _hypotheses(
         self, p: np.ndarray, c_data: np.ndarray, R_data: np.ndarray, axis: int = 0

@@ -6,7 +6,7 @@ acquisition:
   # verify: silhouette_edges ranks the hypotheses by inliers x silhouette x creases against the image's
   # edges, and depth_starts slide the winner along the line of sight: one attempt per medium-range
   # frame of the 8 mv_* views succeeded 14.5 -> 46.2 % (benchmarks/acquisition_frames.py; issue 9's note);
-  # no acquisition closer than 1.5 bounding radii (a CI short_capture run acquired 173 deg off at 1.8 m).
+  # no acquisition closer than 1.5 bounding radii (a CI short_capture run acquired 173 deg off at 1.8 m; 1.0 below).
   # 10 voxels per radius, a slender correlation grid, coarse-to-fine ICP (all hypotheses on 500 points
   # for 15 iterations, the best 6 on 1000), two FFT threads: about 1.9 ->
   # 0.6-0.75 s per attempt inside the pipeline (issue 9's note; 250 coarse points re-acquired two CI
@@ -19,9 +19,15 @@ acquisition:
   # fresh starts were refused with the pose 1.2 deg off; a fresh medium range from every 3rd frame of the 8
   # mv_* views (benchmarks/acquisition_frames.py --pipeline --every 3): 62 -> 64 of 176 starts within 3 deg
   # and 1 % of range, 10-20 m 41 -> 43 of 47, no more flipped; the 8 views' runs unchanged; a noise blob
-  # fits at 0.19-0.21 (tests/test_acquisition.py)
+  # fits at 0.19-0.21 (tests/test_acquisition.py); within 2 bounding radii also starts from the points'
+  # dominant plane laid on each of the model's 6 largest face orientations, roll and translation by 2D
+  # correlation (plane_faces, algorithms.plane_starts: the 3D voxels are a tenth of the radius, too coarse
+  # for a bus face), and the refusal moved in to 1 radius (min_range_radii 1.5 -> 1.0): fresh starts
+  # (acquisition_frames.py --pipeline --every 3) 65 -> 81 of 176 within 3 deg and 1 % of range, 5-10 m
+  # 13 -> 28 of 48, flipped 6 -> 9; the 8 mv_* views' runs unchanged (issue 9's note)
   config:
-    {data_axes: 3, verify: silhouette_edges, min_inlier_fraction: 0.4, depth_starts: 3, depth_step_frac: 0.1, min_range_radii: 1.5,
+    {data_axes: 3, verify: silhouette_edges, min_inlier_fraction: 0.4, depth_starts: 3, depth_step_frac: 0.1, min_range_radii: 1.0,
+     plane_faces: 6, plane_within_radii: 2.0,
      max_rivals: 5, max_points: 2000, occlusion_gate_factor: 2,
      icp_points: 1000, icp_iterations: 30, icp_exact_iterations: 0, voxels_per_radius: 10, coarse_points: 500, coarse_iterations: 15, coarse_keep: 6,
      fft_workers: 2}
