@@ -106,3 +106,25 @@ def test_face_starts_reach_close_face_on_views_that_the_pca_starts_miss(model_ca
         pca_hits += _near(pca, T)
     assert face_hits >= 0.7 * n
     assert pca_hits <= 0.4 * n
+
+
+def test_the_acquisition_adds_the_face_starts_only_within_plane_within_radii(model_cache):
+    """``plane_faces`` with ``plane_within_radii`` 2: starts from the plane on a face-on view at 5 m
+    (the comms mockup's radius is 4.75 m), one of them near the truth, none on the same view moved
+    out to 12 m; each start is a proper rigid motion."""
+    from algorithms.acquisition import VoxelAcquisition, VoxelAcquisitionConfig
+    from renderers.assets import build_target_model
+
+    model = build_target_model("comms")
+    cfg = VoxelAcquisitionConfig(plane_faces=6, plane_within_radii=2.0, voxels_per_radius=10)
+    acq = VoxelAcquisition(cfg, model, cache_dir=model_cache)
+    rng = np.random.default_rng(5)
+    T, p = _face_on_view(model, face_orientations(model, 1)[0], rng)
+    near = acq._plane_hypotheses(p)
+    assert 0 < len(near) <= cfg.plane_keep
+    assert _near([H for H, _, _ in near], T)  # the kept starts (by inliers) still hold one near the truth
+    for H, _, (group, _) in near:
+        assert np.allclose(H[:3, :3] @ H[:3, :3].T, np.eye(3), atol=1e-9) and np.isclose(np.linalg.det(H[:3, :3]), 1)
+        assert group >= 3  # labelled apart from the PCA starts' data axes 0-2
+    far = p + np.array([0.0, 0.0, 7.0])
+    assert acq._plane_hypotheses(far) == []
