@@ -124,8 +124,8 @@ class VoxelAcquisitionConfig(ComponentConfig):
         0,
         ge=0,
         description="close, partial views: the data's dominant plane laid on each of the model's this many "
-        "largest flat-face orientations, the roll about it searched by the templates too (algorithms.plane_starts; "
-        "0: none)",
+        "largest flat-face orientations, the roll about it and the shift in it by a 2D correlation with the faces "
+        "projected on it (algorithms.plane_starts; 0: none)",
     )
     plane_min_fraction: float = Field(
         0.5, ge=0, le=1, description="plane_faces: the dominant plane holds at least this fraction of the points"
@@ -383,7 +383,7 @@ class VoxelAcquisition:
     def _plane_hypotheses(self, p: np.ndarray) -> list[tuple[np.ndarray, float, tuple[int, int]]]:
         """``plane_faces``: the data's dominant plane (its normal towards the camera) laid on each
         of the model's largest face orientations, the roll about it and the translation from the
-        templates; none where the plane holds under ``plane_min_fraction`` of the points or (with
+        2D face templates; none where the plane holds under ``plane_min_fraction`` of the points or (with
         ``plane_within_radii``) the points lie farther than that many bounding radii."""
         from algorithms.plane_starts import dominant_plane, face_hypotheses
 
@@ -392,11 +392,10 @@ class VoxelAcquisition:
         range_m = float(np.median(p[:, 2]))
         if self.cfg.plane_within_radii and range_m >= self.cfg.plane_within_radii * self.model.bounding_radius_m:
             return []
-        rng = np.random.default_rng(self.cfg.seed)
-        normal, fraction, centre = dominant_plane(p, self.cfg.plane_tol_frac * range_m, rng)
+        tol_m = self.cfg.plane_tol_frac * range_m
+        normal, fraction, centre = dominant_plane(p, tol_m, np.random.default_rng(self.cfg.seed))
         if fraction < self.cfg.plane_min_fraction:
             return []
-        tol_m = self.cfg.plane_tol_frac * range_m
         hyps = face_hypotheses(
             p, normal, centre, tol_m, self.face_templates, self.cfg.plane_per_face, self.cfg.fft_workers
         )

@@ -14,9 +14,10 @@ Why 2D: the 3D voxel templates of the PCA starts have a voxel of a tenth of the 
 radius (47 cm on the comms mockup, whose wings make it 4.75 m), so a bus face seen at 6 m covers a
 few voxels and the correlation barely changes with the roll (28-40 over all rolls, 31 at the truth's,
 in a scratch check); projected on the plane, 40 pixels per radius (12 cm) are cheap (6 orientations x
-36 rolls of 176 x 176 pixels, about 50-80 ms per attempt on this machine) and put a start within
-10 deg / 30 cm of the truth on 16 of 20 face-on views at 5 m where the PCA starts reach 3
-(``tests/test_plane_starts.py``).
+36 rolls of 176 x 176 pixels, 70-80 ms for the plane and the starts on a 2000-point cloud in a scratch
+timing beside another job; the whole attempt's median stayed 0.17 s in ``benchmarks/acquisition_frames.py``)
+and put a start within 10 deg / 30 cm of the truth on 10 of 12 face-on views at 5 m where the PCA starts
+reach 1 (``tests/test_plane_starts.py``).
 """
 
 from __future__ import annotations
@@ -29,16 +30,22 @@ import scipy.fft as sfft
 from harness.core.types import TargetModel
 
 
+def _unit_normals_areas(model: TargetModel) -> tuple[np.ndarray, np.ndarray]:
+    """Per triangle: its outward unit normal (F, 3) (``model_index.face_normals``) and area (F,), m^2."""
+    from algorithms.model_index import face_normals
+
+    tri = model.triangles_m
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    return face_normals(model), area
+
+
 def face_orientations(model: TargetModel, k: int, tol_deg: float = 10.0, min_share: float = 0.02) -> np.ndarray:
     """The model's ``k`` largest flat-face orientations (K <= k, 3), target frame, largest first.
 
     Triangles are clustered greedily by outward normal (largest area first, every triangle within
     ``tol_deg`` joins); a cluster's normal is the area-weighted mean of its triangles'. Clusters
     under ``min_share`` of the model's area (a dish's facets) are dropped."""
-    tri = model.triangles_m
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    area = 0.5 * np.linalg.norm(n, axis=1)
-    unit = n / np.maximum(2.0 * area, 1e-15)[:, None]
+    unit, area = _unit_normals_areas(model)
     free = area > 0
     cos_tol = np.cos(np.radians(tol_deg))
     out, shares = [], []
@@ -140,9 +147,7 @@ def build_face_templates(
     size = int(2 * np.ceil(2.2 * pixels_per_radius))
     pts, face = sample_surface(model, pixel / 2.0)
     tri = model.triangles_m
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    area = 0.5 * np.linalg.norm(n, axis=1)
-    unit = n / np.maximum(2.0 * area, 1e-15)[:, None]
+    unit, area = _unit_normals_areas(model)
     c = pts.mean(axis=0)
     angles = 2 * np.pi * np.arange(n_rotations) / n_rotations
     frames, heights, spectra = [], [], []
@@ -182,9 +187,10 @@ def face_hypotheses(
     workers: int = 1,
 ) -> list[tuple[np.ndarray, float, int]]:
     """Poses (4, 4) T_cam_target from the points' plane (camera frame; ``normal`` towards the
-    camera, through ``centre``, inliers within ``tol_m``) laid on each face orientation: for each, the ``per_face``
-    best rolls (at least 2 template steps apart) by 2D correlation of the plane's inliers with the
+    camera, through ``centre``, inliers within ``tol_m``) laid on each face orientation: for each,
+    the ``per_face`` best rolls (at least 2 template steps apart) by 2D correlation of the plane's inliers with the
     templates, each at every listed height. Each comes with its correlation and orientation index."""
+    from algorithms.acquisition import rot_x
     from harness.core import se3
 
     inl = points[np.abs((points - centre) @ normal) < tol_m]
@@ -209,9 +215,7 @@ def face_hypotheses(
                 break
         for r in chosen:
             s = (np.array(np.unravel_index(j_best[f, r], (tp.size, tp.size))) + tp.size // 2) % tp.size - tp.size // 2
-            a = tp.angles_rad[r]
-            rot = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
-            R = R_cd.T @ rot @ tp.frames[f]
+            R = R_cd.T @ rot_x(tp.angles_rad[r]) @ tp.frames[f]
             for h in tp.heights_m[f][np.isfinite(tp.heights_m[f])]:
                 t_dc = np.array([-h, *(s * tp.pixel_m)])
                 t = c_in + R_cd.T @ t_dc - R @ tp.c_model

@@ -85,8 +85,8 @@ def _near(hyps, T, deg=10.0, m=0.3) -> bool:
 
 def test_face_starts_reach_close_face_on_views_that_the_pca_starts_miss(model_cache):
     """The comms mockup 5 m from one of its faces, the view cropped to the camera's field: the
-    plane's starts put one within 10 deg / 30 cm of the truth on most views (measured 16 of 20),
-    the PCA starts on few (3 of 20)."""
+    plane's starts put one within 10 deg / 30 cm of the truth on most views (measured 10 of 12),
+    the PCA starts on few (1 of 12)."""
     from algorithms.acquisition import VoxelAcquisition, VoxelAcquisitionConfig, pca_frame
     from algorithms.plane_starts import build_face_templates
     from renderers.assets import build_target_model
