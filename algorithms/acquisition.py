@@ -43,6 +43,7 @@ from harness.core import se3
 from harness.core.camera import CameraIntrinsics
 from harness.core.estimates import PoseResult, SparseCloud, Status
 from harness.core.npzcache import cached_npz
+from harness.core.se3 import rot_x
 from harness.core.types import TargetModel
 from harness.core.vec3 import norm3
 
@@ -161,11 +162,6 @@ def pca_frame(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if np.linalg.det(R) < 0:
         R[2] *= -1
     return c, R
-
-
-def rot_x(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
 
 
 def voxelize(points: np.ndarray, voxel_m: float, shape: tuple[int, int, int]) -> np.ndarray:

@@ -190,7 +190,6 @@ def face_hypotheses(
     camera, through ``centre``, inliers within ``tol_m``) laid on each face orientation: for each,
     the ``per_face`` best rolls (at least 2 template steps apart) by 2D correlation of the plane's inliers with the
     templates, each at every listed height. Each comes with its correlation and orientation index."""
-    from algorithms.acquisition import rot_x
     from harness.core import se3
 
     inl = points[np.abs((points - centre) @ normal) < tol_m]
@@ -215,7 +214,7 @@ def face_hypotheses(
                 break
         for r in chosen:
             s = (np.array(np.unravel_index(j_best[f, r], (tp.size, tp.size))) + tp.size // 2) % tp.size - tp.size // 2
-            R = R_cd.T @ rot_x(tp.angles_rad[r]) @ tp.frames[f]
+            R = R_cd.T @ se3.rot_x(tp.angles_rad[r]) @ tp.frames[f]
             for h in tp.heights_m[f][np.isfinite(tp.heights_m[f])]:
                 t_dc = np.array([-h, *(s * tp.pixel_m)])
                 t = c_in + R_cd.T @ t_dc - R @ tp.c_model

@@ -43,6 +43,12 @@ def transform_points(T_a_b: np.ndarray, p_b: np.ndarray) -> np.ndarray:
     return p_b @ T_a_b[:3, :3].T + T_a_b[:3, 3]
 
 
+def rot_x(a: float) -> np.ndarray:
+    """(3, 3): a turn of ``a`` rad about x."""
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     """The 3x3 cross-product matrix of v: skew(v) @ w == cross(v, w)."""
     x, y, z = np.asarray(v, dtype=float)
