@@ -43,6 +43,12 @@ class EdgeStereoConfig(ComponentConfig):
     max_edges_factor: float = Field(4.0, ge=1, description="left edges matched per wanted point, at most")
     depth_gate_m: float = Field(10.0, gt=0, description="drop points farther than this from the median depth")
     drop_saturated: bool = Field(False, description="drop edges whose window touches a saturated pixel (glints)")
+    min_texture: float = Field(
+        0.0, ge=0, description="drop left edges whose window's intensity std (8-bit) is below this (no signal); 0: none"
+    )
+    blur_sigma_px: float = Field(
+        0.0, ge=0, description="Gaussian smoothing (px) of both rectified images before edges and matching; 0: none"
+    )
 
 
 @STEREO.register("edges")
@@ -77,6 +83,8 @@ class EdgeStereo:
             L8 = to_uint8(frame.left, scale)
             R8 = to_uint8(frame.right, scale)
             L8, R8 = self.rect.rectify(L8, R8)
+            if self.cfg.blur_sigma_px > 0:  # Canny's own first step (cv2.Canny has none)
+                L8, R8 = (cv2.GaussianBlur(x, (0, 0), self.cfg.blur_sigma_px) for x in (L8, R8))
             self._sat = self._saturation_mask(frame) if self.cfg.drop_saturated else None
         # 1. edges matched along epipolar rows; the thresholds adapt towards about N points
         cold = self._last_disp is None
@@ -146,6 +154,9 @@ class EdgeStereo:
             if self._sat is not None:  # specular glints move with the viewpoint: no stable depth
                 ok = ~self._sat[rl, cl]
                 rl, cl, gl = rl[ok], cl[ok], gl[ok]
+            if cfg.min_texture > 0:  # windows of (dark) noise: their ZNCC matches anything
+                ok = _window_std(L8, cfg.window_px)[rl, cl] >= cfg.min_texture
+                rl, cl, gl = rl[ok], cl[ok], gl[ok]
             keep = _spread(len(rl), int(cfg.max_edges_factor * cfg.n_points))
             rl, cl, gl = rl[keep], cl[keep], gl[keep]
             rr, cr, gr = _edge_pixels(ER, R8, cfg.min_edge_angle_deg)
@@ -170,6 +181,14 @@ class EdgeStereo:
             good &= rl[np.maximum(back_l, 0)] == rl[idx]
             idx = idx[good]
         return rl[idx], cl[idx], cr[best_r[idx]], best_s[idx]
+
+
+def _window_std(img: np.ndarray, k: int) -> np.ndarray:
+    """Per pixel the intensity std over the k x k window centred on it (float32; cv2.blur's
+    reflected border)."""
+    f = img.astype(np.float32)
+    m = cv2.blur(f, (k, k))
+    return np.sqrt(np.maximum(cv2.blur(f * f, (k, k)) - m * m, 0.0))
 
 
 def _edge_pixels(E: np.ndarray, img: np.ndarray, min_angle_deg: float):

@@ -132,3 +132,60 @@ def test_spread_equals_the_sorted_unique_reference(n, k):
     assert np.array_equal(
         _spread(n, k), np.unique(np.linspace(0, n - 1, k).round().astype(int)) if n > k else np.arange(n)
     )
+
+
+def test_window_std_equals_the_per_window_reference(rng):
+    from algorithms.stereo import _window_std
+
+    img = rng.integers(0, 256, (40, 50)).astype(np.uint8)
+    k, h = 11, 5
+    got = _window_std(img, k)
+    for r, c in [(h, h), (20, 25), (39 - h, 49 - h), (12, 30)]:  # interior: no border involved
+        ref = img[r - h : r + h + 1, c - h : c + h + 1].astype(np.float64).std()
+        assert abs(got[r, c] - ref) < 1e-2
+
+
+def dark_noise_pair(rng, disparity_px: float, bit_depth=12):
+    """The textured plane of ``textured_pair`` on the left half; on the right half a dark face whose
+    faint noise differs between the eyes (a renderer's noise on an unlit face: no true match)."""
+    f = textured_pair(rng, disparity_px, bit_depth)
+    L, R = f.left.copy(), f.right.copy()
+    full = 2**bit_depth - 1
+    dark = slice(W // 2, W - W // 5)
+    for img in (L, R):  # sparse bright speckles, independent in each eye: a few DN of window std
+        speck = rng.random((H, dark.stop - dark.start)) < 0.05
+        img[:, dark] = (speck * rng.uniform(0, 0.12 * full, speck.shape)).astype(np.uint16)
+    L[:, : W // 5] = R[:, : W // 5] = 0
+    return StereoFrame(0, 0.0, L, R, 5.0, bit_depth)
+
+
+def test_min_texture_drops_the_matches_in_dark_noise(rng):
+    """With the edges' threshold driven down for points, the dark face's noise gives matches at
+    random depths; a floor on the window's contrast drops them and keeps the textured plane's."""
+    r = rig()
+    d = 40.37
+    z_true = r.left.fx_px * r.baseline_m / d
+    frame = dark_noise_pair(rng, d)
+
+    def wrong_in_dark(cfg: dict) -> tuple[int, int]:
+        st = build(STEREO, "edges", {"n_points": 20000, **cfg}, rig=r)  # more than the plane holds
+        for _ in range(4):  # the threshold control settles
+            c = st.compute(frame)
+        in_dark = c.uv_left[:, 0] > W // 2 + 6
+        return int(in_dark.sum()), int(np.sum(np.abs(c.points_cam_m[~in_dark, 2] - z_true) / z_true < 0.02))
+
+    n_dark, n_good = wrong_in_dark({})
+    n_dark_t, n_good_t = wrong_in_dark({"min_texture": 12.0})
+    assert n_dark > 50  # the failure the floor is for
+    assert n_dark_t <= 0.1 * n_dark
+    assert n_good_t >= 0.8 * n_good
+
+
+def test_blur_keeps_the_plane_depth(rng):
+    r = rig()
+    d = 40.37
+    z_true = r.left.fx_px * r.baseline_m / d
+    st = build(STEREO, "edges", {"n_points": 1500, "blur_sigma_px": 1.0}, rig=r)
+    c = st.compute(textured_pair(rng, d))
+    assert c.ok, c.reason
+    assert abs(np.median(c.points_cam_m[:, 2]) - z_true) / z_true < 0.003
