@@ -15,6 +15,11 @@ description: >-
   ended 1.9 deg off and scored 0.45 against the half turn's 0.57, 0.64 against 0.64 once refined),
   comms_interface_lowsun 75, radarsat_rbar_sun70 42, cubesat_rbar_backlit 22, cubesat_vbar 5,
   radarsat_vbar_backlit 5; radarsat_vbar_backlit 10-5 m 0.58 -> 0.96 and 5-2 m 0.48 -> 0.94,
-  radarsat_interface_highsun 10-5 m 0.62 -> 0.88 (requirement fractions)
+  radarsat_interface_highsun 10-5 m 0.62 -> 0.88 (requirement fractions). Acquisition alone is worse on
+  these points (benchmarks/acquisition_frames.py --every 2: success per attempt 45.2 -> 25.3 %, 10-20 m
+  68.8 -> 43.9 %, flipped attempts 30 -> 50; --pipeline --every 3: 81 -> 54 of 176 fresh starts, flipped
+  first poses 9 -> 33): the added points lie inside textured faces, which a half turn about the face's
+  normal fits as well as the truth, and within max_points they thin the outline and crease points that
+  told the turns apart
 base: default
 stereo: {config: {min_texture: 12.0, blur_sigma_px: 1.0}}
