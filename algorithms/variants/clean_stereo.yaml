@@ -18,8 +18,9 @@ description: >-
   radarsat_interface_highsun 10-5 m 0.62 -> 0.88 (requirement fractions). Acquisition alone is worse on
   these points (benchmarks/acquisition_frames.py --every 2: success per attempt 45.2 -> 25.3 %, 10-20 m
   68.8 -> 43.9 %, flipped attempts 30 -> 50; --pipeline --every 3: 81 -> 54 of 176 fresh starts, flipped
-  first poses 9 -> 33). Not yet measured why; the likely cause: the added points lie inside textured
-  faces, which a half turn about the face's normal fits as well as the truth, and within max_points
-  they thin the outline and crease points that tell the turns apart
+  first poses 9 -> 33). Why is not settled: on radarsat_rbar_sun70 the added points lie inside textured
+  faces, which a half turn about the face's normal fits as well as the truth (the accumulated points
+  within 0.5 % of range of a model crease at the truth, 18.9 m: 0.61 -> 0.41), but on comms_rbar_highsun
+  that share rises (0.36 -> 0.41) and the half turn still wins (issue 9's note)
 base: default
 stereo: {config: {min_texture: 12.0, blur_sigma_px: 1.0}}
