@@ -86,6 +86,7 @@ class EdgeStereo:
             if self.cfg.blur_sigma_px > 0:  # Canny's own first step (cv2.Canny has none)
                 L8, R8 = (cv2.GaussianBlur(x, (0, 0), self.cfg.blur_sigma_px) for x in (L8, R8))
             self._sat = self._saturation_mask(frame) if self.cfg.drop_saturated else None
+            self._texture = _window_std(L8, self.cfg.window_px) if self.cfg.min_texture > 0 else None
         # 1. edges matched along epipolar rows; the thresholds adapt towards about N points
         cold = self._last_disp is None
         for attempt in range(self.cfg.max_retries + 1):
@@ -154,8 +155,8 @@ class EdgeStereo:
             if self._sat is not None:  # specular glints move with the viewpoint: no stable depth
                 ok = ~self._sat[rl, cl]
                 rl, cl, gl = rl[ok], cl[ok], gl[ok]
-            if cfg.min_texture > 0:  # windows of (dark) noise: their ZNCC matches anything
-                ok = _window_std(L8, cfg.window_px)[rl, cl] >= cfg.min_texture
+            if self._texture is not None:  # windows of (dark) noise: their ZNCC matches anything
+                ok = self._texture[rl, cl] >= cfg.min_texture
                 rl, cl, gl = rl[ok], cl[ok], gl[ok]
             keep = _spread(len(rl), int(cfg.max_edges_factor * cfg.n_points))
             rl, cl, gl = rl[keep], cl[keep], gl[keep]

@@ -21,12 +21,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks.acquisition_frames import _scene
 from harness import render_job
 from harness.core import se3
-from harness.core.seqlayout import SequenceReader
-from harness.experiment import build_pipeline, load_variant_or_fail
 from harness.results_cli import load_suite
-from metrics.pose import MEDIUM_BANDS_M, band_label
+from metrics.pose import MEDIUM_BANDS_M, assign_band, band_label
 
 WITHIN_PCT = 1.0
 
@@ -40,22 +39,20 @@ def point_distances_pct(grid, points_cam_m: np.ndarray, T_cam_target: np.ndarray
 
 
 def scene_rows(entry: dict, variant: str, cache: Path, every: int) -> list[dict]:
-    """One row per judged frame: range, points, fraction within 1 %, median distance."""
-    sc = render_job.prepare(entry["scenario"], entry.get("overrides") or {})
-    seq = SequenceReader(render_job.render(sc, cache, progress=False).path)
-    medium = build_pipeline(load_variant_or_fail(variant), sc.model, seq.rig, cache).medium
+    """One row per judged frame in a medium band: its band, points, fraction within 1 %, median distance."""
+    _, seq, medium = _scene(entry, variant, cache)
     rows = []
     for i in range(len(seq)):
-        cloud = medium.stereo.compute(seq.frame(i))
+        cloud = medium.stereo.compute(seq.frame(i))  # every frame, for the threshold control's sake
         truth = seq.truth(i)
-        if i % every or not 2.0 <= truth.range_m <= 20.0:
+        band = assign_band([truth.range_m], MEDIUM_BANDS_M)[0]
+        if i % every or not band:
             continue
         if not cloud.ok:
-            rows.append({"range_m": truth.range_m, "n": 0, "within": np.nan, "p50": np.nan})
+            rows.append({"band": band, "n": 0, "within": np.nan, "p50": np.nan})
             continue
         d = point_distances_pct(medium.tracker.grid, cloud.points_cam_m, truth.T_left_target, truth.range_m)
-        within, p50 = float(np.mean(d <= WITHIN_PCT)), float(np.median(d))
-        rows.append({"range_m": truth.range_m, "n": len(d), "within": within, "p50": p50})
+        rows.append({"band": band, "n": len(d), "within": float(np.mean(d <= WITHIN_PCT)), "p50": float(np.median(d))})
     return rows
 
 
@@ -63,14 +60,14 @@ def band_cells(rows: list[dict]) -> list[str]:
     """Per medium band: 'points / within 1 % / median %' (medians over the band's frames)."""
     out = []
     for hi, lo in MEDIUM_BANDS_M:
-        b = [r for r in rows if lo <= r["range_m"] < hi or (hi == 20.0 and r["range_m"] == hi)]
+        b = [r for r in rows if r["band"] == band_label(lo, hi)]
         if not b:
             out.append("-")
             continue
-        n = np.median([r["n"] for r in b])
-        w = np.nanmedian([r["within"] for r in b]) if any(r["n"] for r in b) else np.nan
-        p = np.nanmedian([r["p50"] for r in b]) if any(r["n"] for r in b) else np.nan
-        out.append(f"{n:4.0f} / {w:4.2f} / {p:5.3f}")
+        seen = [r for r in b if r["n"]]
+        w = np.median([r["within"] for r in seen]) if seen else np.nan
+        p = np.median([r["p50"] for r in seen]) if seen else np.nan
+        out.append(f"{np.median([r['n'] for r in b]):4.0f} / {w:4.2f} / {p:5.3f}")
     return out
 
 
