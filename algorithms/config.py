@@ -35,6 +35,19 @@ class MediumRangeSettings(BaseModel):
     rival_margin: float = Field(
         0.05, gt=0, description="a hypothesis whose mean score leads every rival by this is output early"
     )
+    confirm_inliers: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="an acquired pose (found on the accumulated points) is output only where at least this "
+        "fraction of the current frame's points lies within the acquisition's shared gate of the model at it, "
+        "after the polish ICP on them; otherwise the attempt counts as rejected (0: no check)",
+    )
+    rival_runout: Literal["leader", "reacquire"] = Field(
+        "leader",
+        description="when rival_frames run out with no hypothesis ahead by rival_margin: output the leader, or "
+        "output none and acquire again from fresh motion (the image could not tell the hypotheses apart)",
+    )
     rival_statistic: Literal["mean", "paired_median"] = Field(
         "mean", description="the lead: mean score over the window, or the median of per-frame score differences"
     )
@@ -81,6 +94,12 @@ class MediumRangeSettings(BaseModel):
         "that scores flip_margin better takes over the track, with the reason recorded (0: never)",
     )
     flip_margin: float = Field(0.05, gt=0, description="how much better a half turn must score to take over")
+    flip_margin_points: int = Field(
+        0,
+        ge=0,
+        description="below this many points in the frame's cloud the flip margin grows as sqrt(this / points): "
+        "the scores' sampling noise grows so (0: the same margin at any count)",
+    )
     flip_refine: int = Field(
         0,
         ge=0,

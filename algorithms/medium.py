@@ -191,6 +191,8 @@ class MediumRange:
         # the acquired pose is polished on this frame's cloud before tracking starts
         res = self.tracker.track(cloud, acq.T_cam_target)
         _add(ms, "tracking", res.stage_ms)
+        if (why := self._unconfirmed(cloud, res.T_cam_target if res.ok else acq.T_cam_target)) is not None:
+            return self._estimate(frame, Status.REJECTED, ms, reason=f"acquisition: {why}", conf=acq.confidence)
         rivals = bool(self.cfg.rival_frames and acq.alternatives)
         if res.ok and not rivals:  # with rivals, the decided one is refined (every hypothesis is scored as tracked)
             res = self._edge_refine(frame, cloud, res, ms)
@@ -202,6 +204,17 @@ class MediumRange:
             self._begin_rivals(frame, cloud, T, acq.alternatives, mot.T_cur_prev)
             return self._decide(frame, cloud, ms, acq.confidence, "acquisition", res)
         return self._estimate(frame, Status.OK, ms, T, acq.confidence, source="acquisition", res=res)
+
+    def _unconfirmed(self, cloud: SparseCloud, T: np.ndarray) -> str | None:
+        """``confirm_inliers``: why this frame's points do not confirm the acquired pose, or None.
+        Measured on mv_radarsat_vbar_backlit at 5.4-4.5 m: poses 133-147 deg off, acquired on the
+        accumulated points, fitted 7 % of the frame's own points (the truth 18-23 %)."""
+        if not self.cfg.confirm_inliers or not hasattr(self.acquirer, "score_poses"):
+            return None
+        fit = self.acquirer.score_poses(cloud, [T], None, silhouette=False)[0]
+        if fit >= self.cfg.confirm_inliers:
+            return None
+        return f"{fit:.2f} of this frame's points fit the acquired pose (under {self.cfg.confirm_inliers})"
 
     def _seed(self, predictor, t_s: float, T: np.ndarray, T_cur_prev: np.ndarray | None) -> None:
         """Start a predictor at ``T`` with the model-free motion's velocity, not at rest."""
@@ -246,6 +259,10 @@ class MediumRange:
         for h, s in zip(self.hyps, scores, strict=True):
             h.scores.append(float(s))
         lead, gap = self._leader()
+        if self._tied(gap, self.hyps[0].n):  # a tie to the end: no pose from a coin toss
+            self.reset(keep_stereo=True)
+            why = f"no hypothesis of {len(scores)} led by {self.cfg.rival_margin} in {self.cfg.rival_frames} frames"
+            return self._estimate(frame, Status.REJECTED, ms, reason=f"{why} (lead {gap:.3f}): re-acquiring", conf=conf)
         if not self._decided(gap, self.hyps[0].n):
             left = self.cfg.rival_frames - self.hyps[0].n
             why = f"deciding between {len(self.hyps)} hypotheses (lead {gap:.3f}, {left} frames left)"
@@ -296,6 +313,11 @@ class MediumRange:
     def _decided(self, gap: float, n_scored: int) -> bool:
         """A lead of ``rival_margin`` decides at once; after ``rival_frames`` the leader is taken."""
         return gap >= self.cfg.rival_margin or n_scored >= self.cfg.rival_frames
+
+    def _tied(self, gap: float, n_scored: int) -> bool:
+        """``rival_runout: reacquire``: the frames ran out with no lead of ``rival_margin``."""
+        ran_out = n_scored >= self.cfg.rival_frames
+        return self.cfg.rival_runout == "reacquire" and ran_out and gap < self.cfg.rival_margin
 
     def _within_jump(self, T_pred: np.ndarray, T: np.ndarray) -> bool:
         """The track is within the jump gate of its prediction; always, while hypotheses are being
@@ -576,7 +598,7 @@ class MediumRange:
 
     def _flip_decide(self, frame, cloud, T: np.ndarray, ms: dict[str, float]) -> tuple[np.ndarray, dict]:
         cands, scores, quick = self._flip_rivals(frame, cloud, T, ms)
-        k, margin = int(np.argmax(scores)), self.cfg.flip_margin
+        k, margin = int(np.argmax(scores)), self._flip_margin(len(cloud))
         lead = scores[k] - scores[0]
         watch_from = self.cfg.flip_watch_lead if self.cfg.flip_watch_lead and self.cfg.flip_evidence_frames else margin
         if k == 0 or (lead < min(watch_from, margin) and not self.flip_watch):
@@ -603,6 +625,12 @@ class MediumRange:
             self.predictor.reset()
             self.predictor.update(frame.t_s, cands[k])
         return cands[k], {"flip_check": 1.0, "flipped": 1.0, "flip_gain": float(evidence)}
+
+    def _flip_margin(self, n_points: int) -> float:
+        """``flip_margin``, grown as sqrt(``flip_margin_points`` / n) below that many points: an inlier
+        fraction over n points has a sampling spread of about 1 / (2 sqrt(n)), 0.06 at 70 points."""
+        n0 = self.cfg.flip_margin_points
+        return self.cfg.flip_margin * (float(np.sqrt(n0 / n_points)) if n0 and 0 < n_points < n0 else 1.0)
 
     def _flip_refused(self, T: np.ndarray, back: tuple[np.ndarray, float], s0: float, lead: float):
         """The tracked side, converged again from the winner's own half turn, holds its own: the

@@ -57,9 +57,10 @@ class RigidMotionConfig(ComponentConfig):
     match_px: float = Field(1.5, gt=0, description="tracked feature to stereo feature distance")
     match: str = Field(
         "redetect",
-        pattern="^(redetect|follow)$",
+        pattern="^(redetect|follow|redetect_or_follow)$",
         description="redetect: right-image features tracked to the current pair's own stereo points (the seed); "
-        "follow: the previous pair's points tracked in both eyes and triangulated again (follow_stereo_points)",
+        "follow: the previous pair's points tracked in both eyes and triangulated again (follow_stereo_points); "
+        "redetect_or_follow: redetect, and follow where that leaves under MIN_MATCHES rigid matches",
     )
     max_speed_mps: float = Field(1.0, gt=0, description="'safe to approach' limits")
     max_rate_dps: float = Field(3.0, gt=0)
@@ -72,8 +73,8 @@ class RigidMotion:
     Config = RigidMotionConfig
 
     def __init__(self, config: RigidMotionConfig, rig: StereoRig | None = None):
-        if config.match == "follow" and rig is None:
-            raise ValueError("motion.config.match 'follow' needs the stereo rig")
+        if config.match != "redetect" and rig is None:
+            raise ValueError(f"motion.config.match '{config.match}' needs the stereo rig")
         self.cfg, self.rig = config, rig
         self.rng = np.random.default_rng(config.seed)
         self.reset()
@@ -99,11 +100,10 @@ class RigidMotion:
                 points_cam_m=self.points.copy(),
             )
         prev_frame, prev_cloud, prev8 = self.prev
-        with t("match"):  # 1. features across the pairs, with 3D in both
-            i_prev, B = self._match(prev8, eyes8, prev_cloud, cloud)
-        with t("rigidity"):  # 2. prune false matches by rigidity
-            keep = _rigid_subset(prev_cloud.points_cam_m[i_prev], B, self.cfg)
-            i_prev, B = i_prev[keep], B[keep]
+        with t("match"):  # 1. features across the pairs, with 3D in both; 2. false matches pruned by rigidity
+            i_prev, B = self._rigid_matches(prev8, eyes8, prev_cloud, cloud, self.cfg.match == "follow")
+            if len(i_prev) < MIN_MATCHES and self.cfg.match == "redetect_or_follow":
+                i_prev, B = self._rigid_matches(prev8, eyes8, prev_cloud, cloud, True)
         if len(i_prev) < MIN_MATCHES:
             self._start(frame, cloud, eyes8)
             return MotionResult(
@@ -140,7 +140,7 @@ class RigidMotion:
 
     def _eyes8(self, frame: StereoFrame) -> tuple[np.ndarray | None, np.ndarray]:
         """8-bit (left, right) images: the left only where ``match`` follows points in both eyes."""
-        left8 = to_uint8(frame.left, robust_max(frame.left)) if self.cfg.match == "follow" else None
+        left8 = to_uint8(frame.left, robust_max(frame.left)) if self.cfg.match != "redetect" else None
         return left8, to_uint8(frame.right, robust_max(frame.right))
 
     def _start(self, frame: StereoFrame, cloud: SparseCloud, eyes8) -> None:
@@ -148,9 +148,18 @@ class RigidMotion:
         self.points = cloud.points_cam_m.copy()
         self.n_frames = 1
 
-    def _match(self, prev8, cur8, prev_cloud: SparseCloud, cloud: SparseCloud) -> tuple[np.ndarray, np.ndarray]:
-        """(indices into ``prev_cloud`` (M,), their points in the current camera frame (M, 3))."""
-        if self.cfg.match == "follow":
+    def _rigid_matches(self, prev8, cur8, prev_cloud: SparseCloud, cloud: SparseCloud, follow: bool):
+        """``_match`` pruned by rigidity (``_rigid_subset``)."""
+        i_prev, B = self._match(prev8, cur8, prev_cloud, cloud, follow)
+        keep = _rigid_subset(prev_cloud.points_cam_m[i_prev], B, self.cfg)
+        return i_prev[keep], B[keep]
+
+    def _match(
+        self, prev8, cur8, prev_cloud: SparseCloud, cloud: SparseCloud, follow: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(indices into ``prev_cloud`` (M,), their points in the current camera frame (M, 3)):
+        ``follow_stereo_points`` with ``follow``, else right-image features tracked to ``cloud``'s own."""
+        if follow:
             return follow_stereo_points(prev8, cur8, prev_cloud, self.rig)
         from scipy.spatial import cKDTree
 

@@ -802,3 +802,83 @@ def test_a_first_pose_whose_half_turn_leads_it_is_held_while_watched(model, hold
     else:
         assert not watching and ok[0][0] == k_dec and _flipped_at(k_dec, ok[0][1].T_cam_target)
     assert turned == k_dec + 1
+
+
+@ACQUISITION.register("fake_acq_tie")
+class FakeTieAcquisition(FakeRivalAcquisition):
+    """The half turn wins acquisition and the truth is its rival, and the image scores both the same
+    every frame: nothing can tell them apart."""
+
+    def score_poses(self, points, poses, image, silhouette=True) -> list[float]:
+        return [0.9 for _ in poses]
+
+
+@pytest.mark.parametrize("runout", ["leader", "reacquire"])
+def test_a_tie_to_the_end_of_the_rival_frames_outputs_no_pose_when_asked_to_reacquire(model, runout):
+    """``rival_runout``: ``leader`` outputs the leader of a tie once the frames run out (here the
+    half turn, a coin toss); ``reacquire`` outputs nothing and acquires again from fresh motion."""
+    from algorithms.config import MediumRangeSettings
+
+    world = World([15.0 - 0.1 * k for k in range(14)])
+    v = _variant(
+        acquisition=StageChoice(name="fake_acq_tie", config={"max_rivals": 1}),
+        tracking=StageChoice(name="fake_tracking_follow"),
+        medium=MediumRangeSettings(rival_frames=4, rival_runout=runout),
+    )
+    out = _run(world, model, v)
+    k_acq = WORLD.acquired[0]
+    ok = [k for k, (e, _) in enumerate(out) if e.status is Status.OK]
+    if runout == "leader":
+        assert ok[0] == k_acq + 3 and _flipped_at(ok[0], out[ok[0]][0].T_cam_target)
+        return
+    assert "re-acquiring" in out[k_acq + 3][0].reason and out[k_acq + 3][0].status is Status.REJECTED
+    assert not any(_flipped_at(k, out[k][0].T_cam_target) for k in ok)
+    assert len(WORLD.acquired) >= 2 and WORLD.acquired[1] > k_acq + 3  # acquired again, after fresh motion
+
+
+@ACQUISITION.register("fake_acq_poor_fit")
+class FakePoorFitAcquisition(FakeRivalAcquisition):
+    """Acquires the truth, no rival; the frame's own points fit it at 0.2 (a stale accumulated cloud)."""
+
+    def acquire(self, points, image=None, bit_depth=12) -> PoseResult:
+        WORLD.acquired.append(WORLD.current)
+        return PoseResult(status=Status.OK, confidence=0.9, T_cam_target=WORLD.T(WORLD.current))
+
+    def score_poses(self, points, poses, image, silhouette=True) -> list[float]:
+        return [0.2 for _ in poses]
+
+
+@pytest.mark.parametrize("confirm", [0.0, 0.1, 0.3])
+def test_an_acquired_pose_the_frames_points_do_not_fit_is_not_output(model, confirm):
+    """``confirm_inliers``: the acquired pose is output only where that share of the frame's points
+    fits it; under it the attempt is rejected with the share in the reason, and acquisition retried."""
+    from algorithms.config import MediumRangeSettings
+
+    world = World([15.0 - 0.1 * k for k in range(8)])
+    v = _variant(
+        acquisition=StageChoice(name="fake_acq_poor_fit", config={"max_rivals": 0}),
+        medium=MediumRangeSettings(confirm_inliers=confirm),
+    )
+    out = _run(world, model, v)
+    first = WORLD.acquired[0]
+    est = out[first][0]
+    if confirm <= 0.2:
+        assert est.status is Status.OK and len(WORLD.acquired) == 1
+    else:
+        assert est.status is Status.REJECTED and "0.20 of this frame's points fit" in est.reason
+        assert not any(e.status is Status.OK for e, _ in out) and WORLD.acquired == list(range(first, len(out)))
+
+
+@pytest.mark.parametrize(("n_points", "factor"), [(2000, 1.0), (500, 1.0), (125, 2.0), (20, 5.0)])
+def test_the_flip_margin_grows_as_the_points_thin(n_points, factor):
+    """``flip_margin_points``: the margin a half turn needs grows as sqrt(n0 / n) below n0 points;
+    off (0), it is the same at any count."""
+    from types import SimpleNamespace
+
+    from algorithms.config import MediumRangeSettings
+    from algorithms.medium import MediumRange
+
+    on = SimpleNamespace(cfg=MediumRangeSettings(flip_margin=0.07, flip_margin_points=500))
+    off = SimpleNamespace(cfg=MediumRangeSettings(flip_margin=0.07))
+    assert MediumRange._flip_margin(on, n_points) == pytest.approx(0.07 * factor)
+    assert MediumRange._flip_margin(off, n_points) == 0.07

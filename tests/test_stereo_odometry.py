@@ -121,12 +121,12 @@ def test_tracking_predicts_by_odometry_from_a_frame_tracked_just_before(world):
     np.testing.assert_allclose(med._odometry_prediction(*frames[1], {}), med.predictor.predict(0.5))
 
 
-@pytest.mark.parametrize("match", ["follow", "redetect"])
+@pytest.mark.parametrize("match", ["follow", "redetect", "redetect_or_follow"])
 def test_the_motion_stage_follows_points_the_next_pair_did_not_detect_again(world, match):
     """``motion.config.match``: the next pair's stereo points are other pixels of the same surface
     (no point within 1.5 px of a followed one, as with thousands of edge pixels sampled to 2000 at
     close range): following the previous points in both eyes finds the motion, matching them to the
-    next pair's own points finds too few."""
+    next pair's own points finds too few, and ``redetect_or_follow`` falls back to following."""
     from algorithms.motion import RigidMotion
 
     rig, tex, T0, T_cur_prev, rng = world
@@ -145,8 +145,27 @@ def test_the_motion_stage_follows_points_the_next_pair_did_not_detect_again(worl
         frames.append((StereoFrame(i, 0.5 * i, L.astype(np.uint16), R.astype(np.uint16), 2.0, 8), c))
     assert motion.update(*frames[0]).reason == "first frame: no motion yet"
     r = motion.update(*frames[1])
-    if match == "follow":
+    if match != "redetect":
         E = se3.invert(T_cur_prev) @ r.T_cur_prev
         assert r.ok and se3.rotation_angle_deg(E[:3, :3]) < 0.3 and np.linalg.norm(E[:3, 3]) < 0.01
     else:
         assert not r.ok and "rigid matches" in r.reason
+
+
+def test_redetect_or_follow_is_the_seeds_matching_where_that_finds_the_motion(world):
+    """Where the next pair's own points hold the previous ones, ``redetect_or_follow`` computes what
+    ``redetect`` computes (the same matches, the same seeded fit), following nothing."""
+    from algorithms.motion import RigidMotion
+
+    rig, tex, T0, T_cur_prev, rng = world
+    T1 = T_cur_prev @ T0
+    clouds = [_cloud(rig, T0, rng), _cloud(rig, T1, rng)]
+    out = {}
+    for match in ("redetect", "redetect_or_follow"):
+        motion = RigidMotion(RigidMotionConfig(match=match), rig)
+        for i, (T, c) in enumerate(zip((T0, T1), clouds, strict=True)):
+            L, R = _pair(tex, rig, T)
+            r = motion.update(StereoFrame(i, 0.5 * i, L.astype(np.uint16), R.astype(np.uint16), 2.0, 8), c)
+        out[match] = r
+    assert out["redetect"].ok and out["redetect"].n_matches >= 10
+    np.testing.assert_array_equal(out["redetect_or_follow"].T_cur_prev, out["redetect"].T_cur_prev)

@@ -1,10 +1,14 @@
 description: >-
   the default with the model-free motion stage following the previous pair's stereo points in both
-  eyes (motion.config.match: follow, algorithms.motion.follow_stereo_points) instead of matching
-  them to the next pair's own points; on the 8 mv_* views (issue 9's note) first poses came sooner
-  (comms_rbar_highsun 16.3 -> 18.3 m, 20-10 m requirement fraction 0.71 -> 0.83;
-  radarsat_vbar_backlit 0.75 -> 0.83), but mv_cubesat_rbar_backlit, acquired at 4.7 m instead of
-  3.5 m, came out half turned for 15 frames and comms_rbar_highsun had 1 flipped frame, so it is not
-  the default
+  eyes where matching them to the next pair's own points leaves under 10 rigid matches
+  (motion.config.match: redetect_or_follow, algorithms.motion.follow_stereo_points). Close in, the
+  next pair seldom holds the same edge pixels: fresh starts on the 8 mv_* views
+  (benchmarks/acquisition_frames.py --pipeline --every 3) failed at the motion stage on 63 of their 95
+  failures ("only 0-6 rigid matches"). Following them, the views' runs (benchmarks/medium_views.py)
+  gain mv_cubesat_rbar_backlit's 5-2 m requirement fraction 0.60 -> 0.71 (first pose 3.8 -> 5.1 m), no
+  flipped frame, the other bands the same; but fresh starts that used to stop at the motion stage now
+  reach acquisition on points it cannot verify, and 5 -> 14 of 176 first poses come out flipped
+  (mv_radarsat_vbar_backlit 0 -> 6 at 6-12 m, backlit: the truth's crease score 0.08), 80 of 176
+  within 3 deg and 1 % of range either way; so it is not the default (issue 9's note)
 base: default
-motion: {name: rigid_3d, config: {estimator: ransac, match: follow}}
+motion: {name: rigid_3d, config: {estimator: ransac, match: redetect_or_follow}}
