@@ -1,15 +1,15 @@
 description: proxbench's default - the seed's stages with point-to-plane registration in the grid ICP
 stereo: {name: edges, config: {n_points: 2000}}
-# three checks on what a first pose rests on (issue 9's note): below 500 points in a frame the flip check's margin
+# two checks on what a first pose rests on (issue 9's note): below 500 points in a frame the flip check's margin
 # grows as sqrt(500 / n), the inlier fraction's sampling spread (flip_margin_points: mv_cubesat_rbar_backlit,
 # acquired at 5.1 m with variants/follow.yaml, was turned round at 4.3 m on 71 points by a lead of 0.13 and back at
-# 3.4 m: 9 flipped frames); rival hypotheses still tied when their frames run out give no pose and acquisition
-# starts again (rival_runout: reacquire; leads of 0.001-0.012 were taken half turned on mv_radarsat_vbar_backlit);
-# and an acquired pose is output only where 0.3 of the frame's own points fit it (confirm_inliers: at 5.4-4.5 m on
-# mv_radarsat_vbar_backlit poses 133-147 deg off, found on the accumulated points, fitted 7 % of the frame's; right
-# poses on the CI suite's 640 x 480 frames at 17 m fit 0.55): fresh starts (benchmarks/acquisition_frames.py
-# --pipeline --every 3) 81 -> 80 of 176 within 3 deg and 1 % of range, flipped first poses 9 -> 5; the 8 mv_* views'
-# runs, make demo and medium_approach unchanged
+# 3.4 m: 9 flipped frames), and an acquired pose is output only where 0.3 of the frame's own points fit it
+# (confirm_inliers: at 5.4-4.5 m on mv_radarsat_vbar_backlit poses 133-147 deg off, found on the accumulated points,
+# fitted 7 % of the frame's; right poses on the CI suite's 640 x 480 frames at 17 m fit 0.55; at 0.6 they were
+# refused and a fresh-seed gate failed): fresh starts (benchmarks/acquisition_frames.py --pipeline --every 3)
+# 81 -> 82 of 176 within 3 deg and 1 % of range, flipped first poses 9 -> 6; the 8 mv_* views' runs, make demo and
+# medium_approach unchanged. Rivals still tied when their frames run out left without a pose (rival_runout:
+# reacquire): 82 -> 80, flipped 6 -> 5, so the leader is still taken
 motion: {name: rigid_3d, config: {estimator: ransac}}
 acquisition:
   name: pca_voxel
@@ -114,5 +114,5 @@ predictor: {name: constant_velocity}
 # runs comms_rbar_highsun 20-10 m 0.75 -> 0.83, comms_vbar_backlit 0.79 -> 0.83, cubesat_rbar_backlit 5-2 m
 # 0.54 -> 0.60, no flipped frame; fresh starts (--pipeline --every 3) 64 -> 65 of 176, flipped 7 -> 6 (at
 # 0.03 the views' runs were unchanged) (issue 9's note)
-medium: {flip_margin_points: 500, rival_runout: reacquire, confirm_inliers: 0.3, rival_refine: true, rival_margin: 0.02, flip_margin: 0.07, capped_alternative: 0.005, capped_within_m: 10, hold_weak: 0.05, hold_weak_within_m: 10, slide_learnt_within_m: 10, flip_watch_holds: true, visibility_gate: 0.02, track_alpha: 0.7, track_alpha_from_m: 10, flip_watch_lead: 0.02, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
+medium: {flip_margin_points: 500, confirm_inliers: 0.3, rival_refine: true, rival_margin: 0.02, flip_margin: 0.07, capped_alternative: 0.005, capped_within_m: 10, hold_weak: 0.05, hold_weak_within_m: 10, slide_learnt_within_m: 10, flip_watch_holds: true, visibility_gate: 0.02, track_alpha: 0.7, track_alpha_from_m: 10, flip_watch_lead: 0.02, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
 targets: {name: dots, config: {hint_windows: true, hint_gate_deg: 20}}
