@@ -377,6 +377,18 @@ def test_rival_hypotheses_are_decided_on_the_image_over_frames(model):
         _run(world, model, v.model_copy(update={"medium": MediumRangeSettings(rival_frames=0)}))
 
 
+def _run_rivals(model, acquisition: str, world: World, **medium) -> list:
+    """``_run`` with a fake acquisition that hands on one rival, the follow tracker and 4 rival frames."""
+    from algorithms.config import MediumRangeSettings
+
+    v = _variant(
+        acquisition=StageChoice(name=acquisition, config={"max_rivals": 1}),
+        tracking=StageChoice(name="fake_tracking_follow"),
+        medium=MediumRangeSettings(rival_frames=4, **medium),
+    )
+    return _run(world, model, v)
+
+
 def _flipped_at(k: int, T) -> bool:
     return se3.rotation_angle_deg(T[:3, :3].T @ WORLD.T(k)[:3, :3]) > 90
 
@@ -451,15 +463,8 @@ def test_the_paired_median_decides_for_the_truth_that_one_bad_frame_costs_the_me
     """On the fourth scored frame the mean of all frames picks the half turn (the truth's one bad
     frame while it converged: 0.587 against 0.662); the median of the per-frame differences
     picks the truth, which led on three of the four frames."""
-    from algorithms.config import MediumRangeSettings
-
-    world = World([16.0 - 0.1 * k for k in range(20)])
-    v = _variant(
-        acquisition=StageChoice(name="fake_acq_scripted_rivals", config={"max_rivals": 1}),
-        tracking=StageChoice(name="fake_tracking_follow"),
-        medium=MediumRangeSettings(rival_frames=4, rival_statistic=statistic),
-    )
-    out = _run(world, model, v)
+    out = _run_rivals(model, "fake_acq_scripted_rivals", World([16.0 - 0.1 * k for k in range(20)]),
+                      rival_statistic=statistic)  # fmt: skip
     ok = [(k, e) for k, (e, _) in enumerate(out) if e.status is Status.OK]
     flipped = statistic == "mean"
     assert ok and all(_flipped_at(k, e.T_cam_target) == flipped for k, e in ok)
@@ -817,15 +822,7 @@ class FakeTieAcquisition(FakeRivalAcquisition):
 def test_a_tie_to_the_end_of_the_rival_frames_outputs_no_pose_when_asked_to_reacquire(model, runout):
     """``rival_runout``: ``leader`` outputs the leader of a tie once the frames run out (here the
     half turn, a coin toss); ``reacquire`` outputs nothing and acquires again from fresh motion."""
-    from algorithms.config import MediumRangeSettings
-
-    world = World([15.0 - 0.1 * k for k in range(14)])
-    v = _variant(
-        acquisition=StageChoice(name="fake_acq_tie", config={"max_rivals": 1}),
-        tracking=StageChoice(name="fake_tracking_follow"),
-        medium=MediumRangeSettings(rival_frames=4, rival_runout=runout),
-    )
-    out = _run(world, model, v)
+    out = _run_rivals(model, "fake_acq_tie", World([15.0 - 0.1 * k for k in range(14)]), rival_runout=runout)
     k_acq = WORLD.acquired[0]
     ok = [k for k, (e, _) in enumerate(out) if e.status is Status.OK]
     if runout == "leader":
