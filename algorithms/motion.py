@@ -76,10 +76,12 @@ class RigidMotion:
         if config.match != "redetect" and rig is None:
             raise ValueError(f"motion.config.match '{config.match}' needs the stereo rig")
         self.cfg, self.rig = config, rig
-        self.rng = np.random.default_rng(config.seed)
         self.reset()
 
     def reset(self) -> None:
+        """Forget the previous pair and the accumulated points; the sampling generator starts again from
+        its seed, so that a fresh start computes the same whatever ran before it."""
+        self.rng = np.random.default_rng(self.cfg.seed)
         self.prev: tuple[StereoFrame, SparseCloud, tuple[np.ndarray, np.ndarray]] | None = None
         self.points = np.zeros((0, 3))
         self.n_frames = 0

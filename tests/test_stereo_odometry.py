@@ -169,3 +169,23 @@ def test_redetect_or_follow_is_the_seeds_matching_where_that_finds_the_motion(wo
         out[match] = r
     assert out["redetect"].ok and out["redetect"].n_matches >= 10
     np.testing.assert_array_equal(out["redetect_or_follow"].T_cur_prev, out["redetect"].T_cur_prev)
+
+
+def test_a_reset_motion_stage_computes_what_a_fresh_one_does(world):
+    """``RigidMotion.reset`` starts the sampling generator again from its seed: a start after other
+    work gives the same motion as a new stage (the fresh-start benchmark's starts are independent)."""
+    from algorithms.motion import RigidMotion
+
+    rig, tex, T0, T_cur_prev, rng = world
+    T1 = T_cur_prev @ T0
+    frames = []
+    for i, T in enumerate((T0, T1)):
+        L, R = _pair(tex, rig, T)
+        frames.append((StereoFrame(i, 0.5 * i, L.astype(np.uint16), R.astype(np.uint16), 2.0, 8), _cloud(rig, T, rng)))
+    used = RigidMotion(RigidMotionConfig(iterations=50), rig)
+    for f in (*frames, *frames[::-1]):  # other work first: the generator moves on
+        used.update(*f)
+    used.reset()
+    fresh = RigidMotion(RigidMotionConfig(iterations=50), rig)
+    out = [[m.update(*f) for f in frames][-1] for m in (used, fresh)]
+    assert out[0].ok and np.array_equal(out[0].T_cur_prev, out[1].T_cur_prev)

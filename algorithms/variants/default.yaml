@@ -8,7 +8,7 @@ stereo: {name: edges, config: {n_points: 2000}}
 # fitted 7 % of the frame's; right poses on the CI suite's 640 x 480 frames at 17 m fit 0.55; at 0.6 they were
 # refused and a fresh-seed gate failed): fresh starts (benchmarks/acquisition_frames.py --pipeline --every 3)
 # 81 -> 82 of 176 within 3 deg and 1 % of range, flipped first poses 9 -> 6 (a few starts are within that benchmark's
-# noise: a start depends on the random stream earlier ones left); the 8 mv_* views' runs, make demo and
+# noise: the same code with each start's motion generator reseeded gives 78 and 6); the 8 mv_* views' runs, make demo and
 # medium_approach unchanged. Rivals still tied when their frames run out left without a pose (rival_runout:
 # reacquire): 82 -> 80, flipped 6 -> 5, so the leader is still taken
 motion: {name: rigid_3d, config: {estimator: ransac}}
