@@ -207,7 +207,7 @@ class MediumRange:
 
     def _unconfirmed(self, cloud: SparseCloud, T: np.ndarray) -> str | None:
         """``confirm_inliers``: why this frame's points do not confirm the acquired pose, or None.
-        Measured on mv_radarsat_vbar_backlit at 5.4-4.5 m: poses 133-147 deg off, acquired on the
+        Measured on mv_radarsat_vbar_backlit at 4.5-4.4 m: poses 133-147 deg off, acquired on the
         accumulated points, fitted 7 % of the frame's own points (the truth 18-23 %)."""
         if not self.cfg.confirm_inliers or not hasattr(self.acquirer, "score_poses"):
             return None

@@ -102,10 +102,10 @@ class RigidMotion:
                 points_cam_m=self.points.copy(),
             )
         prev_frame, prev_cloud, prev8 = self.prev
-        with t("match"):  # 1. features across the pairs, with 3D in both; 2. false matches pruned by rigidity
-            i_prev, B = self._rigid_matches(prev8, eyes8, prev_cloud, cloud, self.cfg.match == "follow")
-            if len(i_prev) < MIN_MATCHES and self.cfg.match == "redetect_or_follow":
-                i_prev, B = self._rigid_matches(prev8, eyes8, prev_cloud, cloud, True)
+        # 1. features across the pairs, with 3D in both; 2. false matches pruned by rigidity
+        i_prev, B = self._rigid_matches(prev8, eyes8, prev_cloud, cloud, self.cfg.match == "follow", t)
+        if len(i_prev) < MIN_MATCHES and self.cfg.match == "redetect_or_follow":  # the next pair lacks them
+            i_prev, B = self._rigid_matches(prev8, eyes8, prev_cloud, cloud, True, t)
         if len(i_prev) < MIN_MATCHES:
             self._start(frame, cloud, eyes8)
             return MotionResult(
@@ -150,10 +150,12 @@ class RigidMotion:
         self.points = cloud.points_cam_m.copy()
         self.n_frames = 1
 
-    def _rigid_matches(self, prev8, cur8, prev_cloud: SparseCloud, cloud: SparseCloud, follow: bool):
-        """``_match`` pruned by rigidity (``_rigid_subset``)."""
-        i_prev, B = self._match(prev8, cur8, prev_cloud, cloud, follow)
-        keep = _rigid_subset(prev_cloud.points_cam_m[i_prev], B, self.cfg)
+    def _rigid_matches(self, prev8, cur8, prev_cloud: SparseCloud, cloud: SparseCloud, follow: bool, t: StageTimer):
+        """``_match`` pruned by rigidity (``_rigid_subset``), timed as the stages ``match`` and ``rigidity``."""
+        with t("match"):
+            i_prev, B = self._match(prev8, cur8, prev_cloud, cloud, follow)
+        with t("rigidity"):
+            keep = _rigid_subset(prev_cloud.points_cam_m[i_prev], B, self.cfg)
         return i_prev[keep], B[keep]
 
     def _match(

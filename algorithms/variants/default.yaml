@@ -2,10 +2,10 @@ description: proxbench's default - the seed's stages with point-to-plane registr
 stereo: {name: edges, config: {n_points: 2000}}
 # two checks on what a first pose rests on (issue 9's note): below 500 points in a frame the flip check's margin
 # grows as sqrt(500 / n), the inlier fraction's sampling spread (flip_margin_points: mv_cubesat_rbar_backlit,
-# acquired at 5.1 m with variants/follow.yaml, was turned round at 4.3 m on 71 points by a lead of 0.13 and back at
+# acquired at 5.1 m with the motion following points (match: follow), was turned round at 4.3 m on 71 points by a lead of 0.13 and back at
 # 3.4 m: 9 flipped frames), and an acquired pose is output only where 0.3 of the frame's own points fit it
-# (confirm_inliers: at 5.4-4.5 m on mv_radarsat_vbar_backlit poses 133-147 deg off, found on the accumulated points,
-# fitted 7 % of the frame's; right poses on the CI suite's 640 x 480 frames at 17 m fit 0.55; at 0.6 they were
+# (confirm_inliers: at 4.5-4.4 m on mv_radarsat_vbar_backlit poses 133-147 deg off, found on the accumulated points,
+# fitted 7 % of the frame's; right poses on the CI suite's 640 x 480 frames at 18-16 m fit 0.55-0.57; at 0.6 they were
 # refused and a fresh-seed gate failed): fresh starts (benchmarks/acquisition_frames.py --pipeline --every 3)
 # 81 -> 82 of 176 within 3 deg and 1 % of range, flipped first poses 9 -> 6 (a few starts are within that benchmark's
 # noise: the same code with each start's motion generator reseeded gives 78 and 6); the 8 mv_* views' runs, make demo and

@@ -8,7 +8,7 @@ description: >-
   gain mv_cubesat_rbar_backlit's 5-2 m requirement fraction 0.60 -> 0.71 (first pose 3.8 -> 5.1 m), no
   flipped frame, the other bands the same; but fresh starts that used to stop at the motion stage now
   reach acquisition on points it cannot verify, and 5 -> 14 of 176 first poses come out flipped (with rival_runout: reacquire)
-  (mv_radarsat_vbar_backlit 0 -> 6 at 6-12 m, backlit: the truth's crease score 0.08), 80 of 176
+  (mv_radarsat_vbar_backlit 0 -> 6, backlit: the truth's crease score there 0.08-0.13), 80 of 176
   within 3 deg and 1 % of range either way; so it is not the default (issue 9's note)
 base: default
 motion: {name: rigid_3d, config: {estimator: ransac, match: redetect_or_follow}}
