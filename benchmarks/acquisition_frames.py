@@ -16,8 +16,15 @@ is 20 m to 2 m.
 fresh medium range stepped on to its first pose (``pipeline_attempts``; time is then the whole
 start, every frame's stereo included).
 
+``--seeds 0 1 2`` runs every scene once per seed, the seed given to the two sampling stages (the motion
+stage's RANSAC and the acquisition's subsampling and plane fit; the variant's own seeds otherwise), and
+prints each seed's figures and their spread: one start's outcome can turn on its random draws, so a
+difference of a few starts between two variants is only a difference where it exceeds that spread.
+``--jobs N`` runs N scenes (or scene-seed pairs) at once in separate processes (their times are then no
+figure: each process has the machine's cores to share).
+
     .venv/bin/python benchmarks/acquisition_frames.py [--suite medium_views] [--variant default] [--every 1]
-        [--pipeline]
+        [--pipeline] [--seeds 0 1 2] [--jobs 2] [--out rows.csv]
 """
 
 from __future__ import annotations
@@ -57,11 +64,20 @@ def fill_fraction(model_vertices_m: np.ndarray, T_cam_target: np.ndarray, intr) 
     return float(img.mean())
 
 
-def _scene(entry: dict, variant: str | None, cache: Path):
+def reseeded(variant, seed: int | None):
+    """The variant with ``seed`` as the seed of its motion and acquisition stages (unchanged for None)."""
+    if seed is None:
+        return variant
+    stages = {k: getattr(variant, k) for k in ("motion", "acquisition")}
+    update = {k: c.model_copy(update={"config": {**c.config, "seed": seed}}) for k, c in stages.items()}
+    return variant.model_copy(update=update)
+
+
+def _scene(entry: dict, variant: str | None, cache: Path, seed: int | None = None):
     """(the prepared scenario, its rendered sequence, a medium range built for it)."""
     sc = render_job.prepare(entry["scenario"], entry.get("overrides") or {})
     seq = SequenceReader(render_job.render(sc, cache, progress=False).path)
-    v = load_variant_or_fail(variant or entry.get("variant", "default"))
+    v = reseeded(load_variant_or_fail(variant or entry.get("variant", "default")), seed)
     return sc, seq, build_pipeline(v, sc.model, seq.rig, cache).medium
 
 
@@ -72,8 +88,9 @@ def _judged(T: np.ndarray, T_true: np.ndarray, range_m: float) -> dict:
     return {"r_err_deg": r, "t_err_pct": t, "success": bool(r <= 3.0 and t <= 1.0)}
 
 
-def attempts(name: str, entry: dict, variant: str | None, cache: Path, every: int) -> list[dict]:
-    sc, seq, medium = _scene(entry, variant, cache)
+def attempts(name: str, entry: dict, variant: str | None, cache: Path, every: int, seed=None) -> list[dict]:
+    """One acquisition attempt on every ``every``-th eligible frame (module docstring)."""
+    sc, seq, medium = _scene(entry, variant, cache, seed)
     verts, rows, started = sc.model.vertices_m, [], False
     for i in range(len(seq)):
         truth = seq.truth(i)
@@ -99,13 +116,15 @@ def attempts(name: str, entry: dict, variant: str | None, cache: Path, every: in
     return rows
 
 
-def pipeline_attempts(name: str, entry: dict, variant: str | None, cache: Path, every: int) -> list[dict]:
+def pipeline_attempts(
+    name: str, entry: dict, variant: str | None, cache: Path, every: int, seed: int | None = None
+) -> list[dict]:
     """``--pipeline``: from every ``every``-th eligible frame, the pipeline's medium range started
     afresh (``MediumRange.reset``, a cold stereo window) and stepped on until its first pose, which
     is judged: the acquisition as the pipeline runs it (motion accumulated, the attempt, rival
     hypotheses decided over the next frames, the flip watch), with the frames and seconds it took.
     A start that gives no pose within ``HORIZON`` frames or before 2 m counts as a failure."""
-    sc, seq, medium = _scene(entry, variant, cache)
+    sc, seq, medium = _scene(entry, variant, cache, seed)
     rows, started = [], False
     for i in range(len(seq)):
         truth = seq.truth(i)
@@ -131,6 +150,65 @@ def pipeline_attempts(name: str, entry: dict, variant: str | None, cache: Path, 
     return rows
 
 
+def _task(args: tuple) -> tuple[str, int | None, list[dict]]:
+    """One scene with one seed (a process pool's unit of work): (name, seed, its rows)."""
+    name, entry, variant, cache, every, seed, pipeline = args
+    rows = (pipeline_attempts if pipeline else attempts)(name, entry, variant, cache, every, seed)
+    return name, seed, [r | {"seed": seed} for r in rows]
+
+
+def _flipped(d) -> int:
+    return int((d["r_err_deg"] > 90).sum()) if "r_err_deg" in d else 0
+
+
+def _scene_line(name: str, seed: int | None, d) -> str:
+    tag = f"{name:28s}" + (f" seed {seed}" if seed is not None else "")
+    if not len(d):
+        return f"{tag} no eligible frame"
+    return (
+        f"{tag} attempts {len(d):3d}  success {100 * d['success'].mean():5.1f} %  "
+        f"accepted {100 * d['accepted'].mean():5.1f} %  flipped {_flipped(d):2d}  "
+        f"time median {d['attempt_s'].median():.3f} s, p95 {d['attempt_s'].quantile(0.95):.3f} s"
+    )
+
+
+def summary(d, pipeline: bool) -> None:
+    """The whole run's figures and per range band; with several seeds, each seed's and their spread."""
+    import pandas as pd
+
+    what = "starts" if pipeline else "attempts"
+    ok, acc, t = 100 * d["success"].mean(), 100 * d["accepted"].mean(), d["attempt_s"]
+    print(f"all: {len(d)} {what}, success {ok:.1f} %, accepted {acc:.1f} %, ", end="")
+    print(f"time median {t.median():.3f} s, p95 {t.quantile(0.95):.3f} s")
+    if pipeline and "frames" in d:
+        f = d["frames"]
+        print(f"frames from the start to the first pose: median {f.median():.0f}, max {f.max():.0f}")
+    bands = pd.cut(d["range_m"], [2.0, 5.0, 10.0, 20.0], labels=["2-5 m", "5-10 m", "10-20 m"])
+    for band, g in d.groupby(bands, observed=True):
+        print(
+            f"  {band:8s} {len(g):4d} {what}: success {100 * g['success'].mean():5.1f} %, "
+            f"accepted {100 * g['accepted'].mean():5.1f} %, flipped {_flipped(g)}"
+        )
+    seeds = d["seed"].dropna().unique()
+    if len(seeds) < 2:
+        return
+    per = d.groupby("seed").agg(n=("success", "size"), success=("success", "sum"))
+    per["flipped"] = [_flipped(g) for _, g in d.groupby("seed")]
+    for seed, r in per.iterrows():
+        print(f"  seed {int(seed)}: {int(r.success)} of {int(r.n)} {what} succeed, flipped {int(r.flipped)}")
+    s, f = per["success"], per["flipped"]
+    print(
+        f"  over {len(per)} seeds: success {s.mean():.1f} +- {s.std(ddof=1):.1f} (min {s.min()}, max {s.max()}), "
+        f"flipped {f.mean():.1f} +- {f.std(ddof=1):.1f}"
+    )
+    keys = ["scene", "frame"]
+    by_start = d.groupby(keys)["success"].sum()
+    print(
+        f"  {what} that succeed under every seed {int((by_start == len(per)).sum())}, under none "
+        f"{int((by_start == 0).sum())}, under some {int(((by_start > 0) & (by_start < len(per))).sum())}"
+    )
+
+
 def main() -> None:
     import pandas as pd
 
@@ -141,44 +219,35 @@ def main() -> None:
     ap.add_argument("--every", type=int, default=1, help="an attempt on every k-th eligible frame")
     ap.add_argument("--only", nargs="*", help="these entries only")
     ap.add_argument("--pipeline", action="store_true", help="the pipeline's acquisition from each start frame")
+    ap.add_argument("--seeds", type=int, nargs="*", default=None, help="run every scene once per seed")
+    ap.add_argument("--jobs", type=int, default=1, help="scenes run at once, each in its own process")
     ap.add_argument("--out", type=Path, default=None, help="write every attempt's row to this CSV")
     args = ap.parse_args()
     cache = args.cache or render_job.default_cache_root()
+    entries = {n: e for n, e in load_suite(args.suite)["entries"].items() if not args.only or n in args.only}
+    tasks = [
+        (name, entry, args.variant, cache, args.every, seed, args.pipeline)
+        for seed in (args.seeds or [None])
+        for name, entry in entries.items()
+    ]
     rows = []
-    for name, entry in load_suite(args.suite)["entries"].items():
-        if args.only and name not in args.only:
-            continue
-        got = (pipeline_attempts if args.pipeline else attempts)(name, entry, args.variant, cache, args.every)
-        rows += got
-        d = pd.DataFrame(got)
-        flipped = int((d["r_err_deg"] > 90).sum()) if "r_err_deg" in d else 0
-        if len(d):
-            print(
-                f"{name:28s} attempts {len(d):3d}  success {100 * d['success'].mean():5.1f} %  "
-                f"accepted {100 * d['accepted'].mean():5.1f} %  flipped {flipped:2d}  "
-                f"time median {d['attempt_s'].median():.3f} s, p95 {d['attempt_s'].quantile(0.95):.3f} s",
-                flush=True,
-            )
-        else:
-            print(f"{name:28s} no eligible frame", flush=True)
+    if args.jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(args.jobs) as pool:
+            for fut in as_completed([pool.submit(_task, t) for t in tasks]):
+                name, seed, got = fut.result()
+                rows += got
+                print(_scene_line(name, seed, pd.DataFrame(got)), flush=True)
+    else:
+        for t in tasks:
+            name, seed, got = _task(t)
+            rows += got
+            print(_scene_line(name, seed, pd.DataFrame(got)), flush=True)
     d = pd.DataFrame(rows)
     if args.out:
         d.to_csv(args.out, index=False)
-    ok, acc, t = 100 * d["success"].mean(), 100 * d["accepted"].mean(), d["attempt_s"]
-    what = "starts" if args.pipeline else "attempts"
-    print(f"all: {len(d)} {what}, success {ok:.1f} %, accepted {acc:.1f} %, ", end="")
-    print(f"time median {t.median():.3f} s, p95 {t.quantile(0.95):.3f} s")
-    if args.pipeline and "frames" in d:
-        print(
-            f"frames from the start to the first pose: median {d['frames'].median():.0f}, max {d['frames'].max():.0f}"
-        )
-    bands = pd.cut(d["range_m"], [2.0, 5.0, 10.0, 20.0], labels=["2-5 m", "5-10 m", "10-20 m"])
-    for band, g in d.groupby(bands, observed=True):
-        flipped = int((g["r_err_deg"] > 90).sum()) if "r_err_deg" in g else 0
-        print(
-            f"  {band:8s} {len(g):4d} {what}: success {100 * g['success'].mean():5.1f} %, "
-            f"accepted {100 * g['accepted'].mean():5.1f} %, flipped {flipped}"
-        )
+    summary(d, args.pipeline)
 
 
 if __name__ == "__main__":
