@@ -48,6 +48,12 @@ class MediumRangeSettings(BaseModel):
         description="when rival_frames run out with no hypothesis ahead by rival_margin: output the leader, or "
         "output none and acquire again from fresh motion (the image could not tell the hypotheses apart)",
     )
+    rival_provisional: float = Field(
+        0.0,
+        ge=0,
+        description="while rival hypotheses are being decided, the leader's pose is output (source "
+        "'provisional') once it leads every rival by this, short of rival_margin (0: no pose until decided)",
+    )
     rival_statistic: Literal["mean", "paired_median"] = Field(
         "mean", description="the lead: mean score over the window, or the median of per-frame score differences"
     )
@@ -79,6 +85,12 @@ class MediumRangeSettings(BaseModel):
         ge=0,
         lt=1,
         description="an extra start's fit replaces the prediction's only when its cost is lower by this fraction",
+    )
+    start_edges: bool = Field(
+        False,
+        description="tracking: a start that fits the points better replaces the prediction's pose only where its "
+        "visible creases lie no farther from the left image's edges (EdgeScorer.score): on a few dozen points a "
+        "start 8 deg off can fit 5 % better",
     )
     start_tol_factor: float = Field(
         0.0,

@@ -266,6 +266,9 @@ class MediumRange:
         if not self._decided(gap, self.hyps[0].n):
             left = self.cfg.rival_frames - self.hyps[0].n
             why = f"deciding between {len(self.hyps)} hypotheses (lead {gap:.3f}, {left} frames left)"
+            if self.cfg.rival_provisional and gap >= self.cfg.rival_provisional:  # the leader, marked as such
+                T, extras = self.hyps[lead].T_cam_target, {"provisional": 1.0, "rival_lead": gap}
+                return self._estimate(frame, Status.OK, ms, T, conf, "provisional", res, why, extras)
             return self._estimate(frame, Status.REJECTED, ms, reason=why, conf=conf)
         winner = self.hyps[lead]
         self.predictor, self.hyps = winner.predictor, []
@@ -742,9 +745,21 @@ class MediumRange:
         t0 = time.perf_counter()  # the subset's verdict, checked on all the points
         better = self.tracker.fit_cost(cloud, polished.T_cam_target) < self.tracker.fit_cost(cloud, res.T_cam_target)
         ms["starts.fit"] += (time.perf_counter() - t0) * 1e3
-        if not better:
+        if not better or not self._start_seen(frame, polished.T_cam_target, res.T_cam_target, ms):
             return res, None
         return polished, polished.T_cam_target @ se3.invert(res.T_cam_target)
+
+    def _start_seen(self, frame: StereoFrame | None, T_start: np.ndarray, T_res: np.ndarray, ms) -> bool:
+        """``start_edges``: the start's visible creases lie no farther from the left image's edges
+        than the prediction's (``EdgeScorer.score``); True where that is off or there is no image."""
+        if not self.cfg.start_edges or frame is None or not hasattr(self.acquirer, "edge_scorer"):
+            return True
+        t0 = time.perf_counter()
+        scorer = self.acquirer.edge_scorer
+        dist = scorer.distance_map(frame.left, frame.bit_depth)
+        seen = scorer.score(T_start, dist) >= scorer.score(T_res, dist)
+        ms["starts.edges"] = ms.get("starts.edges", 0.0) + (time.perf_counter() - t0) * 1e3
+        return seen
 
     def _capped_alternative(self, frame, cloud: SparseCloud, T_pred: np.ndarray, res: PoseResult, ms) -> PoseResult:
         """With ``capped_alternative``, below ``capped_within_m`` and while not deciding: ICP from the

@@ -655,6 +655,54 @@ def test_rotation_starts_turn_a_stuck_track_into_the_better_basin(model, starts)
         assert err_deg == pytest.approx(1.8) and err_m == pytest.approx(np.radians(1.8) * 1.0, rel=0.01)
 
 
+class _EdgesAt:
+    """An edge scorer whose crease score is 1 at ``T_best`` and falls by 0.1 per degree away."""
+
+    def __init__(self, T_best: np.ndarray):
+        self.T_best = T_best
+
+    def distance_map(self, image, bit_depth):
+        return None
+
+    def score(self, T, dist) -> float:
+        return 1.0 - 0.1 * se3.rotation_angle_deg(T[:3, :3].T @ self.T_best[:3, :3])
+
+
+@pytest.mark.parametrize("edges_at", ["truth", "prediction"])
+def test_start_edges_keeps_a_start_only_where_the_image_agrees(model, edges_at):
+    """``start_edges``: a start that fits the points better (the truth's basin, 1.8 deg from the
+    prediction) replaces the prediction's pose where its creases score at least as well on the
+    image, and not where the image prefers the prediction's pose (on a few dozen points a start
+    8 deg off fitted 5 % better: mv_radarsat_rbar_sun70 at 3.2 m)."""
+    from algorithms.config import MediumRangeSettings
+
+    global WORLD
+    WORLD = dataclasses.replace(World([10.0] * 4), T_target_interface=model.T_target_interface)
+    v = _variant(
+        tracking=StageChoice(name="fake_tracking_turned"),
+        medium=MediumRangeSettings(rotation_starts=2, rotation_step_deg=2.0, start_edges=True),
+    )
+    med = Pipeline(v, StereoRig.parallel(CameraIntrinsics.from_hfov(64, 48, 40.0), 0.3), model).medium
+    WORLD.current = 0
+    T = WORLD.T(0)
+    c = T[:3, 3] + np.array([0.0, 0.0, -1.0])
+    R = se3.so3_exp(np.radians(1.8) * np.array([0.0, 1.0, 0.0]))
+    T_pred = se3.make_T(R, c - R @ c) @ T
+    med.acquirer.edge_scorer = _EdgesAt(T if edges_at == "truth" else T_pred)
+    pts = c + np.random.default_rng(0).normal(0.0, 0.01, (50, 3))
+    img = np.zeros((48, 64), np.uint16)
+    ms: dict = {}
+    res, moved = med._track_from(
+        SparseCloud(status=Status.OK, points_cam_m=pts), T_pred, ms, StereoFrame(0, 0.0, img, img, 2.0, 12)
+    )
+    err_deg = se3.rotation_angle_deg(res.T_cam_target[:3, :3].T @ T[:3, :3])
+    assert "starts.edges" in ms
+    if edges_at == "truth":
+        assert err_deg < 1e-9 and moved is not None
+    else:
+        assert err_deg == pytest.approx(1.8) and moved is None
+
+
 def test_a_start_that_fits_only_marginally_better_does_not_take_over(model):
     """``start_margin``: a start's fit must beat the prediction's by that fraction."""
     from algorithms.config import MediumRangeSettings
