@@ -51,8 +51,9 @@ class MediumRangeSettings(BaseModel):
     rival_provisional: float = Field(
         0.0,
         ge=0,
-        description="while rival hypotheses are being decided, the leader's pose is output (source "
-        "'provisional') once it leads every rival by this, short of rival_margin (0: no pose until decided)",
+        description="while rival hypotheses are being decided, the leader's pose is output (marked by the "
+        "estimate's extra 'provisional') once it leads every rival by this, short of rival_margin (0: no pose "
+        "until decided)",
     )
     rival_statistic: Literal["mean", "paired_median"] = Field(
         "mean", description="the lead: mean score over the window, or the median of per-frame score differences"

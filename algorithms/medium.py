@@ -268,7 +268,7 @@ class MediumRange:
             why = f"deciding between {len(self.hyps)} hypotheses (lead {gap:.3f}, {left} frames left)"
             if self.cfg.rival_provisional and gap >= self.cfg.rival_provisional:  # the leader, marked as such
                 T, extras = self.hyps[lead].T_cam_target, {"provisional": 1.0, "rival_lead": gap}
-                return self._estimate(frame, Status.OK, ms, T, conf, "provisional", res, why, extras)
+                return self._estimate(frame, Status.OK, ms, T, conf, source, res, why, extras)
             return self._estimate(frame, Status.REJECTED, ms, reason=why, conf=conf)
         winner = self.hyps[lead]
         self.predictor, self.hyps = winner.predictor, []

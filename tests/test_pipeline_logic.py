@@ -389,6 +389,33 @@ def _run_rivals(model, acquisition: str, world: World, **medium) -> list:
     return _run(world, model, v)
 
 
+PROVISIONAL_CASES = [
+    ("fake_acq_rivals", 0.0),
+    ("fake_acq_rivals", 0.02),
+    ("fake_acq_rivals", 0.04),
+    ("fake_acq_tie", 0.02),
+]
+
+
+@pytest.mark.parametrize(("acquisition", "provisional"), PROVISIONAL_CASES)
+def test_the_leader_is_output_as_provisional_while_rivals_are_decided(model, acquisition, provisional):
+    """``rival_provisional``: while the rivals are decided (the truth leads the half turn by 0.03 a
+    frame, under the 0.05 that decides at once) the leader is output, marked provisional, where it
+    leads by at least that; at 0 or above the lead, and in a tie, no pose until the 4th frame."""
+    out = _run_rivals(model, acquisition, World([15.0 - 0.1 * k for k in range(14)]), rival_provisional=provisional)
+    k_acq = WORLD.acquired[0]
+    shown = acquisition == "fake_acq_rivals" and provisional == 0.02
+    for k in range(k_acq, k_acq + 3):  # the 3 frames of deciding
+        e = out[k][0]
+        assert (e.status is Status.OK) is shown and (e.extras.get("provisional") == 1.0) is shown
+        if shown:
+            assert e.extras["rival_lead"] == pytest.approx(0.03) and not _flipped_at(k, e.T_cam_target)
+        else:
+            assert "deciding between 2 hypotheses" in e.reason
+    decided = out[k_acq + 3][0]
+    assert decided.status is Status.OK and "provisional" not in decided.extras
+
+
 def _flipped_at(k: int, T) -> bool:
     return se3.rotation_angle_deg(T[:3, :3].T @ WORLD.T(k)[:3, :3]) > 90
 

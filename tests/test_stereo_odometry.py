@@ -92,7 +92,7 @@ def test_nothing_to_follow_in_a_blank_pair(world):
 
 
 def test_tracking_predicts_by_odometry_from_a_frame_tracked_just_before(world):
-    """With ``odometry_predict`` (``variants/odometry.yaml``) the prediction is the previous frame's
+    """With ``odometry_predict`` (the default; not ``variants/velocity.yaml``) the prediction is the previous frame's
     tracked pose moved by the odometry; without a tracked previous frame, the predictor's."""
     from algorithms.config import load_variant
     from algorithms.medium import MediumRange
@@ -100,8 +100,8 @@ def test_tracking_predicts_by_odometry_from_a_frame_tracked_just_before(world):
 
     rig, tex, T0, T_cur_prev, rng = world
     model = build_target_model("cubesat", n_surface_points=500)
-    assert MediumRange(load_variant("default"), rig, model).odometry is None
-    med = MediumRange(load_variant("odometry"), rig, model)
+    assert MediumRange(load_variant("velocity"), rig, model).odometry is None
+    med = MediumRange(load_variant("default"), rig, model)
     T_track = se3.make_T(np.eye(3), [0.0, 0.0, 1.5])  # any pose: the odometry moves whatever was tracked
     frames = []
     for i, T in enumerate((T0, T_cur_prev @ T0)):

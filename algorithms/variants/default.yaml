@@ -115,5 +115,17 @@ predictor: {name: constant_velocity}
 # runs comms_rbar_highsun 20-10 m 0.75 -> 0.83, comms_vbar_backlit 0.79 -> 0.83, cubesat_rbar_backlit 5-2 m
 # 0.54 -> 0.60, no flipped frame; fresh starts (--pipeline --every 3) 64 -> 65 of 176, flipped 7 -> 6 (at
 # 0.03 the views' runs were unchanged) (issue 9's note)
-medium: {flip_margin_points: 500, confirm_inliers: 0.3, rival_refine: true, rival_margin: 0.02, flip_margin: 0.07, capped_alternative: 0.005, capped_within_m: 10, hold_weak: 0.05, hold_weak_within_m: 10, slide_learnt_within_m: 10, flip_watch_holds: true, visibility_gate: 0.02, track_alpha: 0.7, track_alpha_from_m: 10, flip_watch_lead: 0.02, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
+# tracking predicts by stereo odometry (odometry_predict: the last tracked pose moved by the target's motion
+# between the two pairs, their points followed in both eyes), the flat face's free twists held at that
+# prediction rather than at a constant-velocity extrapolation that feeds on itself (mv_radarsat_vbar_backlit
+# at 2.8-2.0 m, no relative rotation in truth: the held track turned 4 deg a frame, 52 deg off at 2 m), an
+# extra ICP start replaces the prediction's pose only where the image's edges agree (start_edges: on 53 points
+# at 3.2 m on mv_radarsat_rbar_sun70 a start 8 deg off fitted 5 % better), and a hypothesis that leads its rivals
+# by 0.01 is output as provisional while they are decided (rival_provisional; at any lead one frame of
+# mv_comms_rbar_highsun was output half turned): on the 8 mv_* views (benchmarks/medium_views.py)
+# comms_rbar_highsun 5-2 m 0.87 -> 0.97, comms_vbar_backlit 20-10 m 0.83 -> 0.92, radarsat_rbar_sun70 5-2 m
+# 0.45 -> 0.77, radarsat_vbar_backlit 10-5 m 0.58 -> 0.62 and 5-2 m 0.48 -> 0.71, cubesat_vbar 10-5 m
+# 0.78 -> 0.83, cubesat_rbar_backlit 5-2 m 0.57 -> 0.71, no band lower, no flipped frame; start_edges alone
+# took radarsat_vbar_backlit 5-2 m to 0.06 (the starts had been undoing the runaway) (issue 9's note)
+medium: {odometry_predict: true, start_edges: true, rival_provisional: 0.01, flip_margin_points: 500, confirm_inliers: 0.3, rival_refine: true, rival_margin: 0.02, flip_margin: 0.07, capped_alternative: 0.005, capped_within_m: 10, hold_weak: 0.05, hold_weak_within_m: 10, slide_learnt_within_m: 10, flip_watch_holds: true, visibility_gate: 0.02, track_alpha: 0.7, track_alpha_from_m: 10, flip_watch_lead: 0.02, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
 targets: {name: dots, config: {hint_windows: true, hint_gate_deg: 20}}
