@@ -220,6 +220,12 @@ class MediumRangeSettings(BaseModel):
         "algorithms.motion.StereoOdometry), where that motion is found, instead of the constant-velocity "
         "extrapolation (a face that fills the view leaves its in-plane translation to the prediction)",
     )
+    odometry_points: int = Field(
+        0,
+        ge=0,
+        description="the stereo odometry follows at most this many of the previous pair's points, spread evenly "
+        "through the cloud (0: all of them)",
+    )
     edge_refine: bool = Field(
         False,
         description="tracking: the tracked pose refined by a few Gauss-Newton steps on its points' point-to-plane "

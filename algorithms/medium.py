@@ -91,7 +91,7 @@ class MediumRange:
         self.odometry = None
         if self.cfg.odometry_predict:
             motion_cfg = self.motion.cfg if isinstance(self.motion, RigidMotion) else RigidMotionConfig()
-            self.odometry = StereoOdometry(motion_cfg, rig)
+            self.odometry = StereoOdometry(motion_cfg, rig, self.cfg.odometry_points)
         self._last_tracked: tuple[int, np.ndarray] | None = None  # (frame index, pose) of the last tracked frame
         if variant.acquisition.config.get("max_rivals", 0) and not self.cfg.rival_frames:
             raise ValueError(

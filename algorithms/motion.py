@@ -9,6 +9,7 @@ the current camera frame and its linear and angular velocity checked against con
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import cv2
@@ -268,14 +269,30 @@ def follow_stereo_points(
     return idx[good], pts[good]
 
 
+def _evenly(cloud: SparseCloud, n: int) -> SparseCloud:
+    """``cloud`` with at most ``n`` of its points, spread evenly through it (all where n is 0)."""
+    if n <= 0 or len(cloud) <= n:
+        return cloud
+    keep = np.unique(np.linspace(0, len(cloud) - 1, n).astype(int))
+    return dataclasses.replace(
+        cloud,
+        points_cam_m=cloud.points_cam_m[keep],
+        uv_left=cloud.uv_left[keep],
+        uv_right=cloud.uv_right[keep],
+        quality=cloud.quality[keep] if len(cloud.quality) == len(cloud) else cloud.quality,
+    )
+
+
 class StereoOdometry:
     """The target's rigid motion from one stereo pair to the next during tracking: the previous
     pair's points followed into this one (``follow_stereo_points``), pruned by rigidity and fitted
     by ``robust_rigid_fit`` (the model-free motion stage's settings). ``step`` returns
-    ``T_cur_prev`` (4, 4) or None (no previous pair, or fewer than ``MIN_MATCHES`` inliers)."""
+    ``T_cur_prev`` (4, 4) or None (no previous pair, or fewer than ``MIN_MATCHES`` inliers).
+    ``max_points``: at most this many of a pair's points are followed, spread evenly through the
+    cloud (0: all); the tracking, pruning and fit all scale with it."""
 
-    def __init__(self, config: RigidMotionConfig, rig: StereoRig):
-        self.cfg, self.rig = config, rig
+    def __init__(self, config: RigidMotionConfig, rig: StereoRig, max_points: int = 0):
+        self.cfg, self.rig, self.max_points = config, rig, max_points
         self.rng = np.random.default_rng(config.seed)
         self.prev: tuple[tuple[np.ndarray, np.ndarray], SparseCloud] | None = None
 
@@ -284,7 +301,7 @@ class StereoOdometry:
 
     def step(self, frame: StereoFrame, cloud: SparseCloud) -> np.ndarray | None:
         cur8 = (to_uint8(frame.left, robust_max(frame.left)), to_uint8(frame.right, robust_max(frame.right)))
-        prev, self.prev = self.prev, (cur8, cloud)
+        prev, self.prev = self.prev, (cur8, _evenly(cloud, self.max_points))
         if prev is None:
             return None
         idx, pts = follow_stereo_points(prev[0], cur8, prev[1], self.rig)

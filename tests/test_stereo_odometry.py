@@ -68,15 +68,21 @@ def test_followed_points_are_where_the_motion_took_them(world):
     assert np.median(err) < 0.005 and np.percentile(err, 90) < 0.015
 
 
-def test_odometry_recovers_the_motion_between_pairs(world):
+@pytest.mark.parametrize("max_points", [0, 100])
+def test_odometry_recovers_the_motion_between_pairs(world, max_points):
+    """On all the pair's points, and on 100 of them spread through the cloud (``max_points``)."""
     rig, tex, T0, T_cur_prev, rng = world
     T1 = T_cur_prev @ T0
-    odo = StereoOdometry(RigidMotionConfig(), rig)
+    odo = StereoOdometry(RigidMotionConfig(), rig, max_points)
     frames = []
     for i, T in enumerate((T0, T1)):
         L, R = _pair(tex, rig, T)
         frames.append((StereoFrame(i, 0.5 * i, L.astype(np.uint16), R.astype(np.uint16), 2.0, 8), _cloud(rig, T, rng)))
     assert odo.step(*frames[0]) is None  # no previous pair
+    n0 = len(frames[0][1])
+    assert len(odo.prev[1]) == (min(max_points, n0) if max_points else n0) and n0 > 100
+    if max_points:  # spread through the cloud: its first and last points are among them
+        np.testing.assert_array_equal(odo.prev[1].points_cam_m[[0, -1]], frames[0][1].points_cam_m[[0, -1]])
     T = odo.step(*frames[1])
     E = se3.invert(T_cur_prev) @ T
     assert se3.rotation_angle_deg(E[:3, :3]) < 0.3 and np.linalg.norm(E[:3, 3]) < 0.01
