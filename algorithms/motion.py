@@ -18,7 +18,7 @@ from pydantic import Field
 
 from algorithms.base import MOTION, ComponentConfig, StageTimer
 from algorithms.imageops import robust_max, to_uint8
-from algorithms.registration import kabsch
+from algorithms.registration import kabsch, kabsch_triples
 from harness.core import se3
 from harness.core.camera import StereoRig
 from harness.core.estimates import Outcome, SparseCloud, Status
@@ -184,22 +184,55 @@ def robust_rigid_fit(
 ) -> tuple[np.ndarray, np.ndarray]:
     """``T`` (4, 4) with B ~ T A (matched points (N, 3), metres) by RANSAC or LMedS (``cfg.estimator``)
     over 3-point Kabsch fits, refitted on the inliers, and the inlier mask (N,); the inlier distance
-    grows with range squared, as stereo depth error does."""
+    grows with range squared, as stereo depth error does. The samples are drawn one at a time, as
+    ``robust_rigid_fit_reference`` draws them, and scored in batches of ``RANSAC_BATCH``: the same
+    pose (tested), without a Python loop over the hypotheses (on 500 points, 300 of them took 33 ms)."""
+    thr = _inlier_distance(A, cfg)
+    samples = np.stack([rng.choice(len(A), 3, replace=False) for _ in range(cfg.iterations)])
+    costs, masks = [], []
+    for b in range(0, len(samples), RANSAC_BATCH):
+        Ts = kabsch_triples(A[samples[b : b + RANSAC_BATCH]], B[samples[b : b + RANSAC_BATCH]])
+        r = np.linalg.norm(Ts[:, :3, :3] @ A.T + Ts[:, :3, 3:] - B.T[None], axis=1)  # (K, N)
+        cost, inl = _ransac_cost(r, thr, cfg.estimator)
+        k = int(np.argmin(cost))  # the first of the batch's best, as the loop keeps it
+        costs.append(cost[k])
+        masks.append((Ts[k], inl[k]))
+    best_T, best_inl = masks[int(np.argmin(costs))]
+    if np.count_nonzero(best_inl) >= 3:
+        best_T = kabsch(A[best_inl], B[best_inl])
+    return best_T, best_inl
+
+
+RANSAC_BATCH = 50  # hypotheses scored at once: (50, N, 3) residuals
+
+
+def _inlier_distance(A: np.ndarray, cfg: RigidMotionConfig) -> np.ndarray:
     z = np.maximum(A[:, 2], 0.1)
-    thr = cfg.inlier_m * (z / 10.0) ** 2 + 1e-3  # stereo depth error grows with range^2
+    return cfg.inlier_m * (z / 10.0) ** 2 + 1e-3  # stereo depth error grows with range^2
+
+
+def _ransac_cost(r: np.ndarray, thr: np.ndarray, estimator: str) -> tuple[np.ndarray, np.ndarray]:
+    """(cost (K,), inliers (K, N)) of K hypotheses' residuals r (K, N): RANSAC's count of points
+    within ``thr`` (negated), or LMedS' median of the squared range-normalised residuals."""
+    if estimator == "ransac":
+        inl = r < thr
+        return -np.count_nonzero(inl, axis=-1).astype(float), inl
+    cost = np.median((r / thr) ** 2, axis=-1)
+    return cost, r < 2.5 * 1.4826 * np.sqrt(cost)[..., None] * thr
+
+
+def robust_rigid_fit_reference(
+    A: np.ndarray, B: np.ndarray, cfg: RigidMotionConfig, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """``robust_rigid_fit`` one hypothesis at a time (the slow, obvious version)."""
+    thr = _inlier_distance(A, cfg)
     best_T, best_cost, best_inl = np.eye(4), np.inf, np.zeros(len(A), bool)
     for _ in range(cfg.iterations):
         s = rng.choice(len(A), 3, replace=False)
         T = kabsch(A[s], B[s])
-        r = np.linalg.norm(se3.transform_points(T, A) - B, axis=1)
-        if cfg.estimator == "ransac":
-            inl = r < thr
-            cost = -np.count_nonzero(inl)
-        else:  # LMedS: the median of the squared (range-normalised) residuals
-            cost = float(np.median((r / thr) ** 2))
-            inl = r < 2.5 * 1.4826 * np.sqrt(cost) * thr
+        cost, inl = _ransac_cost(np.linalg.norm(se3.transform_points(T, A) - B, axis=1), thr, cfg.estimator)
         if cost < best_cost:
-            best_T, best_cost, best_inl = T, cost, inl
+            best_T, best_cost, best_inl = T, float(cost), inl
     if np.count_nonzero(best_inl) >= 3:
         best_T = kabsch(A[best_inl], B[best_inl])
     return best_T, best_inl
@@ -207,19 +240,19 @@ def robust_rigid_fit(
 
 def _rigid_subset(A: np.ndarray, B: np.ndarray, cfg: RigidMotionConfig, max_n: int = 400) -> np.ndarray:
     """Mask of matches whose pairwise distances agree in both frames with most others."""
+    from scipy.spatial.distance import cdist
+
     n = len(A)
     if n < 3:
         return np.ones(n, bool)
     idx = np.linspace(0, n - 1, min(n, max_n)).astype(int)
-    DA = np.linalg.norm(A[idx, None] - A[None, idx], axis=2)
-    DB = np.linalg.norm(B[idx, None] - B[None, idx], axis=2)
+    DA, DB = cdist(A[idx], A[idx]), cdist(B[idx], B[idx])
     z = A[idx, 2]
     tol = cfg.rigidity_abs_m + cfg.rigidity_rel * DA + 0.002 * (z[:, None] ** 2 + z[None, :] ** 2) / 10
     votes = (np.abs(DA - DB) < tol).mean(axis=1)
     ref = np.median(votes)
     # every match votes against the sample; keep those that agree with at least half as many as the median one
-    da = np.linalg.norm(A[:, None] - A[None, idx], axis=2)
-    db = np.linalg.norm(B[:, None] - B[None, idx], axis=2)
+    da, db = cdist(A, A[idx]), cdist(B, B[idx])
     tol_all = cfg.rigidity_abs_m + cfg.rigidity_rel * da + 0.002 * (A[:, 2:3] ** 2 + z[None, :] ** 2) / 10
     good_ref = votes >= 0.5 * ref
     v_all = ((np.abs(da - db) < tol_all) & good_ref[None]).mean(axis=1) / max(good_ref.mean(), 1e-9)

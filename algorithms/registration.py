@@ -44,6 +44,21 @@ def kabsch(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = None) 
     return se3.make_T(R, mu_d - R @ mu_s)
 
 
+def kabsch_triples(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """``kabsch`` (unweighted) for K problems at once: src, dst (K, M, 3), M >= 3; returns (K, 4, 4)."""
+    mu_s, mu_d = src.mean(axis=1), dst.mean(axis=1)
+    H = np.einsum("kmi,kmj->kij", src - mu_s[:, None], dst - mu_d[:, None])
+    U, _, Vt = np.linalg.svd(H)
+    V, Ut = np.swapaxes(Vt, 1, 2), np.swapaxes(U, 1, 2)
+    D = np.tile(np.eye(3), (len(src), 1, 1))
+    D[:, 2, 2] = np.sign(np.linalg.det(V @ Ut))
+    R = V @ D @ Ut
+    T = np.tile(np.eye(4), (len(src), 1, 1))
+    T[:, :3, :3] = R
+    T[:, :3, 3] = mu_d - np.einsum("kij,kj->ki", R, mu_s)
+    return T
+
+
 def point_to_plane_step(src: np.ndarray, dst: np.ndarray, normals: np.ndarray, point_weight: float = 0.0) -> np.ndarray:
     """Small-motion T minimising sum ((T src_i - dst_i) . n_i)^2 + w |T src_i - dst_i|^2.
 

@@ -42,3 +42,29 @@ def test_no_stereo_points_is_no_estimate():
     r = m.update(frame, SparseCloud(Status.NO_ESTIMATE, reason="blank image"))
     assert r.status is Status.NO_ESTIMATE and "blank" in r.reason
     assert not r.safe
+
+
+@pytest.mark.parametrize("estimator", ["ransac", "lmeds"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_batched_robust_fit_matches_the_one_at_a_time_reference(estimator, seed):
+    """``robust_rigid_fit`` scores its hypotheses in batches; from the same generator state it
+    draws the same samples and keeps the same one as ``robust_rigid_fit_reference``, on matches
+    with 30 % outliers, and both recover the motion."""
+    from algorithms.motion import RigidMotionConfig, robust_rigid_fit, robust_rigid_fit_reference
+    from algorithms.registration import kabsch, kabsch_triples
+
+    rng = np.random.default_rng(seed)
+    A = rng.uniform(-1, 1, (437, 3)) + np.array([0, 0, 8.0])
+    T_true = se3.make_T(se3.so3_exp(rng.normal(0, 0.05, 3)), rng.normal(0, 0.1, 3))
+    B = se3.transform_points(T_true, A) + rng.normal(0, 0.003, A.shape)
+    bad = rng.random(len(A)) < 0.3
+    B[bad] += rng.normal(0, 0.5, (int(bad.sum()), 3))
+    cfg = RigidMotionConfig(estimator=estimator, iterations=120)
+    T, inl = robust_rigid_fit(A, B, cfg, np.random.default_rng(seed))
+    T_ref, inl_ref = robust_rigid_fit_reference(A, B, cfg, np.random.default_rng(seed))
+    np.testing.assert_array_equal(inl, inl_ref)
+    np.testing.assert_allclose(T, T_ref, atol=1e-12)
+    assert se3.rotation_angle_deg((se3.invert(T_true) @ T)[:3, :3]) < 0.2
+    trip = rng.integers(0, len(A), (7, 3))  # the batched Kabsch, problem by problem
+    for k, T_k in enumerate(kabsch_triples(A[trip], B[trip])):
+        np.testing.assert_allclose(T_k, kabsch(A[trip[k]], B[trip[k]]), atol=1e-9)
