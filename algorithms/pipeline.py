@@ -130,16 +130,24 @@ class Pipeline:
         dr = se3.rotation_angle_deg(mr.T_cam_target[:3, :3].T @ sr.T_cam_target[:3, :3])
         return bool(d < tol and dr < c.agree_deg)
 
+    def _short_holds(self, sr: PoseResult | None) -> bool:
+        """The overlap's short-range pose is certain enough to come first (``overlap_short_sd_deg``)."""
+        limit = self.variant.supervisor.overlap_short_sd_deg
+        return not limit or sr is None or not sr.ok or not getattr(sr, "rot_sd_deg", 0.0) > limit
+
     def _output(self, frame, mode, mr, sr, ms) -> PoseEstimate:
         # short range is mm-accurate where it sees the target, medium range cm-accurate: in the overlap the
-        # short-range pose is the output whenever there is one (the handover itself waits for agreement)
-        short_first = mode in (Mode.OVERLAP, *SHORT_RANGE_MODES)
+        # short-range pose is the output whenever there is one (the handover itself waits for agreement), or,
+        # with overlap_short_sd_deg, where its dots hold the rotation that well: a small pattern seen head-on at
+        # its far range holds its tilt weakly (mv_radarsat_interface_highsun at 2.8-2.0 m: 8 dots, reprojection
+        # 0.06-0.10 px, rotation 1.2-5.1 deg off, standard deviation 1.7-4.5 deg)
+        short_first = mode in SHORT_RANGE_MODES or (mode == Mode.OVERLAP and self._short_holds(sr))
         order = [("short", sr), ("medium", mr)] if short_first else [("medium", mr), ("short", sr)]
         for source, r in order:
             if r is not None and r.status is Status.OK and r.T_cam_target is not None:
                 ex = dict(mr.extras) if mr is not None else {}
                 if sr is not None:
-                    ex |= {"dots": float(sr.n_dots), "reproj_px": sr.reproj_rms_px}
+                    ex |= {"dots": float(sr.n_dots), "reproj_px": sr.reproj_rms_px, "dots_rot_sd_deg": sr.rot_sd_deg}
                 return PoseEstimate(
                     index=frame.index,
                     t_s=frame.t_s,

@@ -33,6 +33,12 @@ class SupervisorConfig(ComponentConfig):
     agree_deg: float = Field(3.0, gt=0)
     agree_frames: int = Field(2, ge=1, description="consecutive agreeing frames before the handover")
     dwell_frames: int = Field(2, ge=1, description="a transition fires after its guard held this many frames in a row")
+    overlap_short_sd_deg: float = Field(
+        0.0,
+        ge=0,
+        description="in the overlap the short-range pose is output before medium range's only where its rotation "
+        "standard deviation (TargetResult.rot_sd_deg) is at most this (0: whenever there is one)",
+    )
 
     @model_validator(mode="after")
     def _ordered(self):

@@ -74,6 +74,9 @@ class DotTrackerConfig(ComponentConfig):
     )
     stereo: bool = Field(True, description="refine with the right camera's dots where it sees them")
     log_knee_dn: float = Field(8.0, gt=0, description="8-bit view: log(1 + DN / knee), so dim dots keep contrast")
+    sd_floor_px: float = Field(
+        0.1, gt=0, description="the pixel noise the pose's rotation_sd_deg assumes at least (the fit's RMS above it)"
+    )
 
 
 @TARGETS.register("dots")
@@ -166,7 +169,9 @@ class DotTracker:
         T = self._filter(T, T_pred)
         self.predictor.update(t_s, T)  # 6. velocity tracker
         conf = float(inl.mean()) * float(np.exp(-err / (2 * self.cfg.inlier_px)))
+        sd = rotation_sd_deg(self.intr, T @ self.T_target_vt, self.dots_vt[ids[inl]], max(err, self.cfg.sd_floor_px))
         return TargetResult(
+            rot_sd_deg=sd,
             status=Status.OK,
             confidence=conf,
             stage_ms=t.ms,
@@ -396,6 +401,30 @@ class DotTracker:
             return sols
         d = [se3.rotation_angle_deg(T[:3, :3].T @ T_vt_pred[:3, :3]) for T in sols]
         return [sols[int(np.argmin(d))]]
+
+
+def rotation_sd_deg(
+    intr: CameraIntrinsics, T_cam_vt: np.ndarray, dots_vt: np.ndarray, sigma_px: float, step: float = 1e-6
+) -> float:
+    """The pose's rotation standard deviation (deg, along its worst axis) from the dots' projections
+    alone: ``sigma_px`` (pixel noise per coordinate) times the rotation block of ``(J^T J)^-1``, J the
+    (2N, 6) derivative of the N dots' pixels (``dots_vt`` (N, 3), target frame) with respect to a
+    twist of ``T_cam_vt`` (rotation vector, then translation, camera frame), by central differences.
+    A small planar pattern seen head-on holds its tilt weakly (the first-order Gauss-Newton covariance,
+    e.g. Hartley and Zisserman, ch. 5)."""
+    J = np.zeros((2 * len(dots_vt), 6))
+    for k in range(6):
+        d = np.zeros(6)
+        d[k] = step
+        plus = se3.make_T(se3.so3_exp(d[:3]), d[3:]) @ T_cam_vt
+        minus = se3.make_T(se3.so3_exp(-d[:3]), -d[3:]) @ T_cam_vt
+        diff = intr.project(se3.transform_points(plus, dots_vt)) - intr.project(se3.transform_points(minus, dots_vt))
+        J[:, k] = diff.ravel() / (2 * step)
+    info = J.T @ J
+    if np.linalg.cond(info) > 1e15:
+        return float("inf")
+    cov_rot = sigma_px**2 * np.linalg.inv(info)[:3, :3]
+    return float(np.degrees(np.sqrt(np.max(np.linalg.eigvalsh(cov_rot)))))
 
 
 def _project(intr: CameraIntrinsics, T_cam_vt: np.ndarray, dots_vt: np.ndarray, radius_m: float):

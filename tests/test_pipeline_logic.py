@@ -37,6 +37,7 @@ class World:
     wobble_deg: float = 0.0  # tracked poses turned about the camera's y axis by +- this, alternately
     short_visible_below_m: float = 2.4
     short_fails: set[int] = field(default_factory=set)
+    short_rot_sd_deg: float = float("nan")  # the dots' pose's rotation standard deviation
     T_target_interface: np.ndarray = field(default_factory=lambda: np.eye(4))
     seen_hints: list = field(default_factory=list)
     tracked_from: dict = field(default_factory=dict)
@@ -144,7 +145,8 @@ class FakeTargets:
         if WORLD.ranges_m[i] > WORLD.short_visible_below_m or i in WORLD.short_fails:
             return TargetResult(status=Status.NO_ESTIMATE, reason="no dots")
         self.predictor.T = WORLD.T(i)
-        return TargetResult(status=Status.OK, confidence=0.95, T_cam_target=WORLD.T(i), reproj_rms_px=0.2, n_dots=5)
+        return TargetResult(status=Status.OK, confidence=0.95, T_cam_target=WORLD.T(i), reproj_rms_px=0.2, n_dots=5,
+                            rot_sd_deg=WORLD.short_rot_sd_deg)  # fmt: skip
 
 
 def _turned_about_centre(T: np.ndarray, deg: float) -> np.ndarray:
@@ -208,6 +210,24 @@ def test_approach_runs_the_modes_in_order_and_hands_over(model):
     assert {e.source for e, _ in out if str(e.mode) == "overlap" and e.status is Status.OK} == {"short"}
     assert all(e.status is Status.OK for e, _ in out[first:])
     assert all(np.allclose(e.T_cam_target, WORLD.T(k)) for k, (e, _) in enumerate(out) if e.status is Status.OK)
+
+
+@pytest.mark.parametrize(
+    ("sd_deg", "limit_deg", "source"), [(2.0, 0.0, "short"), (0.5, 1.0, "short"), (2.0, 1.0, "medium")]
+)
+def test_the_overlap_outputs_the_dots_pose_only_where_its_rotation_holds(model, sd_deg, limit_deg, source):
+    """``overlap_short_sd_deg``: in the overlap the dots' pose is output before medium range's only
+    where its rotation standard deviation is at most that (0: always); the handover to short range
+    (agreement) and short range's own output after it are the same either way."""
+    from algorithms.supervisor import SupervisorConfig
+
+    world = dataclasses.replace(World([*_approach(), 0.2, 0.15, 0.1, 0.08]), short_rot_sd_deg=sd_deg)
+    out = _run(world, model, _variant(supervisor=SupervisorConfig(overlap_short_sd_deg=limit_deg)))
+    assert {e.source for e, _ in out if str(e.mode) == "overlap" and e.status is Status.OK} == {source}
+    short = [e for e, _ in out if str(e.mode) == "sr_track"]
+    assert short and all(e.source == "short" for e in short)
+    assert out[-1][0].mode == Mode.CONTACT
+    assert all(e.extras.get("dots_rot_sd_deg") == sd_deg for e, _ in out if e.source == "short")
 
 
 def _ok(e) -> bool:

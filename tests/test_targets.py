@@ -255,3 +255,41 @@ def test_a_first_pose_far_from_the_hint_needs_the_right_camera(radarsat, rng, hi
         assert r.status is Status.REJECTED and "from the hint that the right camera does not confirm" in r.reason
         ungated = DotTracker(DotTrackerConfig(), radarsat, INTR, rig)  # the gate is what rejects it
         assert ungated.step(target_image(radarsat, INTR, T, rng), 12, 0.0, right, hint=hint).ok
+
+
+@pytest.mark.parametrize(("range_m", "tilt_deg"), [(2.3, 0.0), (1.0, 0.0), (2.3, 40.0)])
+def test_rotation_sd_matches_the_spread_of_pnp_poses_under_pixel_noise(range_m, tilt_deg):
+    """``rotation_sd_deg`` against Monte Carlo: 8 dots in a 9 cm square (radarsat's pattern), pixel
+    noise 0.1 px, the pose refitted by solvePnP from the truth 300 times. Where the rotation is well
+    held (1 m head-on, 2.3 m at 40 deg) the spread of its error along the worst axis is within 25 % of
+    the prediction; head-on at 2.3 m the first-order covariance overstates it (5.1 deg against 3.2: the
+    tilt's error is far from linear there), and both lie far above the 1 deg at which the overlap
+    turns to medium range. The prediction grows with range."""
+    import cv2
+
+    from algorithms.targets import rotation_sd_deg
+    from harness.core import se3
+    from harness.core.camera import CameraIntrinsics
+
+    intr = CameraIntrinsics.from_hfov(1024, 768, 40.0)
+    dots = np.array([[-0.043, -0.043, 0], [0.043, -0.043, 0], [0.043, 0.036, 0], [-0.043, 0.043, 0],
+                     [0.0, -0.017, 0], [0.019, 0.01, 0], [-0.022, 0.005, 0], [0.007, 0.043, 0]])  # fmt: skip
+    T = se3.make_T(se3.so3_exp(np.radians(tilt_deg) * np.array([0.0, 1.0, 0.0])), [0.02, -0.01, range_m])
+    sd = rotation_sd_deg(intr, T, dots, 0.1)
+    rng = np.random.default_rng(0)
+    uv = intr.project(se3.transform_points(T, dots))
+    errs = []
+    for _ in range(300):
+        noisy = (uv + rng.normal(0, 0.1, uv.shape)).astype(np.float64)
+        rv0, t0 = cv2.Rodrigues(T[:3, :3])[0], T[:3, 3].copy()
+        ok, rv, _tv = cv2.solvePnP(dots, noisy, intr.K, None, rv0, t0, True, cv2.SOLVEPNP_ITERATIVE)
+        assert ok
+        errs.append(se3.so3_log(cv2.Rodrigues(rv)[0] @ T[:3, :3].T))
+    cov = np.cov(np.degrees(np.array(errs)).T)
+    spread = float(np.sqrt(np.max(np.linalg.eigvalsh(cov))))
+    if tilt_deg == 0.0 and range_m > 2:
+        assert sd > spread > 2.0
+    else:
+        assert spread == pytest.approx(sd, rel=0.25)
+    if tilt_deg == 0.0 and range_m > 2:
+        assert sd > 2 * rotation_sd_deg(intr, se3.make_T(T[:3, :3], [0.02, -0.01, 1.0]), dots, 0.1)

@@ -132,3 +132,9 @@ predictor: {name: constant_velocity}
 # (issue 9's note)
 medium: {odometry_predict: true, odometry_points: 500, start_edges: true, rival_provisional: 0.01, flip_margin_points: 500, confirm_inliers: 0.3, rival_refine: true, rival_margin: 0.02, flip_margin: 0.07, capped_alternative: 0.005, capped_within_m: 10, hold_weak: 0.05, hold_weak_within_m: 10, slide_learnt_within_m: 10, flip_watch_holds: true, visibility_gate: 0.02, track_alpha: 0.7, track_alpha_from_m: 10, flip_watch_lead: 0.02, edge_refine: true, slide_ratio: 0.1, slide_px: 32, rotation_starts: 4, starts_every: 2, start_tol_factor: 100, rival_frames: 4, rival_score: inliers_x_edges, flip_check_every: 5, flip_view_fraction: 0.8, flip_refine: 2, flip_tol_factor: 100, flip_points: 500, flip_polish_window: 0.15, flip_turn_back: true, flip_evidence_frames: 4}
 targets: {name: dots, config: {hint_windows: true, hint_gate_deg: 20}}
+# in the overlap the dots' pose comes first only where the left camera's dots hold its rotation within 1 deg
+# (one standard deviation, at least 0.1 px of pixel noise: overlap_short_sd_deg): a small pattern seen head-on
+# at 2-2.8 m holds its tilt weakly (mv_radarsat_interface_highsun: 8 dots at 0.06-0.10 px, 1.2-5.1 deg off,
+# standard deviation 1.7-4.5 deg); on the 8 mv_* views radarsat_interface_highsun 5-2 m 0.84 -> 0.97, the rest the
+# same; make demo 5-2 m 0.06 -> 0.05 deg (p95 0.25 -> 0.11), 2-1 m 0.10 -> 0.04 deg (issue 9's note)
+supervisor: {overlap_short_sd_deg: 1.0}

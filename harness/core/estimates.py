@@ -89,12 +89,14 @@ class PoseResult(Outcome):
 @dataclass(frozen=True)
 class TargetResult(Outcome):
     """A pose from the visual targets: ``T_cam_target`` as above, ``reproj_rms_px`` the dots'
-    reprojection RMS in pixels, ``n_dots`` the dots used, ``inlier_fraction`` of those detected."""
+    reprojection RMS in pixels, ``n_dots`` the dots used, ``inlier_fraction`` of those detected,
+    ``rot_sd_deg`` the pose's rotation standard deviation (deg) that the left camera's dots imply."""
 
     T_cam_target: np.ndarray | None = None
     reproj_rms_px: float = float("nan")
     inlier_fraction: float = float("nan")
     n_dots: int = 0
+    rot_sd_deg: float = float("nan")
 
 
 @dataclass(frozen=True)
