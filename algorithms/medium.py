@@ -419,13 +419,7 @@ class MediumRange:
         ms["tracking.visibility"] = (time.perf_counter() - t0) * 1e3
         if np.count_nonzero(keep) < MIN_POINTS or keep.all():
             return cloud
-        return dataclasses.replace(
-            cloud,
-            points_cam_m=p[keep],
-            uv_left=cloud.uv_left[keep],
-            uv_right=cloud.uv_right[keep],
-            quality=cloud.quality[keep],
-        )
+        return cloud.subset(keep)
 
     def _slide(
         self,
@@ -754,12 +748,7 @@ class MediumRange:
         than the prediction's (``EdgeScorer.score``); True where that is off or there is no image."""
         if not self.cfg.start_edges or frame is None or not hasattr(self.acquirer, "edge_scorer"):
             return True
-        t0 = time.perf_counter()
-        scorer = self.acquirer.edge_scorer
-        dist = scorer.distance_map(frame.left, frame.bit_depth)
-        seen = scorer.score(T_start, dist) >= scorer.score(T_res, dist)
-        ms["starts.edges"] = ms.get("starts.edges", 0.0) + (time.perf_counter() - t0) * 1e3
-        return seen
+        return _edge_score_gap(self.acquirer.edge_scorer, frame, T_start, T_res, ms, "starts.edges") >= 0
 
     def _capped_alternative(self, frame, cloud: SparseCloud, T_pred: np.ndarray, res: PoseResult, ms) -> PoseResult:
         """With ``capped_alternative``, below ``capped_within_m`` and while not deciding: ICP from the
@@ -777,11 +766,10 @@ class MediumRange:
         _add(ms, "capped", alt.stage_ms)
         if not alt.ok or se3.pose_distance(alt.T_cam_target, res.T_cam_target) < 1e-4:
             return res
-        t0 = time.perf_counter()
-        scorer = self.acquirer.edge_scorer
-        dist = scorer.distance_map(frame.left, frame.bit_depth)
-        better = scorer.score(alt.T_cam_target, dist) > scorer.score(res.T_cam_target, dist)
-        ms["capped.edges"] = ms.get("capped.edges", 0.0) + (time.perf_counter() - t0) * 1e3
+        better = (
+            _edge_score_gap(self.acquirer.edge_scorer, frame, alt.T_cam_target, res.T_cam_target, ms, "capped.edges")
+            > 0
+        )
         return alt if better else res
 
     def _best_start(self, cloud: SparseCloud, res: PoseResult, starts, ms: dict[str, float]) -> np.ndarray | None:
@@ -857,6 +845,16 @@ class MediumRange:
             stage_ms=ms,
             extras=ex,
         )
+
+
+def _edge_score_gap(scorer, frame: StereoFrame, T_a: np.ndarray, T_b: np.ndarray, ms: dict, stage: str) -> float:
+    """``EdgeScorer.score`` of ``T_a`` minus that of ``T_b`` on the left image (positive: ``T_a``'s
+    visible creases lie nearer its edges), timed as ``stage``."""
+    t0 = time.perf_counter()
+    dist = scorer.distance_map(frame.left, frame.bit_depth)
+    gap = scorer.score(T_a, dist) - scorer.score(T_b, dist)
+    ms[stage] = ms.get(stage, 0.0) + (time.perf_counter() - t0) * 1e3
+    return gap
 
 
 def surface_normals(grid, points_cam_m: np.ndarray, T_cam_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

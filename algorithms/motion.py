@@ -9,7 +9,6 @@ the current camera frame and its linear and angular velocity checked against con
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 
 import cv2
@@ -186,18 +185,19 @@ def robust_rigid_fit(
     over 3-point Kabsch fits, refitted on the inliers, and the inlier mask (N,); the inlier distance
     grows with range squared, as stereo depth error does. The samples are drawn one at a time, as
     ``robust_rigid_fit_reference`` draws them, and scored in batches of ``RANSAC_BATCH``: the same
-    pose (tested), without a Python loop over the hypotheses (on 500 points, 300 of them took 33 ms)."""
+    pose (tested), without a Python loop over the hypotheses (the odometry's fit on 500 points: 33 -> 10 ms
+    a call under cProfile)."""
     thr = _inlier_distance(A, cfg)
     samples = np.stack([rng.choice(len(A), 3, replace=False) for _ in range(cfg.iterations)])
-    costs, masks = [], []
+    costs, bests = [], []
     for b in range(0, len(samples), RANSAC_BATCH):
         Ts = kabsch_triples(A[samples[b : b + RANSAC_BATCH]], B[samples[b : b + RANSAC_BATCH]])
         r = np.linalg.norm(Ts[:, :3, :3] @ A.T + Ts[:, :3, 3:] - B.T[None], axis=1)  # (K, N)
         cost, inl = _ransac_cost(r, thr, cfg.estimator)
         k = int(np.argmin(cost))  # the first of the batch's best, as the loop keeps it
         costs.append(cost[k])
-        masks.append((Ts[k], inl[k]))
-    best_T, best_inl = masks[int(np.argmin(costs))]
+        bests.append((Ts[k], inl[k]))
+    best_T, best_inl = bests[int(np.argmin(costs))]
     if np.count_nonzero(best_inl) >= 3:
         best_T = kabsch(A[best_inl], B[best_inl])
     return best_T, best_inl
@@ -306,14 +306,7 @@ def _evenly(cloud: SparseCloud, n: int) -> SparseCloud:
     """``cloud`` with at most ``n`` of its points, spread evenly through it (all where n is 0)."""
     if n <= 0 or len(cloud) <= n:
         return cloud
-    keep = np.unique(np.linspace(0, len(cloud) - 1, n).astype(int))
-    return dataclasses.replace(
-        cloud,
-        points_cam_m=cloud.points_cam_m[keep],
-        uv_left=cloud.uv_left[keep],
-        uv_right=cloud.uv_right[keep],
-        quality=cloud.quality[keep] if len(cloud.quality) == len(cloud) else cloud.quality,
-    )
+    return cloud.subset(np.unique(np.linspace(0, len(cloud) - 1, n).astype(int)))
 
 
 class StereoOdometry:

@@ -7,6 +7,7 @@ gives a "no estimate" outcome with its reason, never an exception.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -71,6 +72,14 @@ class SparseCloud(Outcome):
 
     def __len__(self) -> int:
         return len(self.points_cam_m)
+
+    def subset(self, keep: np.ndarray) -> SparseCloud:
+        """The same cloud with only the points ``keep`` selects (a boolean mask or indices)."""
+        quality = self.quality[keep] if len(self.quality) == len(self) else self.quality
+        return dataclasses.replace(
+            self, points_cam_m=self.points_cam_m[keep], uv_left=self.uv_left[keep], uv_right=self.uv_right[keep],
+            quality=quality,
+        )  # fmt: skip
 
 
 @dataclass(frozen=True)
