@@ -26,6 +26,7 @@ turned half round fits the points almost as well but leaves its wings' light unc
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -113,6 +114,13 @@ class VoxelAcquisitionConfig(ComponentConfig):
         description="verification: an attempt is rejected when the points' median range is under this many of "
         "the model's bounding radii (the target overfills the view: its silhouette and creases no longer tell "
         "the hypotheses apart; 0: never)",
+    )
+    hint_hold: float = Field(
+        0.05,
+        ge=0,
+        description="a hint's ICP move kept only along the twists its points pin, the hint's value along the rest: "
+        "the prior's weight, as a fraction of the best-pinned twist's point-to-plane information "
+        "(algorithms.degeneracy.shrunk_pose; 0: the ICP's pose as it ends)",
     )
     data_axes: int = Field(
         1,
@@ -316,10 +324,22 @@ class VoxelAcquisition:
         return self.icp.track_many(p, [coarse[i].T_cam_target for i in sorted(best)])
 
     def acquire(
-        self, cloud: SparseCloud | np.ndarray, image: np.ndarray | None = None, bit_depth: int = 12
+        self,
+        cloud: SparseCloud | np.ndarray,
+        image: np.ndarray | None = None,
+        bit_depth: int = 12,
+        hints: Sequence[np.ndarray] = (),
+        hint_cloud: SparseCloud | np.ndarray | None = None,
     ) -> PoseResult:
         """Pose from the points (camera frame) with no prior; ``image`` (the left image, DN, of
-        ``bit_depth`` bits) is used by ``verify`` other than ``none`` and ignored otherwise."""
+        ``bit_depth`` bits) is used by ``verify`` other than ``none`` and ignored otherwise.
+        ``hints``: poses (4, 4) from independent evidence (the visual target's dots), refined and
+        scored beside the model's own hypotheses; a winner that one of them led to is exempt from
+        ``min_range_radii`` (its roll and place along a face that overfills the view come from the
+        dots, not from the silhouette and creases that can no longer tell them). ``hint_cloud``: the
+        points the hints are refined on, the current frame's where ``cloud`` accumulates several
+        (a hint is a pose of this frame; the accumulated points carry the model-free motion's errors:
+        on mv_comms_interface_lowsun at 3.7 m ICP from a dots pose 0.4 deg off ended 32 deg off on them)."""
         t = StageTimer()
         p = cloud_points(cloud)
         if (few := too_few(p, t.ms)) is not None:
@@ -337,6 +357,10 @@ class VoxelAcquisition:
             hyps += self._plane_hypotheses(p)
         with t("refine"):  # ICP from each peak; the most inliers wins
             results = self._refine(p, [T for T, _, _ in hyps], self.cfg.coarse_keep, [g for _, _, g in hyps])
+            n_model = len(results)  # the hints go to the fine pass whatever the coarse one ranks
+            q = cloud_points(hint_cloud) if hint_cloud is not None else p
+            results += self._hinted(q if len(q) >= MIN_POINTS else p, [np.asarray(T, float) for T in hints])
+            from_hints = [i for i in range(n_model, len(results)) if results[i].T_cam_target is not None]
         verified = self.scorer is not None and image is not None
         if verified:
             with t("verify"):  # what the camera would see under each hypothesis
@@ -353,6 +377,10 @@ class VoxelAcquisition:
                     results, scores = results + moved, scores + self._verify(p, moved, image, bit_depth)
         else:
             scores = [r.inlier_fraction if r.T_cam_target is not None else -1.0 for r in results]
+        range_m = float(np.median(p[:, 2]))
+        overfilled = verified and range_m < self.cfg.min_range_radii * self.model.bounding_radius_m
+        if overfilled and from_hints:  # only the hints' evidence tells the poses of an overfilled view apart
+            results, scores = [results[i] for i in from_hints], [scores[i] for i in from_hints]
         k = int(np.argmax(scores))
         best = results[k]
         if best.T_cam_target is None:
@@ -360,8 +388,7 @@ class VoxelAcquisition:
         rivals = _rivals(results, scores, k, self.cfg.rival_ratio, self.cfg.max_rivals) if verified else []
         conf = _confidence(results, scores, k, relative=verified)
         status, reason = Status.OK, ""
-        range_m = float(np.median(p[:, 2]))
-        if verified and range_m < self.cfg.min_range_radii * self.model.bounding_radius_m:
+        if overfilled and not from_hints:
             status, reason = Status.REJECTED, f"at {range_m:.1f} m the target overfills the view: too close to verify"
         elif best.inlier_fraction < self.cfg.min_inlier_fraction:
             status, reason = Status.REJECTED, f"ICP inlier fraction {best.inlier_fraction:.2f} too low"
@@ -375,6 +402,22 @@ class VoxelAcquisition:
             stage_ms=t.ms,
             alternatives=tuple(results[i].T_cam_target for i in rivals),
         )
+
+    def _hinted(self, p: np.ndarray, hints: list[np.ndarray]) -> list[PoseResult]:
+        """The hints refined by ICP on the points ``p``, each held at its hint along the twists the
+        points pin least (``hint_hold``, ``algorithms.degeneracy.held_pose``): a face that fills the
+        view pins its depth and tilts, and the slide across it and the turn about its normal stay
+        the dots'."""
+        from algorithms.degeneracy import held_pose, surface_normals
+
+        out = []
+        for T_hint, r in zip(hints, self.icp.track_many(p, hints) if hints else [], strict=True):
+            if r.T_cam_target is not None and self.cfg.hint_hold:
+                q, n = surface_normals(self.icp.grid, p, r.T_cam_target)
+                if len(q) >= MIN_POINTS:
+                    r = dataclasses.replace(r, T_cam_target=held_pose(r.T_cam_target, T_hint, q, n, self.cfg.hint_hold))
+            out.append(r)
+        return out
 
     def _plane_hypotheses(self, p: np.ndarray) -> list[tuple[np.ndarray, float, tuple[int, int]]]:
         """``plane_faces``: the data's dominant plane (its normal towards the camera) laid on each

@@ -4,6 +4,7 @@ the same grid ICP. Open3D is an optional extra (``pip install proxbench[peers]``
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 
 import numpy as np
 from pydantic import Field
@@ -50,8 +51,15 @@ class FPFHAcquisition:
         return pcd, f
 
     def acquire(
-        self, cloud: SparseCloud | np.ndarray, image: np.ndarray | None = None, bit_depth: int = 12
+        self,
+        cloud: SparseCloud | np.ndarray,
+        image: np.ndarray | None = None,
+        bit_depth: int = 12,
+        hints: Sequence[np.ndarray] = (),
+        hint_cloud: SparseCloud | np.ndarray | None = None,
     ) -> PoseResult:
+        """Pose from the points (camera frame) with no prior; the image, ``hints`` and ``hint_cloud`` are
+        not used."""
         o3d, reg = self.o3d, self.o3d.pipelines.registration
         t = StageTimer()
         p = cloud.points_cam_m if isinstance(cloud, SparseCloud) else np.asarray(cloud, dtype=float)

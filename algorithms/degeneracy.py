@@ -58,3 +58,21 @@ def shrunk_pose(
     s = w / (w + ratio * max(float(w[-1]), 1e-12))
     x = twist_between(T, T_pred, centre_m, lever_m)
     return apply_twist(V @ (s * (V.T @ x)), T_pred, centre_m, lever_m)
+
+
+def held_pose(
+    T: np.ndarray, T_ref: np.ndarray, points_cam_m: np.ndarray, normals_cam: np.ndarray, ratio: float
+) -> np.ndarray:
+    """``shrunk_pose`` of ``T`` towards ``T_ref`` with the information of the points (N, 3) and
+    their model normals (N, 3) at ``T``, about the points' centroid and with their RMS spread as
+    the lever: the fit's move kept where the points pin it, ``T_ref``'s value where they do not."""
+    c = points_cam_m.mean(axis=0)
+    lever = float(np.sqrt(np.mean(np.sum((points_cam_m - c) ** 2, axis=1))))
+    return shrunk_pose(T, T_ref, pose_information(points_cam_m, normals_cam, c, lever), ratio, c, lever)
+
+
+def surface_normals(grid, points_cam_m: np.ndarray, T_cam_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The points (M, 3) inside the grid at the pose and the model normals at their closest model
+    points (M, 3), both in the camera frame."""
+    _, n_target, inside = grid.lookup(se3.transform_points(se3.invert(T_cam_target), points_cam_m))
+    return points_cam_m[inside], n_target[inside] @ T_cam_target[:3, :3].T

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,7 +26,7 @@ import numpy as np
 from algorithms.base import ACQUISITION, MOTION, PREDICTORS, STEREO, TRACKING
 from algorithms.components import build
 from algorithms.config import VariantSpec
-from algorithms.degeneracy import pose_information, shrunk_pose
+from algorithms.degeneracy import held_pose, surface_normals
 from algorithms.edge_refine import refine_with_edges
 from algorithms.lookahead import StereoLookahead
 from algorithms.motion import RigidMotion, RigidMotionConfig, StereoOdometry
@@ -146,15 +147,20 @@ class MediumRange:
     def tracking(self) -> bool:
         return self.mode == "track"
 
-    def step(self, frame: StereoFrame, next_frame: StereoFrame | None = None) -> PoseEstimate:
+    def step(
+        self, frame: StereoFrame, next_frame: StereoFrame | None = None, hints: Sequence[np.ndarray] = ()
+    ) -> PoseEstimate:
         """One frame; with ``next_frame`` (untimed runs), that frame's stereo and distance map
         start on a worker thread as soon as this frame's cloud is out (``algorithms.lookahead``:
-        the same estimates)."""
-        est = self._step(frame, next_frame)
+        the same estimates). ``hints``: poses from independent evidence (the visual target) that an
+        acquisition on this frame refines and scores beside its own hypotheses."""
+        est = self._step(frame, next_frame, hints)
         self.prev_t_s = frame.t_s
         return est
 
-    def _step(self, frame: StereoFrame, next_frame: StereoFrame | None = None) -> PoseEstimate:
+    def _step(
+        self, frame: StereoFrame, next_frame: StereoFrame | None = None, hints: Sequence[np.ndarray] = ()
+    ) -> PoseEstimate:
         ms: dict[str, float] = {}
         # sparse 3D from the stereo pair (the next frame's begun beside this one's tracking)
         cloud = self.stereo.compute(frame)
@@ -184,13 +190,12 @@ class MediumRange:
             )
         # model-based acquisition on the accumulated points; retried until confident
         self.mode = "acquire"
-        acq = self.acquirer.acquire(mot.points_cam_m, frame.left, frame.bit_depth)
+        acq = self.acquirer.acquire(mot.points_cam_m, frame.left, frame.bit_depth, hints=hints, hint_cloud=cloud)
         _add(ms, "acquisition", acq.stage_ms)
         if not acq.ok:
             return self._estimate(frame, acq.status, ms, reason=f"acquisition: {acq.reason}", conf=acq.confidence)
         # the acquired pose is polished on this frame's cloud before tracking starts
-        res = self.tracker.track(cloud, acq.T_cam_target)
-        _add(ms, "tracking", res.stage_ms)
+        res = self.polish_acquired(cloud, acq.T_cam_target, hints, ms)
         if (why := self._unconfirmed(cloud, res.T_cam_target if res.ok else acq.T_cam_target)) is not None:
             return self._estimate(frame, Status.REJECTED, ms, reason=f"acquisition: {why}", conf=acq.confidence)
         rivals = bool(self.cfg.rival_frames and acq.alternatives)
@@ -205,14 +210,32 @@ class MediumRange:
             return self._decide(frame, cloud, ms, acq.confidence, "acquisition", res)
         return self._estimate(frame, Status.OK, ms, T, acq.confidence, source="acquisition", res=res)
 
+    def polish_acquired(
+        self, cloud: SparseCloud, T_acq: np.ndarray, hints: Sequence[np.ndarray], ms: dict[str, float]
+    ) -> PoseResult:
+        """The acquired pose tracked on this frame's cloud; where a hint led to it, held at it along
+        the twists the cloud pins least (``_held``: the dots' slide and turn on a face that fills
+        the view are the estimate there, not the fit's)."""
+        res = self.tracker.track(cloud, T_acq)
+        _add(ms, "tracking", res.stage_ms)
+        if res.ok and any(se3.pose_distance(T_acq, np.asarray(T, float)) <= HINT_DISTANCE for T in hints):
+            res = self._held(cloud, res, T_acq, ms)
+        return res
+
+    def points_fit(self, cloud: SparseCloud, T: np.ndarray) -> float | None:
+        """The share of the cloud's points within the acquisition's shared gate of the model at
+        ``T`` (not hidden by it): how well the stereo supports a pose; None where the acquirer
+        cannot say (no ``score_poses``) or the cloud is empty."""
+        if not hasattr(self.acquirer, "score_poses") or not cloud.ok or not len(cloud.points_cam_m):
+            return None
+        return self.acquirer.score_poses(cloud, [T], None, silhouette=False)[0]
+
     def _unconfirmed(self, cloud: SparseCloud, T: np.ndarray) -> str | None:
         """``confirm_inliers``: why this frame's points do not confirm the acquired pose, or None.
         Measured on mv_radarsat_vbar_backlit at 4.5-4.4 m: poses 133-147 deg off, acquired on the
         accumulated points, fitted 7 % of the frame's own points (the truth 18-23 %)."""
-        if not self.cfg.confirm_inliers or not hasattr(self.acquirer, "score_poses"):
-            return None
-        fit = self.acquirer.score_poses(cloud, [T], None, silhouette=False)[0]
-        if fit >= self.cfg.confirm_inliers:
+        fit = self.points_fit(cloud, T) if self.cfg.confirm_inliers else None
+        if fit is None or fit >= self.cfg.confirm_inliers:
             return None
         return f"{fit:.2f} of this frame's points fit the acquired pose (under {self.cfg.confirm_inliers})"
 
@@ -476,9 +499,7 @@ class MediumRange:
         p, n = normals if normals is not None else surface_normals(self.tracker.grid, cloud.points_cam_m, T)
         if len(p) < MIN_POINTS:
             return res
-        c = p.mean(axis=0)
-        lever = float(np.sqrt(np.mean(np.sum((p - c) ** 2, axis=1))))
-        T = shrunk_pose(T, T_pred, pose_information(p, n, c, lever), self.cfg.hold_weak, c, lever)
+        T = held_pose(T, T_pred, p, n, self.cfg.hold_weak)
         ms["hold"] = (time.perf_counter() - t0) * 1e3
         return dataclasses.replace(res, T_cam_target=T)
 
@@ -857,13 +878,6 @@ def _edge_score_gap(scorer, frame: StereoFrame, T_a: np.ndarray, T_b: np.ndarray
     return gap
 
 
-def surface_normals(grid, points_cam_m: np.ndarray, T_cam_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The points (M, 3) inside the grid at the pose and the model normals at their closest model
-    points (M, 3), both in the camera frame."""
-    _, n_target, inside = grid.lookup(se3.transform_points(se3.invert(T_cam_target), points_cam_m))
-    return points_cam_m[inside], n_target[inside] @ T_cam_target[:3, :3].T
-
-
 def translation_weakness(grid, points_cam_m: np.ndarray, T_cam_target: np.ndarray) -> tuple[float, np.ndarray]:
     """How well the points pin the pose's translation under point-to-plane ICP: the smallest over the
     largest eigenvalue of the scatter of the model normals at the points' closest model points
@@ -922,6 +936,9 @@ def _summed(stage_ms) -> dict[str, float]:
         for k, v in d.items():
             out[k] = out.get(k, 0.0) + v
     return out
+
+
+HINT_DISTANCE = 0.3  # m + rad (se3.pose_distance): an acquired pose this near a hint came from it
 
 
 def _add(ms: dict[str, float], prefix: str, stage_ms: dict[str, float]) -> None:

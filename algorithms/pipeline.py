@@ -60,9 +60,10 @@ class Pipeline:
     def _step(self, frame: StereoFrame, next_frame: StereoFrame | None = None) -> PoseEstimate:
         sup = self.supervisor
         mode = sup.state
-        ms: dict[str, float] = {}
+        # close in, before a medium-range pose: the visual target's pose as an acquisition hypothesis
+        hints, ms = self.acquisition_hints(frame, self._rough_range())
         # medium range: sparse stereo, motion, acquisition, tracking
-        mr = self.medium.step(frame, next_frame) if sup.runs_medium else None
+        mr = self.medium.step(frame, next_frame, hints) if sup.runs_medium else None
         if mr is not None:
             ms |= {f"medium.{k}": v for k, v in mr.stage_ms.items()}
             if self.medium.ahead_ms:
@@ -73,6 +74,7 @@ class Pipeline:
             hint = mr.T_cam_target if mr is not None and mr.status is Status.OK else None
             sr = self.short.step(frame.left, frame.bit_depth, frame.t_s, frame.right, hint)
             ms |= {f"short.{k}": v for k, v in sr.stage_ms.items()}
+            sr = self._confirmed_short(sr, mr)
         elif self.short.predictor.T is not None:
             self.short.reset()
         # agreement of the two estimates, then the output
@@ -106,6 +108,28 @@ class Pipeline:
             self.medium.seed_track(frame.t_s, est.T_cam_target)  # departure: medium range takes over the pose
         return est
 
+    def reset(self) -> None:
+        """A fresh start: medium range back to motion estimation, no dots tracked, the supervisor
+        in its first state."""
+        self.medium.reset()
+        self.short.reset()
+        self.supervisor = Supervisor(self.variant.supervisor)
+        self.agreed = self.disagreed = 0
+
+    def acquisition_hints(self, frame: StereoFrame, range_m: float | None) -> tuple[list[np.ndarray], dict[str, float]]:
+        """(hints, stage ms): with ``acquire_hints_within_m``, while medium range acquires alone
+        and ``range_m`` (a model-free depth: the last stereo points' median) is within that, the
+        visual target's pose from a whole-image search (the right camera confirming it as in the
+        short range) as the acquisition's one hint; none otherwise."""
+        limit = self.variant.supervisor.acquire_hints_within_m
+        if not limit or self.supervisor.runs_short or self.medium.tracking or range_m is None or range_m >= limit:
+            return [], {}
+        self.short.reset()  # a whole-image search: no track of the dots is kept while medium range acquires
+        sr = self.short.step(frame.left, frame.bit_depth, frame.t_s, frame.right, None)
+        self.short.reset()
+        ms = {f"hint.{k}": v for k, v in sr.stage_ms.items()}
+        return ([sr.T_cam_target] if sr.ok and sr.T_cam_target is not None else []), ms
+
     def _rough_range(self) -> float | None:
         """Model-free range: the median depth of this frame's stereo points (None without them)."""
         c = self.medium.last_cloud if self.supervisor.runs_medium else None
@@ -129,6 +153,21 @@ class Pipeline:
         tol = max(c.agree_m, c.agree_fraction * self.interface_range_m(sr.T_cam_target))
         dr = se3.rotation_angle_deg(mr.T_cam_target[:3, :3].T @ sr.T_cam_target[:3, :3])
         return bool(d < tol and dr < c.agree_deg)
+
+    def _confirmed_short(self, sr: PoseResult, mr: PoseEstimate | None) -> PoseResult:
+        """With ``short_confirm_inliers``: a dots' pose in a frame where medium range ran (``mr``)
+        but has no pose stands only where that share of this frame's stereo points fit it;
+        otherwise it is refused and the dots' track dropped. Glints found as dots gave
+        mv_comms_vbar_backlit poses 64-96 deg off at 2.3-2.5 m, with nothing to disagree with them."""
+        limit = self.variant.supervisor.short_confirm_inliers
+        if not limit or mr is None or mr.status is Status.OK or not sr.ok or self.medium.last_cloud is None:
+            return sr
+        fit = self.medium.points_fit(self.medium.last_cloud, sr.T_cam_target)
+        if fit is None or fit >= limit:
+            return sr
+        self.short.reset()
+        why = f"{fit:.2f} of the stereo points fit the dots' pose (under {limit}), and medium range has no pose"
+        return dataclasses.replace(sr, status=Status.REJECTED, reason=why)
 
     def _short_holds(self, sr: PoseResult | None) -> bool:
         """The overlap's short-range pose is certain enough to come first (``overlap_short_sd_deg``)."""

@@ -39,6 +39,21 @@ class SupervisorConfig(ComponentConfig):
         description="in the overlap the short-range pose is output before medium range's only where its rotation "
         "standard deviation (TargetResult.rot_sd_deg) is at most this (0: whenever there is one)",
     )
+    acquire_hints_within_m: float = Field(
+        0.0,
+        ge=0,
+        description="while medium range acquires (no track yet) and the last stereo points' median depth is under "
+        "this, the visual target is looked for too and its pose handed to the acquisition as a hypothesis: close "
+        "in, a large target overfills the view and its silhouette and creases no longer tell the poses apart, the "
+        "dots still do (0: never)",
+    )
+    short_confirm_inliers: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="a short-range pose in a frame where medium range runs but has none stands only where this "
+        "share of its stereo points fit it (MediumRange.points_fit; 0: always)",
+    )
 
     @model_validator(mode="after")
     def _ordered(self):

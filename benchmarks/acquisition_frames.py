@@ -10,11 +10,19 @@ that the motion stage passes is given an attempt (``acquire`` on the accumulated
 left image, then ``track`` on the frame's cloud and ``refine_pose``), whatever earlier attempts did: a pipeline would
 stop at the first accepted one. A rejected attempt counts as a failure. The fill is the share of
 the image inside the convex hull of the model's projected vertices (the truth pose), medium range
-is 20 m to 2 m.
+is 20 m to 2 m. ``in_view`` is the share of the model's silhouette at the truth inside the left image
+(``algorithms.medium.view_fraction``); the figures are also given by it: close in, a large target
+overfills the view, and what is left in it may not fix the pose.
+
+With the variant's ``supervisor.acquire_hints_within_m``, an attempt within that depth (the frame's
+stereo points' median) is also given the visual target's pose from a whole-image search of the frame
+as a hint (``Pipeline.acquisition_hints``, its time counted in the attempt's); the column ``hinted``
+says which were.
 
 ``--pipeline`` judges instead the acquisition as the pipeline runs it: from each start frame a
-fresh medium range stepped on to its first pose (``pipeline_attempts``; time is then the whole
-start, every frame's stereo included).
+fresh pipeline (``Pipeline.reset``: medium range, short range and the supervisor) stepped on to its
+first pose (``pipeline_attempts``; time is then the whole start, every frame's stereo included; the
+first pose may be the short range's where the supervisor has it run, within ``sr_max_m``).
 
 ``--seeds 0 1 2`` runs every scene once per seed, the seed given to the two sampling stages (the motion
 stage's RANSAC and the acquisition's subsampling and plane fit; the variant's own seeds otherwise), and
@@ -38,6 +46,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from algorithms.medium import view_fraction
 from harness import render_job
 from harness.core.estimates import Status
 from harness.core.seqlayout import SequenceReader
@@ -78,7 +87,7 @@ def _scene(entry: dict, variant: str | None, cache: Path, seed: int | None = Non
     sc = render_job.prepare(entry["scenario"], entry.get("overrides") or {})
     seq = SequenceReader(render_job.render(sc, cache, progress=False).path)
     v = reseeded(load_variant_or_fail(variant or entry.get("variant", "default")), seed)
-    return sc, seq, build_pipeline(v, sc.model, seq.rig, cache).medium
+    return sc, seq, build_pipeline(v, sc.model, seq.rig, cache)
 
 
 def _judged(T: np.ndarray, T_true: np.ndarray, range_m: float) -> dict:
@@ -90,8 +99,8 @@ def _judged(T: np.ndarray, T_true: np.ndarray, range_m: float) -> dict:
 
 def attempts(name: str, entry: dict, variant: str | None, cache: Path, every: int, seed=None) -> list[dict]:
     """One acquisition attempt on every ``every``-th eligible frame (module docstring)."""
-    sc, seq, medium = _scene(entry, variant, cache, seed)
-    verts, rows, started = sc.model.vertices_m, [], False
+    sc, seq, pipe = _scene(entry, variant, cache, seed)
+    medium, verts, rows, started = pipe.medium, sc.model.vertices_m, [], False
     for i in range(len(seq)):
         truth = seq.truth(i)
         started = started or fill_fraction(verts, truth.T_left_target, seq.rig.left) >= MIN_FILL
@@ -104,12 +113,14 @@ def attempts(name: str, entry: dict, variant: str | None, cache: Path, every: in
         if not (started and medium_range and mot.ok and mot.n_frames >= medium.cfg.motion_frames and i % every == 0):
             continue
         t0 = time.perf_counter()
-        acq = medium.acquirer.acquire(mot.points_cam_m, frame.left, frame.bit_depth)
+        hints, _ = pipe.acquisition_hints(frame, float(np.median(cloud.points_cam_m[:, 2])))
+        acq = medium.acquirer.acquire(mot.points_cam_m, frame.left, frame.bit_depth, hints=hints, hint_cloud=cloud)
         dt = time.perf_counter() - t0
         row = {"scene": name, "frame": i, "range_m": truth.range_m, "attempt_s": dt, "accepted": acq.ok}
+        row |= {"hinted": bool(hints), "in_view": view_fraction(medium.view_scorer, truth.T_left_target)}
         row |= {"reason": acq.reason, "confidence": acq.confidence, "n_points": len(mot.points_cam_m)}
         if acq.ok:  # polished as the pipeline does: ICP on this frame, then the edge refinement (edge_refine)
-            res = medium.tracker.track(cloud, acq.T_cam_target)
+            res = medium.polish_acquired(cloud, acq.T_cam_target, hints, {})
             T = medium.refine_pose(frame, cloud, res.T_cam_target) if res.ok else acq.T_cam_target
         row |= _judged(T, truth.T_left_target, truth.range_m) if acq.ok else {"success": False}
         rows.append(row)
@@ -119,29 +130,31 @@ def attempts(name: str, entry: dict, variant: str | None, cache: Path, every: in
 def pipeline_attempts(
     name: str, entry: dict, variant: str | None, cache: Path, every: int, seed: int | None = None
 ) -> list[dict]:
-    """``--pipeline``: from every ``every``-th eligible frame, the pipeline's medium range started
-    afresh (``MediumRange.reset``, a cold stereo window) and stepped on until its first pose, which
-    is judged: the acquisition as the pipeline runs it (motion accumulated, the attempt, rival
-    hypotheses decided over the next frames, the flip watch), with the frames and seconds it took.
+    """``--pipeline``: from every ``every``-th eligible frame, the pipeline started afresh
+    (``Pipeline.reset``: a cold stereo window, the supervisor in its first state) and stepped on until
+    its first pose, which is judged: the acquisition as the pipeline runs it (motion accumulated, the
+    attempt with its hints, rival hypotheses decided over the next frames, the flip watch, the short
+    range where the supervisor runs it), with the frames and seconds it took and its ``source``.
     A start that gives no pose within ``HORIZON`` frames or before 2 m counts as a failure."""
-    sc, seq, medium = _scene(entry, variant, cache, seed)
+    sc, seq, pipe = _scene(entry, variant, cache, seed)
     rows, started = [], False
     for i in range(len(seq)):
         truth = seq.truth(i)
         started = started or fill_fraction(sc.model.vertices_m, truth.T_left_target, seq.rig.left) >= MIN_FILL
         if not (started and MEDIUM_M[0] <= truth.range_m <= MEDIUM_M[1] and i % every == 0):
             continue
-        medium.reset()
-        medium.prev_t_s = None  # no previous frame: the first pose's predictor starts without a velocity
+        pipe.reset()
+        pipe.medium.prev_t_s = None  # no previous frame: the first pose's predictor starts without a velocity
         row = {"scene": name, "frame": i, "range_m": truth.range_m, "accepted": False, "success": False}
+        row["in_view"] = view_fraction(pipe.medium.view_scorer, truth.T_left_target)
         t0 = time.perf_counter()
         for j in range(i, min(len(seq), i + HORIZON)):
             truth_j = seq.truth(j)
             if truth_j.range_m < MEDIUM_M[0]:
                 break
-            est = medium.step(seq.frame(j))
+            est = pipe.step(seq.frame(j))
             if est.status == Status.OK and est.T_cam_target is not None:
-                row |= {"accepted": True, "pose_frame": j, "frames": j - i + 1}
+                row |= {"accepted": True, "pose_frame": j, "frames": j - i + 1, "source": est.source}
                 row |= _judged(est.T_cam_target, truth_j.T_left_target, truth_j.range_m)
                 break
             row["reason"] = est.reason
@@ -189,6 +202,10 @@ def summary(d, pipeline: bool) -> None:
             f"  {band:8s} {len(g):4d} {what}: success {100 * g['success'].mean():5.1f} %, "
             f"accepted {100 * g['accepted'].mean():5.1f} %, flipped {_flipped(g)}"
         )
+    if "in_view" in d:  # the share of the target's silhouette in the image
+        views = pd.cut(d["in_view"], [-0.01, 0.5, 0.9, 1.0], labels=["< 0.5", "0.5-0.9", ">= 0.9"])
+        for band, g in d.groupby(views, observed=True):
+            print(f"  in view {band:8s} {len(g):4d} {what}: success {100 * g['success'].mean():5.1f} %")
     seeds = d["seed"].dropna().unique()
     if len(seeds) < 2:
         return

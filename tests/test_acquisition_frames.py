@@ -28,11 +28,13 @@ def test_summary_prints_each_seed_and_the_starts_that_differ(capsys):
             ok = bool(rng.random() < p)
             rows.append(
                 {"scene": "s", "frame": frame, "seed": seed, "range_m": 3.0 + frame / 2, "success": ok}
-                | {"accepted": True, "attempt_s": 0.1, "r_err_deg": 1.0 if ok else 179.0}
+                | {"accepted": True, "attempt_s": 0.1, "r_err_deg": 1.0 if ok else 179.0, "in_view": frame / 19}
             )
     d = pd.DataFrame(rows)
     summary(d, pipeline=True)
     out = capsys.readouterr().out
+    whole = d[d["in_view"] > 0.9]
+    assert f"in view >= 0.9   {len(whole):4d} starts: success {100 * whole['success'].mean():5.1f} %" in out
     per = d.groupby("seed")["success"].sum()
     for seed, n in per.items():
         assert f"seed {seed}: {n} of 20 starts succeed, flipped {20 - n}" in out

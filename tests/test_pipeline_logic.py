@@ -38,10 +38,12 @@ class World:
     short_visible_below_m: float = 2.4
     short_fails: set[int] = field(default_factory=set)
     short_rot_sd_deg: float = float("nan")  # the dots' pose's rotation standard deviation
+    short_flipped: set[int] = field(default_factory=set)  # the dots' pose turned 180 deg (glints taken for dots)
     T_target_interface: np.ndarray = field(default_factory=lambda: np.eye(4))
     seen_hints: list = field(default_factory=list)
     tracked_from: dict = field(default_factory=dict)
     acquired: list = field(default_factory=list)
+    acq_hints: dict = field(default_factory=dict)  # frame -> the hints its acquisition was given
 
     def T(self, i: int) -> np.ndarray:
         """Truth: the interface on the optical axis at the scripted range."""
@@ -96,9 +98,10 @@ class FakeAcquisition:
     def __init__(self, config: _Cfg, model):
         self.model = model
 
-    def acquire(self, points, image=None, bit_depth=12) -> PoseResult:
+    def acquire(self, points, image=None, bit_depth=12, hints=(), hint_cloud=None) -> PoseResult:
         i = WORLD.current
         WORLD.acquired.append(i)
+        WORLD.acq_hints[i] = list(hints)
         if i in WORLD.acq_rejects:
             return PoseResult(status=Status.REJECTED, reason="confidence 0.10 below 0.5", confidence=0.1)
         T = WORLD.T(i) @ FLIP if i in WORLD.medium_flipped else WORLD.T(i)
@@ -144,8 +147,9 @@ class FakeTargets:
         WORLD.seen_hints.append(hint is not None)
         if WORLD.ranges_m[i] > WORLD.short_visible_below_m or i in WORLD.short_fails:
             return TargetResult(status=Status.NO_ESTIMATE, reason="no dots")
-        self.predictor.T = WORLD.T(i)
-        return TargetResult(status=Status.OK, confidence=0.95, T_cam_target=WORLD.T(i), reproj_rms_px=0.2, n_dots=5,
+        T = WORLD.T(i) @ FLIP if i in WORLD.short_flipped else WORLD.T(i)
+        self.predictor.T = T
+        return TargetResult(status=Status.OK, confidence=0.95, T_cam_target=T, reproj_rms_px=0.2, n_dots=5,
                             rot_sd_deg=WORLD.short_rot_sd_deg)  # fmt: skip
 
 
@@ -228,6 +232,54 @@ def test_the_overlap_outputs_the_dots_pose_only_where_its_rotation_holds(model, 
     assert short and all(e.source == "short" for e in short)
     assert out[-1][0].mode == Mode.CONTACT
     assert all(e.extras.get("dots_rot_sd_deg") == sd_deg for e, _ in out if e.source == "short")
+
+
+@pytest.mark.parametrize("within_m", [0.0, 5.0])
+def test_close_in_the_dots_pose_is_handed_to_the_acquisition(model, within_m):
+    """``acquire_hints_within_m``: while medium range acquires (every attempt rejected here) and the
+    last stereo points lie within that depth, the dots' pose of the frame is the acquisition's one
+    hint; farther out, with the dots unseen, or with the limit at 0, there is none."""
+    from algorithms.supervisor import SupervisorConfig
+
+    ranges = list(np.linspace(8.0, 3.0, 16))
+    world = World(ranges, acq_rejects=set(range(16)), short_visible_below_m=4.0)
+    _run(world, model, _variant(supervisor=SupervisorConfig(acquire_hints_within_m=within_m)))
+    assert sorted(WORLD.acq_hints) == list(range(2, 16))  # every frame after the motion frames
+    for i, hints in WORLD.acq_hints.items():
+        expected = within_m > 0 and ranges[i - 1] < within_m and ranges[i] <= 4.0  # the last cloud's depth
+        assert len(hints) == int(expected), (i, ranges[i], hints)
+        if hints:
+            assert np.allclose(hints[0], WORLD.T(i))
+
+
+@ACQUISITION.register("fake_scored_acquisition")
+class ScoredAcquisition(FakeAcquisition):
+    """The fake acquisition with a points fit: 0.9 at the frame's truth, 0.05 elsewhere."""
+
+    def score_poses(self, points, poses, image, silhouette=True, **kw) -> list[float]:
+        return [0.9 if np.allclose(T, WORLD.T(WORLD.current)) else 0.05 for T in poses]
+
+
+@pytest.mark.parametrize("limit", [0.0, 0.3])
+def test_a_dots_pose_that_the_stereo_points_do_not_fit_is_refused_while_medium_range_has_none(model, limit):
+    """``short_confirm_inliers``: in the overlap, with every medium-range attempt rejected, a dots'
+    pose turned half round (glints taken for dots) is output at limit 0 and refused at 0.3 (0.05 of
+    the points fit it), where the right one (0.9) stands either way."""
+    from algorithms.supervisor import SupervisorConfig
+
+    ranges = list(np.linspace(3.0, 1.8, 14))
+    world = World(ranges, acq_rejects=set(range(14)), short_visible_below_m=2.4, short_flipped={7, 8, 9})
+    v = _variant(acquisition=StageChoice(name="fake_scored_acquisition"))
+    out = _run(world, model, v.model_copy(update={"supervisor": SupervisorConfig(short_confirm_inliers=limit)}))
+    assert [str(e.mode) for e, _ in out[7:10]] == ["overlap"] * 3
+    for i in (7, 8, 9):  # the first dots seen, medium range without a pose
+        e = out[i][0]
+        if limit:
+            assert e.status is not Status.OK and "fit the dots' pose" in e.reason, e.reason
+        else:
+            assert _ok(e) and e.source == "short" and np.allclose(e.T_cam_target, WORLD.T(i) @ FLIP)
+    e = out[10][0]  # the right dots: they stand either way
+    assert _ok(e) and e.source == "short" and np.allclose(e.T_cam_target, WORLD.T(10)), e.reason
 
 
 def _ok(e) -> bool:
@@ -350,7 +402,7 @@ class FakeRivalAcquisition:
     def __init__(self, config: _RivalCfg, model):
         self.cfg = config
 
-    def acquire(self, points, image=None, bit_depth=12) -> PoseResult:
+    def acquire(self, points, image=None, bit_depth=12, hints=(), hint_cloud=None) -> PoseResult:
         i = WORLD.current
         WORLD.acquired.append(i)
         T = WORLD.T(i)
@@ -495,7 +547,7 @@ FLIP_SCORES = [0.559, 0.659, 0.662, 0.723, 0.718, 0.746, 0.778, 0.810, 0.809, 0.
 
 @ACQUISITION.register("fake_acq_scripted_rivals")
 class ScriptedRivalAcquisition(FakeRivalAcquisition):
-    def acquire(self, points, image=None, bit_depth=12) -> PoseResult:
+    def acquire(self, points, image=None, bit_depth=12, hints=(), hint_cloud=None) -> PoseResult:
         self.k = 0
         return super().acquire(points, image)
 
@@ -523,7 +575,7 @@ class FlippedAcquisition(FakeRivalAcquisition):
     """Acquisition that outputs the half turn alone; its half turn is the truth, which the crease
     score rates higher (0.9 against 0.6)."""
 
-    def acquire(self, points, image=None, bit_depth=12) -> PoseResult:
+    def acquire(self, points, image=None, bit_depth=12, hints=(), hint_cloud=None) -> PoseResult:
         WORLD.acquired.append(WORLD.current)
         return PoseResult(status=Status.OK, confidence=0.9, T_cam_target=WORLD.T(WORLD.current) @ FLIP)
 
@@ -611,7 +663,7 @@ class SlippedAcquisition(FlippedAcquisition):
     """Acquisition 3 cm off the truth; the image scores the truth 0.85, its half turn 0.80 and any
     other pose (the slid track) 0.70: a half turn beats the slid track by more than the margin."""
 
-    def acquire(self, points, image=None, bit_depth=12) -> PoseResult:
+    def acquire(self, points, image=None, bit_depth=12, hints=(), hint_cloud=None) -> PoseResult:
         WORLD.acquired.append(WORLD.current)
         return PoseResult(status=Status.OK, confidence=0.9, T_cam_target=SLIP @ WORLD.T(WORLD.current))
 
@@ -828,7 +880,7 @@ def test_a_half_turn_that_keeps_leading_by_less_than_the_margin_takes_over(model
 class SidewaysAcquisition(FakeAcquisition):
     """Acquisition 5 cm off the truth sideways (camera x)."""
 
-    def acquire(self, points, image=None, bit_depth=12) -> PoseResult:
+    def acquire(self, points, image=None, bit_depth=12, hints=(), hint_cloud=None) -> PoseResult:
         WORLD.acquired.append(WORLD.current)
         T = se3.make_T(np.eye(3), [0.05, 0.0, 0.0]) @ WORLD.T(WORLD.current)
         return PoseResult(status=Status.OK, confidence=0.9, T_cam_target=T, inlier_fraction=0.9)
@@ -860,7 +912,7 @@ class CloseFlippedRivalAcquisition(CloseFlippedAcquisition):
     """As ``fake_acq_flipped_close`` (the winner is the half turn, the truth leads it by 0.03 only),
     with a rival 1 m off, so that the first pose comes from deciding between hypotheses."""
 
-    def acquire(self, points, image=None, bit_depth=12) -> PoseResult:
+    def acquire(self, points, image=None, bit_depth=12, hints=(), hint_cloud=None) -> PoseResult:
         res = super().acquire(points, image, bit_depth)
         far = se3.make_T(np.eye(3), [1.0, 0.0, 0.0]) @ res.T_cam_target
         return dataclasses.replace(res, alternatives=(far,))
@@ -932,7 +984,7 @@ def test_a_tie_to_the_end_of_the_rival_frames_outputs_no_pose_when_asked_to_reac
 class FakePoorFitAcquisition(FakeRivalAcquisition):
     """Acquires the truth, no rival; the frame's own points fit it at 0.2 (a stale accumulated cloud)."""
 
-    def acquire(self, points, image=None, bit_depth=12) -> PoseResult:
+    def acquire(self, points, image=None, bit_depth=12, hints=(), hint_cloud=None) -> PoseResult:
         WORLD.acquired.append(WORLD.current)
         return PoseResult(status=Status.OK, confidence=0.9, T_cam_target=WORLD.T(WORLD.current))
 

@@ -172,6 +172,29 @@ def test_an_attempt_is_rejected_once_the_target_overfills_the_view(radarsat, rad
         assert ("too close to verify" in r.reason) == rejected, r.reason
 
 
+def test_a_hint_is_acquired_where_the_target_overfills_the_view(radarsat, radarsat_grid, model_cache, rng):
+    """``hints``: where the target overfills the view, only a hint's evidence can tell the poses
+    apart, so a hint near the truth is refined and accepted (within a degree and 1 % of range),
+    while the same attempt without it is refused and one with a hint 90 deg off is refused on its
+    points."""
+    icp = GridICP(GridICPConfig(), radarsat, grid=radarsat_grid)
+    cfg = VoxelAcquisitionConfig(verify="silhouette", min_range_radii=1.5)
+    acq = VoxelAcquisition(cfg, radarsat, icp=icp, cache_dir=model_cache, intrinsics=INTR)
+    T = view_pose(rng, 2.5)
+    pts = se3.transform_points(T, radarsat.surface_points_m)
+    pts = pts[np.argsort(pts[:, 2])[: len(pts) // 2]]
+    image = lit_image(radarsat, T)
+    near = se3.make_T(se3.so3_exp(np.radians([1.0, -1.5, 1.0])), [0.02, -0.01, 0.02]) @ T
+    far = se3.make_T(se3.so3_exp(np.radians([0.0, 90.0, 0.0])), np.zeros(3)) @ T
+    assert "too close to verify" in acq.acquire(pts, image).reason
+    r = acq.acquire(pts, image, hints=[near])
+    assert r.ok, r.reason
+    assert se3.rotation_angle_deg(r.T_cam_target[:3, :3].T @ T[:3, :3]) < 1.0
+    assert np.linalg.norm(r.T_cam_target[:3, 3] - T[:3, 3]) < 0.01 * 2.5
+    wrong = acq.acquire(pts, image, hints=[far])
+    assert not wrong.ok and "inlier fraction" in wrong.reason, wrong.reason
+
+
 @pytest.mark.parametrize("name", ["radarsat", "comms"])
 def test_vectorised_depth_buffer_equals_the_reference(name, rng):
     """Nearest depth per pixel centre, perspective-correct, against the per-triangle 2x2 solves; and

@@ -137,4 +137,12 @@ targets: {name: dots, config: {hint_windows: true, hint_gate_deg: 20}}
 # at 2-2.8 m holds its tilt weakly (mv_radarsat_interface_highsun: 8 dots at 0.06-0.10 px, 1.2-5.1 deg off,
 # standard deviation 1.7-4.5 deg); on the 8 mv_* views radarsat_interface_highsun 5-2 m 0.84 -> 0.97, the rest the
 # same; make demo 5-2 m 0.06 -> 0.05 deg (p95 0.25 -> 0.11), 2-1 m 0.10 -> 0.04 deg (issue 9's note)
-supervisor: {overlap_short_sd_deg: 1.0}
+# while medium range acquires within 10 m (the last stereo points' median depth) the dots are looked for too and
+# their pose is an acquisition hypothesis, refined on the frame's own points and held at the dots' slide and turn
+# along a face that fills the view (acquire_hints_within_m; acquisition hint_hold): close in, a large target
+# overfills the view and its silhouette and creases no longer tell the poses apart; and a dots' pose while medium
+# range has none stands only where 0.3 of the frame's stereo points fit it (short_confirm_inliers: glints gave
+# mv_comms_vbar_backlit poses 64-96 deg off at 2.3-2.5 m): fresh starts through the whole pipeline
+# (benchmarks/acquisition_frames.py --pipeline --every 3 --seeds 0) 91 -> 103 of 176, flipped first poses 8 -> 1,
+# 2-5 m 31 -> 36 % (issue 9's note)
+supervisor: {overlap_short_sd_deg: 1.0, acquire_hints_within_m: 10.0, short_confirm_inliers: 0.3}
