@@ -115,6 +115,14 @@ class VoxelAcquisitionConfig(ComponentConfig):
         "the model's bounding radii (the target overfills the view: its silhouette and creases no longer tell "
         "the hypotheses apart; 0: never)",
     )
+    edge_polish: int = Field(
+        0,
+        ge=0,
+        description="verification: the best this many hypotheses refined on their points and the left image's edges "
+        "together (algorithms.edge_refine) and scored again before the winner is chosen: the crease score falls "
+        "fast with a pose's error, and ICP on the points alone can leave the right hypothesis a few tenths of a "
+        "degree off, below a half turn that happens to fit the image better (0: none)",
+    )
     hint_hold: float = Field(
         0.05,
         ge=0,
@@ -375,6 +383,9 @@ class VoxelAcquisition:
                     done = [r.T_cam_target for r in results if r.T_cam_target is not None]
                     moved = self._refine(p, moves, keep, distinct_from=done if self.cfg.depth_starts else None)
                     results, scores = results + moved, scores + self._verify(p, moved, image, bit_depth)
+            if self.cfg.edge_polish:  # the best few refined on the image's edges too, and scored again
+                with t("edge_polish"):
+                    results, scores = self._edge_polished(p, results, scores, image, bit_depth)
         else:
             scores = [r.inlier_fraction if r.T_cam_target is not None else -1.0 for r in results]
         range_m = float(np.median(p[:, 2]))
@@ -402,6 +413,30 @@ class VoxelAcquisition:
             stage_ms=t.ms,
             alternatives=tuple(results[i].T_cam_target for i in rivals),
         )
+
+    def _edge_polished(
+        self, p: np.ndarray, results: list[PoseResult], scores: list[float], image: np.ndarray, bit_depth: int
+    ) -> tuple[list[PoseResult], list[float]]:
+        """``results`` and ``scores`` with the best ``edge_polish`` hypotheses' poses refined on the
+        points ``p`` and the image's edges (``refine_with_edges``, kept where it lowers their joint
+        cost) and scored again."""
+        from algorithms.edge_refine import refine_with_edges
+
+        scorer = self.edge_scorer
+        dist = scorer.distance_map(image, bit_depth)
+        grad = scorer.distance_gradient(dist)
+        order = [int(i) for i in np.argsort(scores, kind="stable")[::-1] if results[i].T_cam_target is not None]
+        results, scores = list(results), list(scores)
+        for i in order[: self.cfg.edge_polish]:
+            T0 = results[i].T_cam_target
+            gate_m = max(0.03, 0.02 * float(np.linalg.norm(T0[:3, 3])))
+            out = refine_with_edges(
+                T0, p, self.icp.grid, scorer.points, scorer.normals, self.intr, dist, grad, gate_m=gate_m
+            )
+            if out.kept:
+                results[i] = dataclasses.replace(results[i], T_cam_target=out.T_cam_target)
+                scores[i] = self._verify(p, [results[i]], image, bit_depth)[0]
+        return results, scores
 
     def _hinted(self, p: np.ndarray, hints: list[np.ndarray]) -> list[PoseResult]:
         """The hints refined by ICP on the points ``p``, each held at its hint along the twists the

@@ -6,6 +6,7 @@ All pixels are (u, v) in the OpenCV convention of the camera that took the image
 
 from __future__ import annotations
 
+import functools
 import itertools
 
 import cv2
@@ -175,7 +176,89 @@ EXACT_FIT = 0.01  # mean distance / layout size in the image: a hypothesis that 
 
 
 def _identify_scored(uv, layout_xy, tol_rel, rad, dot_radius_m) -> tuple[tuple[int, float], tuple]:
-    """``identify``'s best hypothesis and its score (hits, -mean distance / scale)."""
+    """``identify``'s best hypothesis and its score (hits, -mean distance / scale): the hypotheses
+    of ``_identify_scored_reference`` in its order, each blob quadruple's layout quadruples (every
+    rotation and sense) solved and scored in one batch, and the same choice: the first best, or the
+    first that lands every dot within ``EXACT_FIT``."""
+    empty = (np.zeros(0, int), np.zeros(0, int))
+    if len(uv) < 4:
+        return (0, 0.0), empty
+    hull_b = cv2.convexHull(uv.astype(np.float32), returnPoints=False).ravel()
+    hull_m = cv2.convexHull(layout_xy.astype(np.float32), returnPoints=False).ravel()
+    if len(hull_b) < 4 or len(hull_b) > 10:
+        return (0, 0.0), empty
+    scale = np.ptp(uv[hull_b], axis=0).max()
+    model = layout_xy.astype(np.float64)
+    corners = _layout_corners(model[hull_m].astype(np.float32).tobytes())  # (K, 4, 2), the reference's order
+    combos = [hull_b[list(c)] for c in itertools.combinations(range(len(hull_b)), 4)]
+    H = np.concatenate([_homographies(corners, uv[c].astype(np.float32).astype(np.float64)) for c in combos])
+    best, best_pairs = (0, -np.inf), empty
+    for n, mean, pairs in _scored_batch(H, model, uv, tol_rel * scale, rad, dot_radius_m):
+        sc = (n, -mean / scale)
+        if sc > best:
+            best, best_pairs = sc, pairs
+            if n == len(model) and -sc[1] < EXACT_FIT:
+                return best, best_pairs
+    return best, best_pairs
+
+
+@functools.lru_cache(maxsize=8)
+def _layout_corners(hull_bytes: bytes) -> np.ndarray:
+    """(K, 4, 2) float64: every 4 of the layout hull's vertices (float32 (H, 2), as bytes: one
+    layout's are built once), in hull order, each rolled 0-3 and either sense, in the order
+    ``_identify_scored_reference`` tries them."""
+    hull_pts = np.frombuffer(hull_bytes, np.float32).reshape(-1, 2)
+    out = []
+    for c in itertools.combinations(range(len(hull_pts)), 4):
+        quad = hull_pts[list(c)]
+        for shift, flip in itertools.product(range(4), (False, True)):
+            out.append(np.roll(quad[::-1] if flip else quad, shift, axis=0))
+    return np.stack(out).astype(np.float64)
+
+
+def _homographies(corners: np.ndarray, src: np.ndarray) -> np.ndarray:
+    """(K, 3, 3) homographies taking each ``corners[k]`` (K, 4, 2) onto ``src`` (4, 2), h33 = 1:
+    the 8 x 8 linear system that ``cv2.getPerspectiveTransform`` solves, batched."""
+    K = len(corners)
+    x, y = corners[..., 0], corners[..., 1]
+    u, v = np.broadcast_to(src[:, 0], (K, 4)), np.broadcast_to(src[:, 1], (K, 4))
+    one, zero = np.ones_like(x), np.zeros_like(x)
+    rows_u = np.stack([x, y, one, zero, zero, zero, -x * u, -y * u], axis=-1)
+    rows_v = np.stack([zero, zero, zero, x, y, one, -x * v, -y * v], axis=-1)
+    A = np.concatenate([rows_u, rows_v], axis=1)  # (K, 8, 8)
+    b = np.concatenate([u, v], axis=1)  # (K, 8)
+    try:
+        h = np.linalg.solve(A, b[..., None])[..., 0]
+    except np.linalg.LinAlgError:  # a degenerate quadruple: each on its own, as OpenCV solves it
+        return np.stack([cv2.getPerspectiveTransform(c.astype(np.float32), src.astype(np.float32)) for c in corners])
+    return np.concatenate([h, np.ones((K, 1))], axis=1).reshape(K, 3, 3)
+
+
+def _scored_batch(H, model, uv, tol_px, rad, dot_radius_m):
+    """Per homography (K, 3, 3), in order, those that qualify as in ``_identify_scored_reference``
+    (the plate's front, >= 4 dots landed on distinct blobs): (hits, mean distance px, pairs)."""
+    w = np.einsum("nj,kj->kn", model, H[:, 2, :2]) + H[:, 2, 2][:, None]  # (K, N)
+    p = (np.einsum("nj,kij->kni", model, H[:, :2, :2]) + H[:, None, :2, 2]) / w[..., None]  # (K, N, 2)
+    J = (H[:, None, :2, :2] - p[..., None] * H[:, None, None, 2, :2]) / w[..., None, None]  # (K, N, 2, 2)
+    det = J[..., 0, 0] * J[..., 1, 1] - J[..., 0, 1] * J[..., 1, 0]
+    front = np.all(det < 0, axis=1)
+    d = np.linalg.norm(p[:, :, None, :] - uv[None, None, :, :], axis=3)  # (K, N, B)
+    j = np.argmin(d, axis=2)
+    dmin = np.take_along_axis(d, j[..., None], axis=2)[..., 0]
+    hit = dmin < tol_px
+    if rad is not None and dot_radius_m is not None:
+        ratio = rad[j] / (dot_radius_m * np.sqrt(np.abs(det)))
+        hit &= (ratio > 0.6) & (ratio < 1.6)
+    n = hit.sum(axis=1)
+    for k in np.flatnonzero(front & (n >= 4)):
+        jk = j[k, hit[k]]
+        if len(set(jk.tolist())) == n[k]:
+            yield int(n[k]), float(dmin[k, hit[k]].mean()), (np.flatnonzero(hit[k]), jk)
+
+
+def _identify_scored_reference(uv, layout_xy, tol_rel, rad, dot_radius_m) -> tuple[tuple[int, float], tuple]:
+    """``identify``'s best hypothesis and its score, one homography at a time (the slow, plain form
+    that ``_identify_scored`` is tested against)."""
     empty = (np.zeros(0, int), np.zeros(0, int))
     if len(uv) < 4:
         return (0, 0.0), empty

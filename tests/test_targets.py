@@ -171,6 +171,31 @@ def test_clutter_of_the_wrong_size_loses_to_the_target(radarsat, rng):
     assert len(dot) == 8 and np.all(blob >= len(fake)) and np.array_equal(blob - len(fake), dot)
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_batched_identification_equals_the_one_at_a_time_reference(radarsat, seed):
+    """``_identify_scored`` (each blob quadruple's homographies solved and scored in one batch)
+    against ``_identify_scored_reference`` (OpenCV, one at a time): the same score and the same dot
+    to blob pairs, on seeded views of the layout with dots missing, jitter and clutter."""
+    from algorithms.target_detect import TOL_REL, _identify_scored, _identify_scored_reference
+
+    rng = np.random.default_rng(seed)
+    trk = tracker(radarsat)
+    layout = radarsat.visual_target.dots_vt_m[:, :2]
+    for _ in range(6):
+        T = facing_pose(radarsat, float(rng.uniform(0.6, 2.0)), rng)
+        uv, r_px = trk.project_dots(T)
+        keep = rng.random(len(uv)) > 0.15
+        uv, r_px = uv[keep] + rng.normal(size=(keep.sum(), 2)) * 0.3, r_px[keep]
+        n_clutter = int(rng.integers(0, 3))
+        lo, hi = uv.min(axis=0), uv.max(axis=0)
+        uv = np.vstack([uv, rng.uniform(lo, hi, size=(n_clutter, 2))])
+        rad = np.concatenate([r_px, rng.uniform(0.7, 1.3, n_clutter) * np.median(r_px)])
+        fast = _identify_scored(uv, layout, TOL_REL, rad, trk.radius_m)
+        ref = _identify_scored_reference(uv, layout, TOL_REL, rad, trk.radius_m)
+        assert fast[0][0] == ref[0][0] and np.isclose(fast[0][1], ref[0][1], rtol=1e-6, atol=0)  # two solvers
+        assert all(np.array_equal(a, b) for a, b in zip(fast[1], ref[1], strict=True))
+
+
 # ---- stereo confirmation: the right camera must see the dots where the pose puts them ----------
 def test_the_right_camera_confirms_or_rejects_the_pose(radarsat, rng):
     rig = StereoRig.parallel(INTR, 0.3)

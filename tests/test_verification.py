@@ -82,6 +82,33 @@ def test_the_image_breaks_a_near_symmetric_tie_that_inliers_get_wrong(radarsat, 
     assert _confidence(results, scores, k, relative=True) > cfg.min_confidence
 
 
+def test_edge_polish_brings_a_hypothesis_icp_left_off_back_to_the_image(radarsat, radarsat_grid, model_cache, rng):
+    """``edge_polish``: a hypothesis a few tenths of a degree and centimetres off (where ICP on noisy
+    points can end) scores below the truth on the crease term; refined on its points and the image's
+    edges it moves towards the truth and scores higher, and a pose already at the truth stays there."""
+    T_true = view_pose(rng, 12.0)
+    c = radarsat.vertices_m.mean(axis=0)
+    turn = se3.so3_exp(np.radians([0.5, -0.4, 0.3]))  # about the model's centre, then 3.6 cm across the view
+    off = se3.make_T(np.eye(3), [0.03, -0.02, 0.0]) @ T_true @ se3.make_T(turn, c - turn @ c)
+    pts = se3.transform_points(T_true, radarsat.surface_points_m)
+    pts = pts[np.argsort(pts[:, 2])[: len(pts) // 2]] + rng.normal(size=(len(pts) // 2, 3)) * 0.01
+    icp = GridICP(GridICPConfig(), radarsat, grid=radarsat_grid)
+    cfg = VoxelAcquisitionConfig(verify="silhouette_edges", edge_polish=2)
+    acq = VoxelAcquisition(cfg, radarsat, icp=icp, cache_dir=model_cache, intrinsics=INTR)
+    image = lit_image(radarsat, T_true)
+    results = [PoseResult(status=Status.OK, T_cam_target=T, inlier_fraction=0.9) for T in (off, T_true)]
+    scores = acq._verify(pts, results, image, 12)
+    polished, new_scores = acq._edge_polished(pts, results, scores, image, 12)
+
+    def err(T):
+        return se3.rotation_angle_deg(T[:3, :3].T @ T_true[:3, :3]), np.linalg.norm(T[:3, 3] - T_true[:3, 3])
+
+    (r0, t0), (r1, t1) = err(off), err(polished[0].T_cam_target)
+    assert r1 < 0.5 * r0 and t1 < 0.5 * t0, (r0, t0, r1, t1)
+    assert new_scores[0] > scores[0]
+    assert err(polished[1].T_cam_target)[0] < 0.1 and new_scores[1] >= 0.98 * scores[1]
+
+
 def end_on_view(model, rng, range_m=12.0, n=2000):
     """A pose looking down the model's long axis (x) and the points the camera sees (a coarse z-buffer
     of the surface samples, 1 cm noise)."""

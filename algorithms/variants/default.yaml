@@ -36,8 +36,14 @@ acquisition:
   # for a bus face), and the refusal moved in to 1 radius (min_range_radii 1.5 -> 1.0): fresh starts
   # (acquisition_frames.py --pipeline --every 3) 65 -> 81 of 176 within 3 deg and 1 % of range, 5-10 m
   # 13 -> 28 of 48, flipped 6 -> 9; the 8 mv_* views' runs unchanged (issue 9's note)
+  # the best 4 hypotheses refined on their points and the left image's edges together and scored again before the
+  # winner is chosen (edge_polish: on mv_comms_interface_lowsun at 12.5-7 m ICP left the right hypothesis 0.1-0.4 deg
+  # and a few cm off, its crease score 0.50-0.74 against the truth's 0.71-0.84, below a half turn's): one attempt on
+  # every 2nd medium-range frame of the 8 mv_* views (benchmarks/acquisition_frames.py --every 2, with the dots'
+  # hints) 112 -> 120 of 186 within 3 deg and 1 % of range, 10-20 m 67 -> 78 %, median 0.22 s, p95 0.36 s (the dots'
+  # identification batched too; issue 9's note)
   config:
-    {data_axes: 3, verify: silhouette_edges, min_inlier_fraction: 0.4, depth_starts: 3, depth_step_frac: 0.1, min_range_radii: 1.0,
+    {edge_polish: 4, data_axes: 3, verify: silhouette_edges, min_inlier_fraction: 0.4, depth_starts: 3, depth_step_frac: 0.1, min_range_radii: 1.0,
      plane_faces: 6, plane_within_radii: 2.0,
      max_rivals: 5, max_points: 2000, occlusion_gate_factor: 2,
      icp_points: 1000, icp_iterations: 30, icp_exact_iterations: 0, voxels_per_radius: 10, coarse_points: 500, coarse_iterations: 15, coarse_keep: 6,
