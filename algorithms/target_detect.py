@@ -181,14 +181,10 @@ def _identify_scored(uv, layout_xy, tol_rel, rad, dot_radius_m) -> tuple[tuple[i
     rotation and sense) solved and scored in one batch, and the same choice: the first best, or the
     first that lands every dot within ``EXACT_FIT``."""
     empty = (np.zeros(0, int), np.zeros(0, int))
-    if len(uv) < 4:
+    hulls = _hulls(uv, layout_xy)
+    if hulls is None:
         return (0, 0.0), empty
-    hull_b = cv2.convexHull(uv.astype(np.float32), returnPoints=False).ravel()
-    hull_m = cv2.convexHull(layout_xy.astype(np.float32), returnPoints=False).ravel()
-    if len(hull_b) < 4 or len(hull_b) > 10:
-        return (0, 0.0), empty
-    scale = np.ptp(uv[hull_b], axis=0).max()
-    model = layout_xy.astype(np.float64)
+    hull_b, hull_m, scale, model = hulls
     corners = _layout_corners(model[hull_m].astype(np.float32).tobytes())  # (K, 4, 2), the reference's order
     combos = [hull_b[list(c)] for c in itertools.combinations(range(len(hull_b)), 4)]
     H = np.concatenate([_homographies(corners, uv[c].astype(np.float32).astype(np.float64)) for c in combos])
@@ -200,6 +196,18 @@ def _identify_scored(uv, layout_xy, tol_rel, rad, dot_radius_m) -> tuple[tuple[i
             if n == len(model) and -sc[1] < EXACT_FIT:
                 return best, best_pairs
     return best, best_pairs
+
+
+def _hulls(uv: np.ndarray, layout_xy: np.ndarray):
+    """(blob hull indices, layout hull indices, the blob hull's extent px, the layout as float64),
+    or None where the blobs give no hull of 4 to 10 vertices to map."""
+    if len(uv) < 4:
+        return None
+    hull_b = cv2.convexHull(uv.astype(np.float32), returnPoints=False).ravel()
+    hull_m = cv2.convexHull(layout_xy.astype(np.float32), returnPoints=False).ravel()
+    if len(hull_b) < 4 or len(hull_b) > 10:
+        return None
+    return hull_b, hull_m, np.ptp(uv[hull_b], axis=0).max(), layout_xy.astype(np.float64)
 
 
 @functools.lru_cache(maxsize=8)
@@ -260,14 +268,10 @@ def _identify_scored_reference(uv, layout_xy, tol_rel, rad, dot_radius_m) -> tup
     """``identify``'s best hypothesis and its score, one homography at a time (the slow, plain form
     that ``_identify_scored`` is tested against)."""
     empty = (np.zeros(0, int), np.zeros(0, int))
-    if len(uv) < 4:
+    hulls = _hulls(uv, layout_xy)
+    if hulls is None:
         return (0, 0.0), empty
-    hull_b = cv2.convexHull(uv.astype(np.float32), returnPoints=False).ravel()
-    hull_m = cv2.convexHull(layout_xy.astype(np.float32), returnPoints=False).ravel()
-    if len(hull_b) < 4 or len(hull_b) > 10:
-        return (0, 0.0), empty
-    scale = np.ptp(uv[hull_b], axis=0).max()
-    model = layout_xy.astype(np.float64)
+    hull_b, hull_m, scale, model = hulls
     best, best_pairs = (0, -np.inf), empty
     quads_m = [model[hull_m[list(c)]].astype(np.float32) for c in itertools.combinations(range(len(hull_m)), 4)]
     for combo in itertools.combinations(range(len(hull_b)), 4):
