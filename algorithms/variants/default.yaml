@@ -150,5 +150,6 @@ targets: {name: dots, config: {hint_windows: true, hint_gate_deg: 20}}
 # range has none stands only where 0.3 of the frame's stereo points fit it (short_confirm_inliers: glints gave
 # mv_comms_vbar_backlit poses 64-96 deg off at 2.3-2.5 m): fresh starts through the whole pipeline
 # (benchmarks/acquisition_frames.py --pipeline --every 3 --seeds 0) 91 -> 103 of 176, flipped first poses 8 -> 1,
-# 2-5 m 31 -> 36 % (issue 9's note)
+# 2-5 m 31 -> 36 %; with acquisition's edge_polish too, over seeds 0 1 2: 104.0 +- 2.0 of 176, flipped 1.3 +- 1.2
+# (issue 9's note)
 supervisor: {overlap_short_sd_deg: 1.0, acquire_hints_within_m: 10.0, short_confirm_inliers: 0.3}
