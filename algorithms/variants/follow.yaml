@@ -9,6 +9,8 @@ description: >-
   flipped frame, the other bands the same; but fresh starts that used to stop at the motion stage now
   reach acquisition on points it cannot verify, and 5 -> 14 of 176 first poses come out flipped (with rival_runout: reacquire)
   (mv_radarsat_vbar_backlit 0 -> 6, backlit: the truth's crease score there 0.08-0.13), 80 of 176
-  within 3 deg and 1 % of range either way; so it is not the default (issue 9's note)
+  within 3 deg and 1 % of range either way; so it is not the default (issue 9's note). Measured again with the dots'
+  hints in the default (fresh starts through the whole pipeline, --pipeline --every 3 --seeds 0): 105 of 176 against
+  the default's 103, flipped first poses 7 against 1 (mv_radarsat_vbar_backlit 6): still not the default
 base: default
 motion: {name: rigid_3d, config: {estimator: ransac, match: redetect_or_follow}}
