@@ -366,8 +366,9 @@ class VoxelAcquisition:
         with t("refine"):  # ICP from each peak; the most inliers wins
             results = self._refine(p, [T for T, _, _ in hyps], self.cfg.coarse_keep, [g for _, _, g in hyps])
             n_model = len(results)  # the hints go to the fine pass whatever the coarse one ranks
-            q = cloud_points(hint_cloud) if hint_cloud is not None else p
-            results += self._hinted(q if len(q) >= MIN_POINTS else p, [np.asarray(T, float) for T in hints])
+            if len(hints):
+                q = cloud_points(hint_cloud) if hint_cloud is not None else p
+                results += self._hinted(q if len(q) >= MIN_POINTS else p, [np.asarray(T, float) for T in hints])
             from_hints = [i for i in range(n_model, len(results)) if results[i].T_cam_target is not None]
         verified = self.scorer is not None and image is not None
         if verified:
@@ -418,21 +419,15 @@ class VoxelAcquisition:
         self, p: np.ndarray, results: list[PoseResult], scores: list[float], image: np.ndarray, bit_depth: int
     ) -> tuple[list[PoseResult], list[float]]:
         """``results`` and ``scores`` with the best ``edge_polish`` hypotheses' poses refined on the
-        points ``p`` and the image's edges (``refine_with_edges``, kept where it lowers their joint
+        points ``p`` and the image's edges (``refine_on_image``, kept where it lowers their joint
         cost) and scored again."""
-        from algorithms.edge_refine import refine_with_edges
+        from algorithms.edge_refine import refine_on_image
 
-        scorer = self.edge_scorer
-        dist = scorer.distance_map(image, bit_depth)
-        grad = scorer.distance_gradient(dist)
         order = [int(i) for i in np.argsort(scores, kind="stable")[::-1] if results[i].T_cam_target is not None]
         results, scores = list(results), list(scores)
         for i in order[: self.cfg.edge_polish]:
             T0 = results[i].T_cam_target
-            gate_m = max(0.03, 0.02 * float(np.linalg.norm(T0[:3, 3])))
-            out = refine_with_edges(
-                T0, p, self.icp.grid, scorer.points, scorer.normals, self.intr, dist, grad, gate_m=gate_m
-            )
+            out = refine_on_image(T0, p, self.icp.grid, self.edge_scorer, self.intr, image, bit_depth)
             if out.kept:
                 results[i] = dataclasses.replace(results[i], T_cam_target=out.T_cam_target)
                 scores[i] = self._verify(p, [results[i]], image, bit_depth)[0]
@@ -446,7 +441,7 @@ class VoxelAcquisition:
         from algorithms.degeneracy import held_pose, surface_normals
 
         out = []
-        for T_hint, r in zip(hints, self.icp.track_many(p, hints) if hints else [], strict=True):
+        for T_hint, r in zip(hints, self.icp.track_many(p, hints), strict=True):
             if r.T_cam_target is not None and self.cfg.hint_hold:
                 q, n = surface_normals(self.icp.grid, p, r.T_cam_target)
                 if len(q) >= MIN_POINTS:

@@ -235,3 +235,25 @@ def refine_with_edges(
     turned = se3.rotation_angle_deg(T0[:3, :3].T @ T[:3, :3])
     kept = bool(c_end < c_start and turned <= max_step_deg and moved_m <= max_step_frac * range_m and n_e >= 6)
     return EdgeRefineResult(T if kept else T0, kept, c_start, c_end, len(r0), n_e_start)
+
+
+def refine_on_image(
+    T0: np.ndarray,
+    points_cam_m: np.ndarray,
+    grid,
+    scorer,
+    intr: CameraIntrinsics,
+    image: np.ndarray,
+    bit_depth: int,
+    **kw,
+) -> EdgeRefineResult:
+    """``refine_with_edges`` on the left ``image`` (DN, ``bit_depth`` bits) through ``scorer``
+    (``EdgeScorer``: its crease samples, and its distance map and gradient of the image, kept for
+    the frame's other readers), with the points' gate at 2 % of the pose's range (3 cm at least);
+    ``kw``: ``refine_with_edges``' weights and steps."""
+    dist = scorer.distance_map(image, bit_depth)
+    gate_m = max(0.03, 0.02 * float(np.linalg.norm(T0[:3, 3])))
+    grad = scorer.distance_gradient(dist)
+    return refine_with_edges(
+        T0, points_cam_m, grid, scorer.points, scorer.normals, intr, dist, grad, gate_m=gate_m, **kw
+    )

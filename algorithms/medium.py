@@ -27,7 +27,7 @@ from algorithms.base import ACQUISITION, MOTION, PREDICTORS, STEREO, TRACKING
 from algorithms.components import build
 from algorithms.config import VariantSpec
 from algorithms.degeneracy import held_pose, surface_normals
-from algorithms.edge_refine import refine_with_edges
+from algorithms.edge_refine import refine_on_image
 from algorithms.lookahead import StereoLookahead
 from algorithms.motion import RigidMotion, RigidMotionConfig, StereoOdometry
 from algorithms.predictors import alpha_filter
@@ -540,18 +540,14 @@ class MediumRange:
         if not self.cfg.edge_refine or not hasattr(self.acquirer, "edge_scorer") or not hasattr(self.tracker, "grid"):
             return T0
         t0 = time.perf_counter()
-        scorer = self.acquirer.edge_scorer
-        dist = scorer.distance_map(frame.left, frame.bit_depth)
-        out = refine_with_edges(
+        out = refine_on_image(
             T0,
             cloud.points_cam_m,
             self.tracker.grid,
-            scorer.points,
-            scorer.normals,
+            self.acquirer.edge_scorer,
             self.intr,
-            dist,
-            scorer.distance_gradient(dist),
-            gate_m=max(0.03, 0.02 * float(np.linalg.norm(T0[:3, 3]))),
+            frame.left,
+            frame.bit_depth,
             sigma_e_px=self.cfg.edge_sigma_px,
             tau_px=self.cfg.edge_tau_px,
             iterations=self.cfg.edge_iterations,

@@ -38,7 +38,7 @@ acquisition:
   # 13 -> 28 of 48, flipped 6 -> 9; the 8 mv_* views' runs unchanged (issue 9's note)
   # the best 4 hypotheses refined on their points and the left image's edges together and scored again before the
   # winner is chosen (edge_polish: on mv_comms_interface_lowsun at 12.5-7 m ICP left the right hypothesis 0.1-0.4 deg
-  # and a few cm off, its crease score 0.50-0.74 against the truth's 0.71-0.84, below a half turn's): one attempt on
+  # and a few cm off, its crease score 0.50-0.80 against the truth's 0.71-0.84, below a half turn's): one attempt on
   # every 2nd medium-range frame of the 8 mv_* views (benchmarks/acquisition_frames.py --every 2, with the dots'
   # hints) 112 -> 120 of 186 within 3 deg and 1 % of range, 10-20 m 67 -> 78 %, median 0.22 s, p95 0.36 s (the dots'
   # identification batched too; issue 9's note)
